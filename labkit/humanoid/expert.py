@@ -80,6 +80,7 @@ class WalkingExpert:
         self.com_states = np.stack([r[0] for r in runs], axis=2)   # (K, 3, 2): c, c', c''
         self.com_jerks = np.stack([r[1] for r in runs], axis=1)    # (K, 2)
         self.zmp = np.stack([r[2] for r in runs], axis=1)          # (K, 2) of the cart-table
+        self._trajectory = None
 
     # --- trajectories in task space ---------------------------------------------------------
     def com(self, t: float) -> np.ndarray:
@@ -156,7 +157,9 @@ class WalkingExpert:
 
     def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
         """The whole walk at the pattern generator's rate: times (K,), joint targets (K, 20)."""
-        return self.times, np.array([self.joint_targets(t) for t in self.times])
+        if self._trajectory is None:   # computed once: about a second for a 30-step walk
+            self._trajectory = np.array([self.joint_targets(t) for t in self.times])
+        return self.times, self._trajectory.copy()
 
     def initial_pelvis(self) -> np.ndarray:
         return self.pelvis_position(0.0)
@@ -171,6 +174,33 @@ class WalkingExpert:
     def cycle_start(self) -> float:
         """Time at which the lesson's steady-state cycle starts (beginning of a right-foot step)."""
         return float(self.plan.step_start[self.gait.cycle_step])
+
+    def looped_steps(self) -> tuple[int, int]:
+        """Steps [first, last) over which the walk repeats one cycle exactly (steady state):
+        from two cycles after the start to two steps plus the preview horizon before the end."""
+        last = self.gait.n_steps + 1 - 2 - int(np.ceil(self.gait.preview_horizon / self.gait.step_time))
+        first = 4
+        return first, first + 2 * ((last - first) // 2)
+
+    def splice_cycle(self, cycle_targets: np.ndarray) -> np.ndarray:
+        """The whole walk at the control rate with the steady-state steps driven by a looped cycle.
+
+        cycle_targets: (P, 20) joint targets at times 0, dt, ..., period - dt of the cycle (P =
+        period / control_dt, e.g. a network's outputs). The start-up and the stop stay the expert's.
+        Returns (K, 20), the same length as `trajectory()`.
+        """
+        cycle_targets = np.asarray(cycle_targets, float)
+        period_steps = int(round(self.cycle_period / self.gait.control_dt))
+        if cycle_targets.shape != (period_steps, len(JOINT_NAMES)):
+            raise ValueError(f"cycle_targets must be ({period_steps}, {len(JOINT_NAMES)}), "
+                             f"got {cycle_targets.shape}")
+        _, q = self.trajectory()
+        first, last = self.looped_steps()
+        k0 = int(round(self.plan.step_start[first] / self.gait.control_dt))
+        n_cycles = (last - first) // 2
+        q = q.copy()
+        q[k0:k0 + n_cycles * period_steps] = np.tile(cycle_targets, (n_cycles, 1))
+        return q
 
     def gait_cycle(self, dt: float = 0.008, offset: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """One steady-state cycle sampled every dt from `offset`: times in [0, period) (K,), q (K, 20)."""

@@ -38,6 +38,8 @@ class Rollout:
     lateral: float             # sideways displacement of the pelvis (m)
     duration: float            # simulated seconds
     sim_seconds_per_second: float   # simulated time / wall-clock time (x real time)
+    max_tilt_deg: float        # largest torso tilt seen (degrees)
+    min_height: float          # lowest pelvis height seen (m)
     pelvis: np.ndarray = field(repr=False)       # (K, 3) pelvis position at each control step
     frames: list = field(default_factory=list, repr=False)   # RGB frames when rendering
 
@@ -98,7 +100,7 @@ class Simulator:
         substeps = int(round(control_dt / m.opt.timestep))
         start_xy = d.qpos[:2].copy()
         pelvis, frames = np.zeros((n_steps, 3)), []
-        fell, fall_time, k = False, None, 0
+        fell, fall_time, k, max_tilt = False, None, 0, 0.0
         wall0 = time.perf_counter()
         for k in range(n_steps):
             d.ctrl[:] = policy(k, self)
@@ -108,6 +110,7 @@ class Simulator:
                     d.xfrc_applied[self.torso_id, :2] = push.force if on else (0.0, 0.0)
                 mujoco.mj_step(m, d)
             pelvis[k] = d.qpos[:3]
+            max_tilt = max(max_tilt, self.tilt_deg())
             if render_every and k % render_every == 0:
                 frames.append(self.render(width, height))
             if not fell and self.fallen():
@@ -118,7 +121,8 @@ class Simulator:
         n_done = k + 1
         return Rollout(fell, fall_time, float(d.qpos[0] - start_xy[0]),
                        float(d.qpos[1] - start_xy[1]), float(d.time),
-                       float(d.time / max(wall, 1e-9)), pelvis[:n_done], frames)
+                       float(d.time / max(wall, 1e-9)), max_tilt, float(pelvis[:n_done, 2].min()),
+                       pelvis[:n_done], frames)
 
     # --- video ------------------------------------------------------------------------------
     def render(self, width: int = 320, height: int = 240) -> np.ndarray:

@@ -1,0 +1,122 @@
+"""The lesson-02 humanoid: kinematics, the ZMP pattern generator, and the expert really walking."""
+import mujoco
+import numpy as np
+import pytest
+
+from labkit.humanoid import GaitConfig, Simulator, WalkingExpert
+from labkit.humanoid.ik import leg_fk, leg_ik, rot_x, rot_y, rot_z
+from labkit.humanoid.robot import JOINT_NAMES, LEG_JOINTS, RobotConfig, joint_qpos_indices, load_model
+from labkit.humanoid.zmp import PreviewController, straight_walk, zmp_reference
+
+
+@pytest.fixture(scope="module")
+def expert():
+    return WalkingExpert()
+
+
+@pytest.fixture(scope="module")
+def expert_walk(expert):
+    _, q = expert.trajectory()
+    return Simulator().play(q, expert.initial_pelvis())
+
+
+def test_robot_is_kid_size():
+    model = load_model()
+    assert model.nu == len(JOINT_NAMES) == 20
+    assert 2.5 <= model.body_subtreemass[model.body("torso").id] <= 3.5
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    top = data.geom_xpos[:, 2].max() + 0.04
+    assert 0.4 <= top <= 0.6
+
+
+def random_leg_angles(rng):
+    return np.array([rng.uniform(-0.5, 0.5), rng.uniform(-0.4, 0.4), rng.uniform(-1.0, 0.4),
+                     rng.uniform(0.2, 2.0), rng.uniform(-0.8, 0.8), rng.uniform(-0.4, 0.4)])
+
+
+def test_ik_round_trips_mujoco_forward_kinematics():
+    """Angles -> MuJoCo's foot pose -> closed-form IK -> the same angles, for tilted pelvises."""
+    config = RobotConfig()
+    model = load_model(config)
+    data = mujoco.MjData(model)
+    qadr = joint_qpos_indices(model)
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        pelvis = rng.uniform(-0.1, 0.1, 3) + (0, 0, 0.3)
+        body_rot = rot_z(rng.uniform(-0.3, 0.3)) @ rot_x(rng.uniform(-0.2, 0.2)) @ rot_y(rng.uniform(-0.2, 0.2))
+        q = np.zeros(20)
+        for side in "lr":
+            q[[JOINT_NAMES.index(n) for n in LEG_JOINTS[side]]] = random_leg_angles(rng)
+        data.qpos[:3] = pelvis
+        mujoco.mju_mat2Quat(data.qpos[3:7], body_rot.flatten())
+        data.qpos[qadr] = q
+        mujoco.mj_kinematics(model, data)
+        for side, y in (("l", config.hip_width), ("r", -config.hip_width)):
+            idx = [JOINT_NAMES.index(n) for n in LEG_JOINTS[side]]
+            foot = model.body(f"{side}_foot").id
+            ankle, foot_rot = data.xpos[foot], data.xmat[foot].reshape(3, 3)
+            hip = pelvis + body_rot @ np.array([0, y, 0])
+            fk_pos, fk_rot = leg_fk(hip, body_rot, q[idx], config.thigh, config.shank)
+            np.testing.assert_allclose(fk_pos, ankle, atol=1e-9)
+            np.testing.assert_allclose(fk_rot, foot_rot, atol=1e-9)
+            np.testing.assert_allclose(leg_ik(hip, body_rot, ankle, foot_rot, config.thigh,
+                                              config.shank), q[idx], atol=1e-8)
+
+
+def test_preview_control_tracks_the_zmp_reference():
+    plan = straight_walk(10, 0.06, 0.09, 0.5, 0.2, 1.0, 1.0)
+    times = np.arange(0, plan.t_end, 0.01)
+    ref = zmp_reference(plan, times)
+    controller = PreviewController(0.01, 0.27, horizon=1.6, r=1e-6)
+    assert np.all(controller.g_p[:50] < 0)   # the future reference pulls the CoM ahead
+    for axis in range(2):
+        states, _, zmp = controller.run(ref[:, axis])
+        assert np.abs(zmp - ref[:, axis]).max() < 0.01            # within 1 cm, on 6 x 10 cm feet
+        assert abs(states[-1, 0] - ref[-1, axis]) < 1e-3           # ends at rest over the feet
+
+
+def test_gait_cycle_is_periodic_in_steady_state(expert):
+    first, last = expert.looped_steps()
+    period = expert.cycle_period
+    t = np.arange(0, period, 0.05)
+    for step in (first, last - 2):
+        start = expert.plan.step_start[step]
+        a = np.array([expert.joint_targets(start + s) for s in t])
+        b = np.array([expert.joint_targets(start + period + s) for s in t])
+        assert np.abs(a - b).max() < np.radians(0.01)
+
+
+def test_expert_walks_30_steps_without_falling(expert, expert_walk):
+    assert expert.gait.n_steps == 30
+    assert not expert_walk.fell, f"fell at t={expert_walk.fall_time}"
+    assert expert_walk.duration >= expert.duration - 0.02
+    assert expert_walk.max_tilt_deg < 15.0
+    assert expert_walk.min_height > 0.8 * expert.pelvis_height
+    assert abs(expert_walk.distance - expert.planned_distance) <= 0.1 * expert.planned_distance
+    assert abs(expert_walk.lateral) < 0.1
+
+
+def test_walking_needs_the_lateral_sway():
+    """Without the CoM sway the robot tips over the swing foot on its first steps."""
+    expert = WalkingExpert(GaitConfig(n_steps=4, sway_gain=0.0))
+    _, q = expert.trajectory()
+    assert Simulator().play(q, expert.initial_pelvis()).fell
+
+
+def test_looped_cycle_reproduces_the_expert(expert, expert_walk):
+    t, _ = expert.gait_cycle(dt=expert.gait.control_dt)
+    cycle = np.array([expert.joint_targets(expert.cycle_start + s) for s in t])
+    spliced = expert.splice_cycle(cycle)
+    np.testing.assert_allclose(spliced, expert.trajectory()[1], atol=np.radians(0.01))
+    with pytest.raises(ValueError):
+        expert.splice_cycle(cycle[:-1])
+
+
+def test_playback_is_deterministic(expert):
+    _, q = expert.trajectory()
+    q = q[:300]
+    a = Simulator().play(q, expert.initial_pelvis())
+    b = Simulator().play(q, expert.initial_pelvis())
+    np.testing.assert_array_equal(a.pelvis, b.pelvis)
+    np.testing.assert_array_equal(WalkingExpert().trajectory()[1][:300], q)
