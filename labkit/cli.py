@@ -1,0 +1,81 @@
+"""The ``labkit`` command (also ``python -m labkit``): release, grade, report."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _root() -> Path:
+    from labkit.grader.jobs import course_root
+
+    return course_root()
+
+
+def cmd_release(args) -> int:
+    from labkit.release import release
+
+    try:
+        return release(Path(args.root or _root()), check=args.check, bundle=args.bundle)
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 1
+
+
+def cmd_grade(args) -> int:
+    from labkit.grader.limits import Limits
+    from labkit.grader.pipeline import grade
+    from labkit.grader.summary import summary
+
+    missing = [p for p in args.paths if not Path(p).exists()]
+    if missing:
+        print(f"labkit grade: no such file or folder: {', '.join(missing)}", file=sys.stderr)
+        return 2
+    try:
+        results = grade(args.paths, Path(args.output), jobs_n=args.jobs, seed=args.seed,
+                        root=args.root, limits=Limits(), keep=args.keep, progress=not args.quiet)
+    except (FileNotFoundError, RuntimeError) as exc:  # instructor-side problems: missing or broken solution
+        print(f"labkit grade: {exc}", file=sys.stderr)
+        return 2
+    print(summary(results))
+    print(f"wrote {Path(args.output) / 'grades.csv'}, results/, feedback/")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from labkit import report
+
+    argv = [args.notebook] + (["-o", args.output] if args.output else []) + (["--pdf"] if args.pdf else []) \
+        + (["--no-code"] if args.no_code else [])
+    return report.main(argv) or 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="labkit", description=__doc__)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("release", help="regenerate lessons/ from solutions/")
+    r.add_argument("--check", action="store_true", help="exit 1 if lessons/ drifted from solutions/")
+    r.add_argument("--bundle", type=Path, help="also write what students receive into this folder")
+    r.add_argument("--root", help="course folder (default: the one labkit is installed from)")
+    r.set_defaults(fn=cmd_release)
+    g = sub.add_parser("grade", help="grade notebooks (files or folders) into OUT")
+    g.add_argument("paths", nargs="+")
+    g.add_argument("-o", "--output", required=True, help="output folder (grades.csv, results/, feedback/)")
+    g.add_argument("-j", "--jobs", type=int, default=1, help="kernels in parallel")
+    g.add_argument("--seed", type=int, help="seed of the hidden checks' inputs (default: chosen once per OUT)")
+    g.add_argument("--keep", action="store_true", help="keep executed notebooks in OUT/executed/")
+    g.add_argument("--quiet", action="store_true", help="no progress bar")
+    g.add_argument("--root", help="course folder (default: the one labkit is installed from)")
+    g.set_defaults(fn=cmd_grade)
+    rep = sub.add_parser("report", help="a lab report (HTML, optionally PDF) from a notebook")
+    rep.add_argument("notebook")
+    rep.add_argument("-o", "--output")
+    rep.add_argument("--pdf", action="store_true")
+    rep.add_argument("--no-code", action="store_true", help="fold exercise code")
+    rep.set_defaults(fn=cmd_report)
+    args = p.parse_args(argv)
+    return args.fn(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,221 @@
+"""The notebook contract: the one place that knows how a labkit notebook is laid out.
+
+Release, ``check``, grade and report all go through this module (see ``docs/authoring.md``).
+
+* Notebook metadata ``{"labkit": {"lesson": "<stem>", "title": "..."}}`` names the lesson.
+* The first code cell is the setup cell (it calls ``labkit.setup``); tag ``remove-cell``.
+* One code cell tagged ``parameters`` (papermill's convention) holds every budget; grading
+  injects a cell tagged ``injected-parameters`` right after it.
+* Exercise cells carry ``{"labkit": {"exercise": "q1_name", "points": 2}}``; solution lines sit
+  between ``### BEGIN SOLUTION`` and ``### END SOLUTION``.
+* Written questions are markdown cells with ``{"labkit": {"question": "w1", "points": 2,
+  "manual": true}}``; the student answers in the next markdown cell, tagged
+  ``{"labkit": {"answer": "w1"}}``.
+"""
+from __future__ import annotations
+
+import ast
+import copy
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import nbformat
+
+LESSONS = ("01_l2_regularization", "02_imitation_walking", "03_maze_dqn", "04_mbrl_dagger")
+BEGIN, END = "### BEGIN SOLUTION", "### END SOLUTION"
+ANSWER_PLACEHOLDER = "*Your answer here.* (Double-click this cell and write your answer.)"
+PARAMETERS_TAG, INJECTED_TAG = "parameters", "injected-parameters"
+HIDE_TAG = "remove-cell"
+
+
+@dataclass(frozen=True)
+class Exercise:
+    name: str          # e.g. "q1_l2_penalty"
+    points: float
+    index: int         # cell index in the notebook
+    functions: tuple   # top-level def/class names defined in the cell
+
+
+@dataclass(frozen=True)
+class Question:
+    name: str
+    points: float
+    index: int
+    text: str
+    answer: str | None  # the answer cell's text, None when the answer cell is missing
+
+
+def meta(cell) -> dict:
+    """The cell's (or notebook's) ``labkit`` metadata dict, ``{}`` when absent or malformed."""
+    m = cell.get("metadata", {}).get("labkit", {})
+    return m if isinstance(m, dict) else {}
+
+
+def tags(cell) -> list:
+    t = cell.get("metadata", {}).get("tags", [])
+    return list(t) if isinstance(t, list) else []
+
+
+def lesson_of(nb, path: str | Path | None = None) -> tuple[str | None, str]:
+    """``(stem, how)``: the lesson from metadata, else from the file name, else ``(None, why)``."""
+    stem = meta(nb).get("lesson")
+    if isinstance(stem, str) and stem in LESSONS:
+        return stem, "metadata"
+    if path is not None:
+        name = Path(path).name
+        for s in LESSONS:
+            if name.startswith(s) or name.startswith(s[:3]) and s[3:] in name:
+                return s, f"file name ({name}); the notebook's metadata.labkit.lesson was missing"
+    return None, f"unknown lesson: metadata.labkit.lesson is {stem!r}; expected one of {', '.join(LESSONS)}"
+
+
+def defined_names(source: str) -> tuple:
+    """Top-level function and class names in a code cell (empty when it doesn't parse)."""
+    try:
+        tree = ast.parse(_strip_magics(source))
+    except SyntaxError:
+        return ()
+    return tuple(n.name for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef, ast.AsyncFunctionDef)))
+
+
+def _strip_magics(source: str) -> str:
+    return "\n".join("" if l.lstrip().startswith(("%", "!")) else l for l in source.splitlines())
+
+
+def exercises(nb) -> list[Exercise]:
+    out = []
+    for i, cell in enumerate(nb.cells):
+        m = meta(cell)
+        if cell.cell_type == "code" and isinstance(m.get("exercise"), str):
+            pts = m.get("points", 0)
+            pts = float(pts) if isinstance(pts, (int, float)) and not isinstance(pts, bool) else 0.0
+            out.append(Exercise(m["exercise"], pts, i, defined_names(cell.source)))
+    return out
+
+
+def questions(nb) -> list[Question]:
+    answers = {meta(c).get("answer"): c.source for c in nb.cells if c.cell_type == "markdown" and meta(c).get("answer")}
+    out = []
+    for i, cell in enumerate(nb.cells):
+        m = meta(cell)
+        if cell.cell_type == "markdown" and isinstance(m.get("question"), str):
+            pts = m.get("points", 0)
+            pts = float(pts) if isinstance(pts, (int, float)) and not isinstance(pts, bool) else 0.0
+            out.append(Question(m["question"], pts, i, cell.source, answers.get(m["question"])))
+    return out
+
+
+def parameters_index(nb) -> int | None:
+    for i, cell in enumerate(nb.cells):
+        if cell.cell_type == "code" and PARAMETERS_TAG in tags(cell):
+            return i
+    return None
+
+
+def setup_index(nb) -> int | None:
+    for i, cell in enumerate(nb.cells):
+        if cell.cell_type == "code":
+            return i if "labkit.setup(" in cell.source or re.search(r"\bsetup\(", cell.source) else None
+    return None
+
+
+# ---------------------------------------------------------------- solutions -> lessons
+_BLOCK = re.compile(r"^([ \t]*)" + re.escape(BEGIN) + r"[^\n]*\n.*?^[ \t]*" + re.escape(END) + r"[^\n]*$",
+                    re.S | re.M)
+
+
+def strip_solution(source: str, exercise: str, hint: str = "") -> str:
+    """Replace every solution block by ``raise NotImplementedError(...)`` at the same indentation."""
+    msg = f"{exercise}: {hint or 'write your solution here'}"
+    return _BLOCK.sub(lambda m: f"{m.group(1)}raise NotImplementedError({msg!r})", source)
+
+
+def to_student(nb):
+    """The student version of a solution notebook: solutions stripped, answers blanked, no outputs."""
+    nb = copy.deepcopy(nb)
+    for cell in nb.cells:
+        m = meta(cell)
+        if cell.cell_type == "code":
+            if BEGIN in cell.source:
+                cell.source = strip_solution(cell.source, m.get("exercise", "exercise"), m.get("hint", ""))
+            cell.outputs, cell.execution_count = [], None
+        elif cell.cell_type == "markdown" and m.get("answer"):
+            cell.source = ANSWER_PLACEHOLDER
+        cell.metadata.pop("execution", None)
+        cell.pop("attachments", None) if cell.cell_type == "markdown" and m.get("answer") else None
+    return nb
+
+
+def clear_outputs(nb):
+    nb = copy.deepcopy(nb)
+    for cell in nb.cells:
+        if cell.cell_type == "code":
+            cell.outputs, cell.execution_count = [], None
+            cell.metadata.pop("execution", None)
+    return nb
+
+
+def parameters_source(params: dict) -> str:
+    lines = ["# Parameters injected by labkit (grading or test budgets)"]
+    lines += [f"{k} = {v!r}" for k, v in params.items()]
+    return "\n".join(lines)
+
+
+def inject_parameters(nb, params: dict):
+    """A copy of ``nb`` with a cell tagged ``injected-parameters`` right after the parameters cell.
+
+    Any injected cell already present (e.g. left by a previous run) is dropped first.
+    """
+    nb = copy.deepcopy(nb)
+    nb.cells = [c for c in nb.cells if INJECTED_TAG not in tags(c)]
+    at = parameters_index(nb)
+    if at is None:
+        at = setup_index(nb)
+    cell = nbformat.v4.new_code_cell(parameters_source(params))
+    cell.metadata["tags"] = [INJECTED_TAG, HIDE_TAG]
+    nb.cells.insert(0 if at is None else at + 1, cell)
+    return nb
+
+
+def lint(nb) -> list[str]:
+    """Problems that break the contract (empty when the notebook follows it)."""
+    problems = []
+    stem = meta(nb).get("lesson")
+    if stem not in LESSONS:
+        problems.append(f"metadata.labkit.lesson is {stem!r}, expected one of {LESSONS}")
+    if not meta(nb).get("title"):
+        problems.append("metadata.labkit.title is missing")
+    si = setup_index(nb)
+    if si is None:
+        problems.append("the first code cell must be the setup cell calling labkit.setup(...)")
+    elif HIDE_TAG not in tags(nb.cells[si]):
+        problems.append("the setup cell must be tagged remove-cell")
+    if sum(PARAMETERS_TAG in tags(c) for c in nb.cells) != 1:
+        problems.append("exactly one code cell must be tagged 'parameters'")
+    names = [e.name for e in exercises(nb)]
+    if len(names) != len(set(names)):
+        problems.append(f"duplicate exercise names: {names}")
+    for e in exercises(nb):
+        src = nb.cells[e.index].source
+        if BEGIN not in src or END not in src or src.count(BEGIN) != src.count(END):
+            problems.append(f"{e.name}: solution markers missing or unbalanced")
+        if not e.functions:
+            problems.append(f"{e.name}: the exercise cell defines no function or class")
+        if e.points <= 0:
+            problems.append(f"{e.name}: points must be > 0")
+    for c in nb.cells:
+        if c.cell_type == "code" and re.search(r"^\s*check\(", c.source, re.M) and HIDE_TAG not in tags(c):
+            problems.append(f"check cell must be tagged remove-cell: {c.source[:40]!r}")
+    for q in questions(nb):
+        if q.answer is None:
+            problems.append(f"question {q.name}: no answer cell tagged labkit.answer={q.name!r}")
+    return problems
+
+
+def read(path: str | Path):
+    return nbformat.read(str(path), as_version=4)
+
+
+def dumps(nb) -> str:
+    return nbformat.writes(nb) + "\n"

@@ -1,0 +1,1 @@
+"""The autograder: a declared pipeline of small steps (see :mod:`labkit.grader.pipeline`)."""

@@ -1,0 +1,87 @@
+"""Code the grader sends INTO the student's kernel (as text, never imported there from labkit,
+which the student may have patched). It calls one probe and writes plain JSON to the channel file.
+
+Encoding of values: bool/int/float/str/None as JSON; lists and tuples as lists; dicts with str keys
+as objects; numpy arrays, numpy scalars and torch tensors as ``{"__nd__": [dtype, shape, base64]}``;
+anything else as ``{"__unsupported__": type name}``. Never pickle.
+"""
+
+
+def __labkit_probe(src, name, seed, path, cap):
+    import base64 as _b64
+    import json as _json
+
+    import numpy as _np
+
+    _count = [0]
+
+    def enc(x, depth=0):
+        _count[0] += 1
+        if depth > 12 or _count[0] > 200000:
+            return {"__unsupported__": "too deeply nested or too many values"}
+        t = type(x)
+        if x is None or t in (bool, str):
+            return x if t is not str else x[:20000]
+        if t is int:
+            return x if -2**53 < x < 2**53 else float(x)
+        if t is float:
+            return x
+        if t in (list, tuple):
+            return [enc(v, depth + 1) for v in x[:100000]]
+        if t is dict:
+            return {k: enc(v, depth + 1) for k, v in list(x.items())[:10000] if type(k) is str}
+        if hasattr(x, "state_dict") and callable(getattr(type(x), "state_dict", None)) and depth == 0:
+            x = dict(x.state_dict())
+            return {k: enc(v, depth + 1) for k, v in x.items() if type(k) is str}
+        arr = None
+        try:
+            import torch as _torch
+
+            if isinstance(x, _torch.Tensor):
+                arr = _torch.Tensor.numpy(_torch.Tensor.cpu(_torch.Tensor.detach(x)).float()
+                                          if x.dtype in (_torch.bfloat16, _torch.float16) else
+                                          _torch.Tensor.cpu(_torch.Tensor.detach(x)))
+        except ImportError:
+            pass
+        if arr is None and isinstance(x, (_np.ndarray, _np.generic)):
+            arr = _np.ndarray.copy(_np.asarray(x).view(_np.ndarray)) if isinstance(x, _np.ndarray) else _np.asarray(x.item())
+        if arr is None:
+            return {"__unsupported__": t.__name__}
+        arr = _np.ascontiguousarray(arr)
+        kind = arr.dtype.kind
+        if kind == "b":
+            arr = arr.astype(_np.bool_)
+        elif kind in "iu":
+            arr = arr.astype(_np.int64)
+        elif kind == "f":
+            arr = arr.astype(_np.float64)
+        else:
+            return {"__unsupported__": f"array of dtype {arr.dtype}"}
+        return {"__nd__": [arr.dtype.str, list(arr.shape), _b64.b64encode(arr.tobytes()).decode("ascii")]}
+
+    def safe(text_fn):
+        try:
+            return str(text_fn())[:600]
+        except BaseException:
+            return "?"
+
+    ns = globals()
+    scope = {}
+    try:
+        exec(src, scope)
+        result = {"ok": True, "value": enc(scope[name](ns, _np.random.default_rng(seed)))}
+    except NotImplementedError as exc:
+        result = {"ok": False, "kind": "not-implemented", "message": safe(lambda: exc)}
+    except KeyError as exc:
+        result = {"ok": False, "kind": "missing", "message": safe(lambda: exc.args[0] if exc.args else "")}
+    except BaseException as exc:  # SystemExit and KeyboardInterrupt inside an exercise included
+        tb, line = exc.__traceback__, None
+        while tb is not None:
+            line, tb = tb.tb_lineno, tb.tb_next
+        result = {"ok": False, "kind": "error", "type": safe(lambda: type(exc).__name__),
+                  "message": safe(lambda: exc), "line": line}
+    data = _json.dumps(result)
+    if len(data) > cap:
+        data = _json.dumps({"ok": False, "kind": "too-large", "message": f"{len(data)} bytes"})
+    with open(path, "w") as f:
+        f.write(data)

@@ -1,0 +1,89 @@
+"""Step 4, probe: call the student's exercise functions in the kernel, read back plain data.
+
+Each probe gets its own channel file with an unguessable name, created for that call only; the
+grader reads at most ``evidence_bytes`` of it and decodes JSON (never pickle, never eval).
+"""
+from __future__ import annotations
+
+import base64
+import inspect
+import json
+import secrets
+import textwrap
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+KERNEL_SIDE = (Path(__file__).with_name("kernel_side.py")).read_text()
+_DTYPES = {"|b1": np.bool_, "<i8": np.int64, "<f8": np.float64}
+
+
+class Unsupported:
+    """A value the kernel could not send as plain data (its type name only)."""
+
+    def __init__(self, what: str):
+        self.what = str(what)[:100]
+
+    def __repr__(self):
+        return f"<unsupported {self.what}>"
+
+
+def probe_seed(seed: int, exercise: str) -> int:
+    return int(seed) * 1_000_003 + zlib.crc32(exercise.encode()) % 1_000_003
+
+
+def probe_code(fn, exercise: str, seed: int, channel: Path, cap: int) -> str:
+    src = textwrap.dedent(inspect.getsource(fn))
+    call = f"__labkit_probe({src!r}, {fn.__name__!r}, {probe_seed(seed, exercise)}, {str(channel)!r}, {cap})"
+    return f"{KERNEL_SIDE}\n{call}\ndel __labkit_probe\n"
+
+
+def new_channel(channel_dir: Path) -> Path:
+    return channel_dir / f"{secrets.token_hex(16)}.json"
+
+
+def read_channel(path: Path, cap: int) -> dict | None:
+    """The evidence message (values still encoded), or None when the file is missing, oversized or not our format."""
+    try:
+        with open(path, "rb") as f:
+            raw = f.read(cap + 1)
+    except OSError:
+        return None
+    finally:
+        path.unlink(missing_ok=True)
+    if len(raw) > cap:
+        return None
+    try:
+        msg = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError):
+        return None
+    if not isinstance(msg, dict) or not isinstance(msg.get("ok"), bool):
+        return None
+    if msg["ok"]:
+        try:
+            decode(msg.get("value"))  # validate now; judges decode their own copy
+        except (ValueError, TypeError, KeyError, RecursionError):
+            return None
+    return msg
+
+
+def decode(x, depth: int = 0):
+    if depth > 40:
+        raise ValueError("too deep")
+    if isinstance(x, list):
+        return [decode(v, depth + 1) for v in x]
+    if isinstance(x, dict):
+        if set(x) == {"__nd__"}:
+            dtype, shape, b64 = x["__nd__"]
+            if dtype not in _DTYPES or not all(isinstance(s, int) and s >= 0 for s in shape):
+                raise ValueError("bad array")
+            buf = base64.b64decode(b64, validate=True)
+            arr = np.frombuffer(buf, dtype=_DTYPES[dtype])
+            if arr.size != int(np.prod(shape, dtype=np.int64)):
+                raise ValueError("bad array size")
+            return arr.reshape(shape).copy()
+        if set(x) == {"__unsupported__"}:
+            return Unsupported(x["__unsupported__"])
+        return {str(k): decode(v, depth + 1) for k, v in x.items()}
+    return x

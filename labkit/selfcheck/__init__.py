@@ -1,0 +1,99 @@
+"""``check("q1_name")``: fast public checks that run in the student's own kernel.
+
+They teach; they do not grade. Each lesson's checks live in ``labkit/selfcheck/lessonNN.py``
+(NN = the lesson stem's first two characters) and are registered with ``@public_check``::
+
+    @public_check("q1_l2_penalty")
+    def penalty_of_ones(ns):
+        '''penalty of a 2x2 weight of ones'''          # shown as the check's title
+        f = ns["l2_penalty"]                            # ns: the notebook's globals
+        got = f(...)
+        expect(abs(got - 0.5) < 1e-9, "Use the sum of squares of all weights, times lam/(2m).")
+
+A failed ``expect`` prints its hint; ``NotImplementedError`` means "not written yet".
+Hidden checks (other inputs, trained artefacts) run only at grading.
+"""
+from __future__ import annotations
+
+import importlib
+import inspect
+import traceback
+from collections import defaultdict
+
+from labkit.session import current_lesson
+
+_REGISTRY: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
+
+
+class CheckFailed(AssertionError):
+    """A public check's expectation failed; the message is a hint for the student."""
+
+
+def expect(condition, hint: str) -> None:
+    if not bool(condition):
+        raise CheckFailed(hint)
+
+
+def public_check(exercise: str):
+    """Register the decorated ``fn(ns)`` as a public check of ``exercise`` in the calling lesson module."""
+
+    def register(fn):
+        module = fn.__module__.rsplit(".", 1)[-1]
+        _REGISTRY[module][exercise].append(fn)
+        return fn
+
+    return register
+
+
+def _module_for(lesson: str) -> str:
+    return f"lesson{lesson[:2]}"
+
+
+def checks_for(lesson: str) -> dict[str, list]:
+    mod = _module_for(lesson)
+    importlib.import_module(f"labkit.selfcheck.{mod}")
+    return _REGISTRY[mod]
+
+
+def run_checks(exercise: str, ns: dict, lesson: str) -> list[tuple[str, str, str]]:
+    """Run the public checks of one exercise: a list of ``(title, outcome, detail)``."""
+    results = []
+    for fn in checks_for(lesson).get(exercise, []):
+        title = (fn.__doc__ or fn.__name__).strip().splitlines()[0]
+        try:
+            fn(ns)
+        except NotImplementedError:
+            results.append((title, "not-implemented", "not written yet — replace the `raise NotImplementedError` line"))
+            break
+        except CheckFailed as exc:
+            results.append((title, "failed", str(exc)))
+        except KeyError as exc:
+            results.append((title, "error", f"{exc.args[0]!r} is not defined — run the exercise cell first "
+                                           "(and keep its function name)"))
+        except Exception as exc:  # the student's code raised: show where, briefly
+            tb = traceback.extract_tb(exc.__traceback__)[-1]
+            results.append((title, "error", f"your code raised {type(exc).__name__}: {exc} (line {tb.lineno})"))
+        else:
+            results.append((title, "passed", ""))
+    return results
+
+
+def check(exercise: str, lesson: str | None = None) -> bool:
+    """Run the public checks of ``exercise`` on the notebook's current definitions and print them."""
+    lesson = lesson or current_lesson()
+    if lesson is None:
+        print("check(): run the setup cell (labkit.setup(..., lesson=...)) first.")
+        return False
+    ns = inspect.currentframe().f_back.f_globals
+    results = run_checks(exercise, ns, lesson)
+    if not results:
+        print(f"check({exercise!r}): no public checks with this name in lesson {lesson}.")
+        return False
+    mark = {"passed": "✓", "failed": "✗", "error": "✗", "not-implemented": "…"}
+    ok = all(r[1] == "passed" for r in results)
+    for title, outcome, detail in results:
+        print(f"  {mark[outcome]} {title}" + (f" — {detail}" if detail else ""))
+    n = sum(r[1] == "passed" for r in results)
+    tail = "Hidden checks with other inputs run at grading." if ok else "Fix the first ✗ and run the check again."
+    print(f"{exercise}: {n}/{len(results)} public checks passed. {tail}")
+    return ok

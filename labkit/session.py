@@ -1,0 +1,55 @@
+"""``labkit.setup(seed, lesson)``: the one call of every lesson's setup cell."""
+from __future__ import annotations
+
+import os
+import platform
+import random
+import sys
+
+_state = {"lesson": None, "seed": None}
+
+
+def current_lesson() -> str | None:
+    return _state["lesson"]
+
+
+def seed_everything(seed: int) -> None:
+    """Seed python, numpy and torch (gymnasium and MuJoCo are seeded per env: ``env.reset(seed=...)``)."""
+    random.seed(seed)
+    import numpy as np
+
+    np.random.seed(seed)
+    try:
+        import torch
+    except ImportError:  # torch-free lessons still work
+        return
+    torch.manual_seed(seed)
+
+
+def setup(seed: int = 0, lesson: str | None = None, threads: int | None = None, quiet: bool = False) -> int:
+    """Prepare the kernel for a lesson: headless MuJoCo, seeds, thread count, versions.
+
+    Args:
+        seed: seeds python's ``random``, numpy's global RNG and torch.
+        lesson: the lesson stem (``"03_maze_dqn"``), so ``check(...)`` knows which checks to run.
+        threads: torch intra-op threads (default: all cores, at most 4 — small nets gain nothing more).
+    Returns the seed.
+    """
+    if not os.environ.get("DISPLAY") and "MUJOCO_GL" not in os.environ:
+        if "mujoco" in sys.modules:
+            print("labkit: mujoco was imported before labkit.setup(); restart the kernel and run the setup cell first "
+                  "so MUJOCO_GL=egl takes effect.")
+        os.environ["MUJOCO_GL"] = "egl"  # headless rendering through (software) EGL
+    try:
+        import numpy as np
+        import torch
+    except ImportError as exc:
+        raise ImportError(f"labkit needs {exc.name}: run `pip install -r environment.txt` from the course "
+                          "folder, then restart the kernel.") from None
+    torch.set_num_threads(threads or max(1, min(4, os.cpu_count() or 1)))
+    seed_everything(seed)
+    _state.update(lesson=lesson, seed=seed)
+    if not quiet:
+        print(f"labkit ready · lesson {lesson or '?'} · seed {seed} · python {platform.python_version()} · "
+              f"numpy {np.__version__} · torch {torch.__version__} ({torch.get_num_threads()} threads)")
+    return seed
