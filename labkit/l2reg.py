@@ -1,0 +1,302 @@
+"""Lesson 01 (L2 regularization): the provided code — data, the stacked model, mini-batches, plots.
+
+After the ITA CT-213 Keras lab (``test_keras.py``): 200 points uniform in [-10, 10]², labelled by
+``gtz`` (x0 + x1 > 0) or ``xor`` (the two coordinates have different signs) *before* uniform input
+noise of ±2 is added, so points near the true boundary can sit on the wrong side of it. A 2-50-1
+sigmoid network trained 5 000 epochs will happily memorise those points; the L2 penalty is what the
+student writes to stop it. Nothing here computes the penalty, its gradient, a training step or an
+accuracy — those are the graded exercises of the lesson notebook.
+
+Speed: six small networks trained one after the other spend their time in Python and autograd
+overhead, not arithmetic. :class:`StackedMLP` keeps K independent networks in tensors with a
+leading model dimension and runs them with one ``torch.baddbmm`` per layer, so one forward, one
+backward and one (fused) Adam step train all K at once. Because the summed loss of independent
+models has block-separate gradients and Adam is element-wise, this is *exactly* K independent
+trainings (``tests/test_l2reg.py`` checks it against ``nn.Sequential`` copies).
+"""
+from __future__ import annotations
+
+import html
+import math
+from dataclasses import dataclass
+from typing import Iterator, NamedTuple, Sequence
+
+import numpy as np
+import torch
+from torch import nn
+
+LABELLINGS = ("gtz", "xor")
+
+
+@dataclass
+class L2Config:
+    """Hyperparameters of the lesson's experiment (defaults = the lab's, full budget)."""
+
+    n_train: int = 200  # training points per dataset (the lab's num_cases)
+    box: float = 10.0  # inputs are uniform in [-box, box]²
+    noise: float = 2.0  # input noise, uniform in [-noise, noise]², added AFTER labelling
+    hidden: int = 50  # sigmoid units of the hidden layer (the lab's Dense(50))
+    epochs: int = 5000  # passes over the training set (the lab's num_epochs)
+    batch_size: int = 50  # mini-batch size (Keras' fit(batch_size=...); 4 steps per epoch)
+    lr: float = 1e-3  # Adam's learning rate (Keras' and torch's default)
+    lams: tuple[float, ...] = (0.0, 0.002, 0.02)  # λ values compared (the lab's 0.002, the report's 0.02)
+    include_biases: bool = False  # penalise biases too? (Keras' kernel_regularizer does not)
+    data_seed: int = 0  # seeds the two datasets (gtz uses data_seed, xor data_seed + 1)
+    init_seed: int = 0  # seeds the initial weights (shared by all λ of one dataset)
+    shuffle_seed: int = 0  # seeds the mini-batch order (shared by all models)
+    grid_side: int = 100  # the held-out grid has grid_side² clean points
+
+
+def label(kind: str, x: np.ndarray | torch.Tensor) -> np.ndarray:
+    """The true labels (0./1., float32) of points ``x`` of shape (n, 2) for labelling ``kind``.
+
+    ``gtz``: 1 where x0 + x1 > 0. ``xor``: 1 where x0 and x1 have different signs (quadrants II, IV).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if kind == "gtz":
+        y = x[:, 0] + x[:, 1] > 0
+    elif kind == "xor":
+        y = (x[:, 0] > 0) != (x[:, 1] > 0)
+    else:
+        raise ValueError(f"unknown labelling {kind!r}; use one of {LABELLINGS}")
+    return y.astype(np.float32)
+
+
+class Dataset(NamedTuple):
+    """A training set: noisy inputs ``x`` (n, 2), labels ``y`` (n,) of the clean inputs ``x_clean``."""
+
+    kind: str
+    x: torch.Tensor
+    y: torch.Tensor
+    x_clean: torch.Tensor
+
+    @property
+    def n_flipped(self) -> int:
+        """How many noisy points lie on the wrong side of the true boundary (noise the net can memorise)."""
+        return int((label(self.kind, self.x.numpy()) != self.y.numpy()).sum())
+
+
+def make_dataset(kind: str, n: int = 200, box: float = 10.0, noise: float = 2.0, seed: int = 0) -> Dataset:
+    """The lab's data: ``n`` points uniform in [-box, box]², labelled, THEN shifted by uniform noise."""
+    rng = np.random.default_rng(seed)
+    x_clean = rng.uniform(-box, box, size=(n, 2))
+    y = label(kind, x_clean)  # labels of the clean points: the noise below corrupts the inputs only
+    x = x_clean + rng.uniform(-noise, noise, size=(n, 2))
+    as_t = lambda a: torch.as_tensor(a, dtype=torch.float32)  # noqa: E731
+    return Dataset(kind, as_t(x), as_t(y), as_t(x_clean))
+
+
+def make_datasets(cfg: L2Config) -> dict[str, Dataset]:
+    """Both labellings of the lesson, each from its own seed (``cfg.data_seed`` + index)."""
+    return {kind: make_dataset(kind, cfg.n_train, cfg.box, cfg.noise, seed=cfg.data_seed + i)
+            for i, kind in enumerate(LABELLINGS)}
+
+
+class Grid(NamedTuple):
+    """The clean held-out set: the ``side``² centres of a regular grid over [-box, box]²."""
+
+    x: torch.Tensor  # (side², 2), row-major: x[i * side + j] = (xs[j], xs[i])
+    xs: np.ndarray  # (side,) the coordinates along each axis (for contourf)
+    side: int
+
+
+def heldout_grid(side: int = 100, box: float = 10.0) -> Grid:
+    """Cell centres never lie on an axis, so every ``xor`` label is unambiguous; the ``side`` centres on
+    the diagonal x0 + x1 = 0 are labelled 0 by the ``gtz`` rule (1% of an even grid, equal for all λ)."""
+    xs = (np.arange(side) + 0.5) / side * 2 * box - box
+    g0, g1 = np.meshgrid(xs, xs)
+    pts = np.stack([g0.ravel(), g1.ravel()], axis=1)
+    return Grid(torch.as_tensor(pts, dtype=torch.float32), xs, side)
+
+
+def _glorot_uniform(fan_in: int, fan_out: int, shape: tuple[int, ...], gen: torch.Generator) -> torch.Tensor:
+    limit = math.sqrt(6.0 / (fan_in + fan_out))  # Keras' default kernel initialiser
+    return (torch.rand(shape, generator=gen, dtype=torch.float32) * 2 - 1) * limit
+
+
+class StackedMLP(nn.Module):
+    """K independent Linear(2→H)+sigmoid → Linear(H→1) networks, stored with a leading model dimension.
+
+    Parameters: ``W1`` (K, 2, H), ``b1`` (K, 1, H), ``W2`` (K, H, 1), ``b2`` (K, 1, 1). Model k is
+    initialised like Keras' ``Dense`` (Glorot-uniform weights, zero biases) from ``seeds[k]``, so two
+    models with the same seed start identical — the lesson gives every λ of one dataset the same start.
+    ``forward`` returns *logits*: the output sigmoid is folded into
+    ``binary_cross_entropy_with_logits`` (same loss, numerically stable); ``predict_proba`` applies it.
+    """
+
+    def __init__(self, seeds: Sequence[int], hidden: int = 50):
+        super().__init__()
+        first, second = [], []
+        for seed in seeds:
+            gen = torch.Generator().manual_seed(int(seed))
+            first.append(_glorot_uniform(2, hidden, (2, hidden), gen))
+            second.append(_glorot_uniform(hidden, 1, (hidden, 1), gen))
+        k = len(first)
+        self.W1 = nn.Parameter(torch.stack(first))
+        self.b1 = nn.Parameter(torch.zeros(k, 1, hidden))
+        self.W2 = nn.Parameter(torch.stack(second))
+        self.b2 = nn.Parameter(torch.zeros(k, 1, 1))
+
+    @property
+    def n_models(self) -> int:
+        return self.W1.shape[0]
+
+    @property
+    def weights(self) -> list[nn.Parameter]:
+        """The weight matrices [W1, W2] (what Keras' ``kernel_regularizer`` penalises)."""
+        return [self.W1, self.W2]
+
+    @property
+    def biases(self) -> list[nn.Parameter]:
+        return [self.b1, self.b2]
+
+    def penalised(self, include_biases: bool = False) -> list[nn.Parameter]:
+        """The parameters the L2 penalty applies to: the weights, plus the biases if asked."""
+        return self.weights + (self.biases if include_biases else [])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits (K, B) for inputs ``x`` of shape (K, B, 2) — or (B, 2), then shared by all models."""
+        if x.dim() == 2:
+            x = x.expand(self.n_models, -1, -1)
+        h = torch.sigmoid(torch.baddbmm(self.b1, x, self.W1))
+        return torch.baddbmm(self.b2, h, self.W2).squeeze(-1)
+
+    @torch.no_grad()
+    def predict_proba(self, x: torch.Tensor) -> torch.Tensor:
+        """P(y = 1 | x) of every model, shape (K, B)."""
+        return torch.sigmoid(self(x))
+
+    def to_sequential(self, k: int) -> nn.Sequential:
+        """A detached ``nn.Sequential`` copy of model k (Linear, Sigmoid, Linear; it outputs logits)."""
+        hidden = self.W1.shape[2]
+        net = nn.Sequential(nn.Linear(2, hidden), nn.Sigmoid(), nn.Linear(hidden, 1))
+        with torch.no_grad():
+            net[0].weight.copy_(self.W1[k].T)
+            net[0].bias.copy_(self.b1[k, 0])
+            net[2].weight.copy_(self.W2[k].T)
+            net[2].bias.copy_(self.b2[k, 0])
+        return net
+
+
+class Stack(NamedTuple):
+    """Training sets and λ of K models laid out for a :class:`StackedMLP`: model k = (kinds[k], lams[k])."""
+
+    x: torch.Tensor  # (K, n, 2)
+    y: torch.Tensor  # (K, n)
+    lam: torch.Tensor  # (K,)
+    kinds: list[str]
+    lams: list[float]
+
+
+def stack_models(datasets: dict[str, Dataset], lams: Sequence[float]) -> Stack:
+    """One model per (dataset, λ), datasets outermost: k = dataset_index * len(lams) + lam_index."""
+    kinds = [kind for kind in datasets for _ in lams]
+    lam_list = [float(lam) for _ in datasets for lam in lams]
+    x = torch.stack([datasets[kind].x for kind in kinds])
+    y = torch.stack([datasets[kind].y for kind in kinds])
+    return Stack(x, y, torch.tensor(lam_list, dtype=torch.float32), kinds, lam_list)
+
+
+def minibatches(x: torch.Tensor, y: torch.Tensor, batch_size: int,
+                generator: torch.Generator) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
+    """One epoch of shuffled mini-batches ``(xb (K, B, 2), yb (K, B))``; the last one may be smaller.
+
+    One permutation per epoch, shared by all K models (like Keras' ``fit(shuffle=True)``), so models
+    that differ only in λ also see the same batches in the same order.
+    """
+    order = torch.randperm(x.shape[1], generator=generator)
+    xs, ys = x[:, order], y[:, order]  # one gather per epoch; the batches below are views
+    for start in range(0, x.shape[1], batch_size):
+        yield xs[:, start:start + batch_size], ys[:, start:start + batch_size]
+
+
+# ---------------------------------------------------------------- plots and tables (the lab's figures)
+def _colour(lam: float, lams: Sequence[float]) -> str:
+    import matplotlib.pyplot as plt
+
+    return plt.cm.viridis(0.85 * sorted(lams).index(lam) / max(1, len(lams) - 1))
+
+
+def plot_costs(costs: np.ndarray, stack: Stack, axes=None):
+    """Cost convergence (the lab's Figures 1 and 4): per-epoch training cost, one panel per dataset."""
+    import matplotlib.pyplot as plt
+
+    costs = np.asarray(costs)
+    kinds = list(dict.fromkeys(stack.kinds))
+    if axes is None:
+        _, axes = plt.subplots(1, len(kinds), figsize=(5 * len(kinds), 3.6), squeeze=False)
+        axes = axes[0]
+    for ax, kind in zip(axes, kinds):
+        for k in (k for k, kd in enumerate(stack.kinds) if kd == kind):
+            ax.semilogy(np.arange(1, len(costs) + 1), costs[:, k], color=_colour(stack.lams[k], stack.lams),
+                        label=f"λ = {stack.lams[k]:g}")
+        ax.set(title=f"{kind}: cost convergence", xlabel="epoch", ylabel="cost J (BCE + J_L2)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    return axes
+
+
+def _true_boundary(ax, kind: str, box: float) -> None:
+    style = dict(color="k", lw=1, ls="--", alpha=0.6)
+    if kind == "gtz":
+        ax.plot([-box, box], [box, -box], **style)
+    else:
+        ax.axhline(0, **style)
+        ax.axvline(0, **style)
+
+
+def plot_dataset(ds: Dataset, ax=None, box: float = 10.0, title: str | None = None):
+    """The training set (the lab's Figures 2 and 5): noisy inputs coloured by their (clean) label;
+    circled points sit on the wrong side of the true boundary (dashed), i.e. noise to be ignored."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(4.2, 4.2))
+    x, y = ds.x.numpy(), ds.y.numpy()
+    ax.scatter(x[:, 0], x[:, 1], c=y, cmap="coolwarm", vmin=0, vmax=1, s=18, edgecolors="k", linewidths=0.3)
+    wrong = label(ds.kind, x) != y
+    ax.scatter(x[wrong, 0], x[wrong, 1], s=80, facecolors="none", edgecolors="k", linewidths=1)
+    _true_boundary(ax, ds.kind, box)
+    ax.set(xlim=(-box - 2, box + 2), ylim=(-box - 2, box + 2), aspect="equal", xlabel="x0", ylabel="x1",
+           title=title or f"{ds.kind}: {len(y)} points, {int(wrong.sum())} across the boundary")
+    return ax
+
+
+def plot_decision_regions(probs: np.ndarray, grid: Grid, stack: Stack, datasets: dict[str, Dataset],
+                          box: float = 10.0, suptitle: str | None = None):
+    """Decision regions (the lab's Figures 3 and 6): P(y=1) as filled contours, one row per dataset and
+    one column per λ, with the training points and the true boundary (dashed) on top.
+
+    ``probs``: (K, side²) probabilities of the K models of ``stack`` on ``grid.x``.
+    """
+    import matplotlib.pyplot as plt
+
+    probs = np.asarray(probs)
+    kinds, lams = list(dict.fromkeys(stack.kinds)), list(dict.fromkeys(stack.lams))
+    fig, axes = plt.subplots(len(kinds), len(lams), figsize=(3.6 * len(lams), 3.5 * len(kinds)), squeeze=False)
+    for k, (kind, lam) in enumerate(zip(stack.kinds, stack.lams)):
+        ax = axes[kinds.index(kind), lams.index(lam)]
+        field = probs[k].reshape(grid.side, grid.side)
+        ax.contourf(grid.xs, grid.xs, field, levels=np.linspace(0, 1, 11), cmap="coolwarm", alpha=0.75)
+        ax.contour(grid.xs, grid.xs, field, levels=[0.5], colors="k", linewidths=1.5)
+        ds = datasets[kind]
+        ax.scatter(ds.x[:, 0], ds.x[:, 1], c=ds.y, cmap="coolwarm", vmin=0, vmax=1, s=10,
+                   edgecolors="k", linewidths=0.3)
+        _true_boundary(ax, kind, box)
+        ax.set(xlim=(-box, box), ylim=(-box, box), aspect="equal", title=f"{kind}, λ = {lam:g}")
+    if suptitle:
+        fig.suptitle(suptitle)
+    fig.tight_layout()
+    return fig
+
+
+def results_table_html(rows: Sequence[dict], caption: str | None = None, digits: int = 4) -> str:
+    """An HTML table of ``rows`` (dicts with the same keys, in order); floats shown with ``digits`` digits."""
+    if not rows:
+        return "<table></table>"
+    cols = list(rows[0])
+    fmt = lambda v: f"{v:.{digits}g}" if isinstance(v, float) else str(v)  # noqa: E731
+    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in cols)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(fmt(r[c]))}</td>" for c in cols) + "</tr>" for r in rows)
+    cap = f"<caption>{html.escape(caption)}</caption>" if caption else ""
+    return f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
