@@ -58,6 +58,7 @@ def sample_notebook(student: str | None = "Ada Lovelace (al123)"):
                       metadata={"tags": ["remove-cell"]}),
         new_code_cell("EPOCHS = 300", metadata={"tags": ["parameters", "remove-cell"]}),
         new_code_cell("EPOCHS = 3", metadata={"tags": ["injected-parameters", "remove-cell"]}),
+        new_markdown_cell("Instructor note INSTRUCTOR_NOTE_SECRET", metadata={"tags": ["remove-cell"]}),
         new_markdown_cell("## The idea\n\nWe minimise $\\frac{1}{N}\\sum_i (y_i - w^\\top x_i)^2 + "
                           "\\lambda \\|w\\|_2^2$, i.e.\n\n$$\\hat w = (X^\\top X + \\lambda I)^{-1} X^\\top y$$"),
         new_code_cell("def l2_penalty(ws, lam, m):\n    \"\"\"J_L2.\"\"\"\n    return lam / (2 * m) * sum((w ** 2).sum() for w in ws)",
@@ -102,7 +103,7 @@ def sample_notebook(student: str | None = "Ada Lovelace (al123)"):
         meta["student"] = student
     nb = new_notebook(cells=cells, metadata={"labkit": meta, "kernelspec": {"name": "python3", "display_name": "Python 3",
                                                                          "language": "python"}})
-    nb.cells[5].metadata["execution"] = {"iopub.status.idle": "2025-03-04T10:11:12.000Z"}
+    nb.cells[6].metadata["execution"] = {"iopub.status.idle": "2025-03-04T10:11:12.000Z"}
     return nb
 
 
@@ -120,3 +121,279 @@ VERDICTS = {
 def text_of(html: str) -> str:
     """Visible-ish text: tags stripped (enough to check order and presence)."""
     return re.sub(r"\s+", " ", re.sub(r"<[^>]+>", " ", html))
+
+
+def chromium_dom(html_path) -> str:
+    """The DOM after load, as headless Chromium has it (scripts, if any ran, changed it)."""
+    browser = pdf_backend.find_chromium()
+    proc = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+                           "--disable-dev-shm-usage", "--dump-dom", html_path.resolve().as_uri()],
+                          capture_output=True, text=True, timeout=120)
+    return proc.stdout
+
+
+def colour_pixels(png_path, rgb=FIG_RGB, tol=40) -> int:
+    """How many pixels of a PNG are close to ``rgb``."""
+    from PIL import Image
+
+    img = np.asarray(Image.open(png_path).convert("RGB")).astype(int)
+    return int((np.abs(img - np.array(rgb)).max(axis=2) < tol).sum())
+
+
+def ink_fraction(png_path) -> float:
+    """Fraction of clearly non-white pixels (text, figures) of a PNG."""
+    from PIL import Image
+
+    img = np.asarray(Image.open(png_path).convert("L"))
+    return float((img < 200).mean())
+
+
+def check_pdf(pdf_path, tmp_path, *, min_figures: int) -> list:
+    """Reusable PDF check: pages rendered by pdftoppm, none blank, the figures visible.
+    Returns the page PNGs. ``min_figures``: pages that must show the sample figure colour."""
+    info = subprocess.run(["pdfinfo", str(pdf_path)], capture_output=True, text=True, check=True).stdout
+    pages = int(re.search(r"^Pages:\s+(\d+)", info, re.M).group(1))
+    subprocess.run(["pdftoppm", "-r", "60", "-png", str(pdf_path), str(tmp_path / "page")], check=True)
+    pngs = sorted(tmp_path.glob("page-*.png"))
+    assert len(pngs) == pages >= 1
+    for png in pngs:
+        assert ink_fraction(png) > 0.003, f"{png.name} is blank"
+    assert sum(colour_pixels(p) > 2000 for p in pngs) >= min_figures
+    return pngs
+
+
+# ---------------------------------------------------------------- HTML content
+
+
+@pytest.fixture(scope="module")
+def html():
+    return report.render_html(sample_notebook())
+
+
+def test_title_block_from_metadata(html):
+    assert "<title>Lesson 01 — L2 regularization</title>" in html
+    head = html[html.index('<header class="labkit-title">'):html.index("</header>")]
+    assert "Lesson 01 — L2 regularization" in head and "01_l2_regularization" in head
+    assert "Ada Lovelace (al123)" in head and "2025-03-04" in head
+    # the notebook's own "# Lesson 01 ..." line is replaced by the title block, not repeated
+    assert text_of(html).count("Lesson 01 — L2 regularization") == 2  # <title> + title block
+
+
+def test_missing_student_is_marked():
+    page = report.render_html(sample_notebook(student=None), title="Custom title")
+    assert "not filled in" in page and "Custom title" in page
+
+
+def test_scaffolding_hidden_but_tagged_outputs_kept(html):
+    for secret in ("SETUP_VERSIONS", "labkit.setup", "EPOCHS = 300", "EPOCHS = 3", "CHECK_OUTPUT",
+                   "check(", "INSTRUCTOR_NOTE_SECRET", "SCAFFOLD_INPUT_SECRET", "HIDDEN_OUTPUT_SECRET"):
+        assert secret not in html, secret
+    assert "VISIBLE_OUTPUT_OF_REMOVE_INPUT" in html  # remove-input keeps the output
+
+
+def test_figures_numbered_with_plot_title_caption(html):
+    assert html.count('<figure class="labkit-figure"') == 1
+    cap = html[html.index("<figcaption>"):html.index("</figcaption>")]
+    assert "Figure 1" in cap and "Validation loss by" in cap and 'alt="\\lambda"' in cap
+    assert re.search(r'<img[^>]+src="data:image/png;base64,iVBOR', html)
+
+
+def test_caption_falls_back_to_heading_and_metadata():
+    nb = sample_notebook()
+    fig = next(c for c in nb.cells if c.cell_type == "code" and "set_title" in c.source)
+    fig.source = "plot_validation(results)"  # a helper: no title literal to read
+    second = nbformat.from_dict(fig)
+    second.id, second.metadata = "second-figure", {"labkit": {"caption": "Given caption"}}
+    nb.cells.insert(nb.cells.index(fig) + 1, second)
+    page = report.render_html(nb)
+    caps = re.findall(r"<figcaption>(.*?)</figcaption>", page, re.S)
+    assert len(caps) == 2
+    assert "Figure 1" in caps[0] and "Validation loss against λ" in caps[0]
+    assert "Figure 2" in caps[1] and "Given caption" in caps[1]
+
+
+def test_tables_render_as_tables(html):
+    body = html[html.index("<main>"):]
+    assert "<th>train loss</th>" in body  # HTML output
+    assert re.search(r"<th>val loss</th>", body)  # markdown output
+    assert re.search(r"<th>return</th>.*<td>130.25</td>", body, re.S)  # printed pipe table
+    assert "|---|" not in body and "Training summary" in body and "done" in body
+
+
+def test_errors_and_unfinished_visible(html):
+    assert html.count("labkit-error--unfinished") >= 2  # hidden check cell + experiment cell
+    assert "Unfinished exercise <code>q2_fit_ridge</code>" in html
+    assert "still raises <code>NotImplementedError</code>" in html  # the stub itself
+    assert "NameError: name &#39;undefined_name&#39; is not defined" in html or \
+           "NameError: name 'undefined_name' is not defined" in html
+    attention = html[html.index('class="labkit-attention"'):html.index("</section>", html.index('class="labkit-attention"'))]
+    assert "NameError" in attention and "q2_fit_ridge" in attention and "w2" in attention
+
+
+def test_hidden_cell_errors_are_kept():
+    nb = sample_notebook()
+    nb.cells[1].outputs = [error_output("ModuleNotFoundError", "No module named 'mujoco'")]
+    page = report.render_html(nb)
+    assert "Error in the hidden setup cell" in page and "No module named" in page
+    assert "labkit.setup" not in page  # its code stays hidden
+
+
+def test_questions_show_answers_and_flag_unanswered(html):
+    text = text_of(html)
+    q1, a1 = text.index("Why does a larger λ shrink"), text.index("ANSWER_W1_TEXT")
+    q2 = text.index("When does regularization hurt?")
+    assert q1 < a1 < q2
+    assert "Double-click this cell" not in html  # the placeholder is replaced by the flag
+    assert "No answer given to <code>w2</code>" in html and "labkit-badge--unanswered" in html
+
+
+def test_answer_without_metadata_is_the_next_markdown_cell():
+    nb = sample_notebook()
+    for cell in nb.cells:
+        cell.metadata.get("labkit", {}).pop("answer", None)
+    nb.cells.pop()  # w2 now has no answer cell at all
+    page = report.render_html(nb)
+    assert "Answer to <code>w1</code>" in page and "ANSWER_W1_TEXT" in page
+    assert "No answer given." in page
+
+
+def test_math_is_typeset_without_mathjax(html):
+    assert "MathJax" not in html and "$$" not in html
+    assert 'alt="\\hat w = (X^\\top X + \\lambda I)^{-1} X^\\top y"' in html
+    assert "data:image/svg+xml;base64," in html
+
+
+def test_self_contained_no_network(html):
+    assert "<script" not in html.lower()
+    assert "Content-Security-Policy" in html
+    for url in re.findall(r'(?:src|href)="([^"]*)"', html):
+        assert url.startswith(("data:", "#")), url
+    assert "@import" not in html and "url(http" not in html
+
+
+def test_show_code_false_folds_code():
+    page = report.render_html(sample_notebook(), show_code=False)
+    assert page.count('<details class="labkit-code">') >= 5
+    assert "Code of <code>q1_l2_penalty</code>" in page
+    assert 'details class="labkit-code" open' not in page
+
+
+def test_verdicts_table_and_messages():
+    page = report.render_html(sample_notebook(), verdicts=VERDICTS)
+    table = page[page.index('class="labkit-verdicts"'):page.index("</section>", page.index('class="labkit-verdicts"'))]
+    assert "q1_l2_penalty" in table and "All 3 checks passed." in table and "2 / 5" in table
+    assert "fit_ridge still raises &lt;NotImplementedError&gt;." in table  # escaped
+    assert "graded as al123" in page
+    # each message also next to its exercise cell
+    cell = page[page.index("Exercise <code>q1_l2_penalty</code>"):]
+    assert cell.index("All 3 checks passed.") < cell.index("Exercise <code>q2_fit_ridge</code>")
+    # the grader's problem with a hidden cell is shown, with the cell, and listed
+    assert page.count("PARAMS_PROBLEM") == 2 and "EPOCHS = 300" not in page
+
+
+def test_student_scripts_do_not_run(tmp_path):
+    nb = sample_notebook()
+    nb.cells.append(new_code_cell("display(HTML(evil))", outputs=[new_output("display_data", data={
+        "text/html": "<div id='target'>SAFE</div><script>document.getElementById('target').textContent='PWN'+'ED'</script>"})]))
+    out = tmp_path / "evil.html"
+    out.write_text(report.render_html(nb), encoding="utf-8")
+    if pdf_backend.find_chromium() is None:
+        pytest.skip("no Chromium to load the page")
+    dom = chromium_dom(out)
+    assert "SAFE" in dom and "PWNED" not in dom
+
+
+def test_plain_nbconvert_command_hides_tagged_cells(tmp_path):
+    """The one-liner documented in docs/reports.md."""
+    path = tmp_path / "nb.ipynb"
+    nbformat.write(sample_notebook(), str(path))
+    subprocess.run(["jupyter", "nbconvert", "--to", "html", "--no-prompt",
+                    "--TagRemovePreprocessor.remove_cell_tags", "remove-cell",
+                    "--TagRemovePreprocessor.remove_input_tags", "remove-input",
+                    "--TagRemovePreprocessor.remove_all_outputs_tags", "remove-output", str(path)],
+                   check=True, capture_output=True, timeout=120)
+    page = (tmp_path / "nb.html").read_text()
+    assert "SETUP_VERSIONS" not in page and "CHECK_OUTPUT" not in page and "HIDDEN_OUTPUT_SECRET" not in page
+    assert "VISIBLE_OUTPUT_OF_REMOVE_INPUT" in page and "data:image/png;base64" in page
+
+
+# ---------------------------------------------------------------- files, CLI, PDF, screenshot
+
+
+def test_write_report_default_and_explicit_paths(tmp_path):
+    path = tmp_path / "01_l2_regularization.ipynb"
+    nbformat.write(sample_notebook(), str(path))
+    before = path.read_bytes()
+    assert report.write_report(path) == [tmp_path / "01_l2_regularization.html"]
+    out = tmp_path / "sub" / "mine.html"
+    assert report.write_report(path, out, show_code=False) == [out]
+    assert '<details class="labkit-code">' in out.read_text()
+    assert path.read_bytes() == before  # read, never executed or rewritten
+    assert not list(tmp_path.glob("**/*.tmp"))
+
+
+def test_main_without_pdf_backend_still_writes_html(tmp_path, monkeypatch, capsys):
+    path = tmp_path / "nb.ipynb"
+    nbformat.write(sample_notebook(), str(path))
+    monkeypatch.setenv("LABKIT_CHROMIUM", str(tmp_path / "no-such-browser"))
+    assert report.main([str(path), "--pdf", "-o", str(tmp_path / "r.html")]) == 1
+    err = capsys.readouterr().err
+    assert "apt-get install chromium" in err and "r.html" in err
+    assert (tmp_path / "r.html").exists() and not (tmp_path / "r.pdf").exists()
+
+
+def test_main_rejects_a_broken_notebook(tmp_path, capsys):
+    bad = tmp_path / "bad.ipynb"
+    bad.write_text("{ not json")
+    assert report.main([str(bad)]) == 2
+    assert "cannot read" in capsys.readouterr().err
+
+
+@needs_chromium
+@needs_poppler
+def test_pdf_pages_show_the_figure(tmp_path):
+    path = tmp_path / "01_l2_regularization.ipynb"
+    nbformat.write(sample_notebook(), str(path))
+    assert report.main([str(path), "--pdf"]) == 0
+    pdf = tmp_path / "01_l2_regularization.pdf"
+    assert pdf.read_bytes()[:5] == b"%PDF-"
+    pngs = check_pdf(pdf, tmp_path, min_figures=1)
+    assert 2 <= len(pngs) <= 8  # A4 pages of this short notebook
+
+
+@needs_chromium
+def test_screenshot_shows_title_and_figure(tmp_path):
+    out = tmp_path / "r.html"
+    out.write_text(report.render_html(sample_notebook()), encoding="utf-8")
+    png = pdf_backend.screenshot(out, tmp_path / "shot.png", width=1100, height=2600)
+    assert ink_fraction(png) > 0.01  # text rendered
+    assert colour_pixels(png) > 5000  # the green bars of Figure 1 are on screen
+
+
+def test_real_kernel_outputs(tmp_path):
+    """Execute a small notebook in a real kernel (inline PNG, display(HTML/Markdown), tqdm,
+    tracebacks) and check the report of what the kernel really produced."""
+    from nbclient import NotebookClient
+
+    cells = [
+        new_markdown_cell("# Real run\n\n## Training curve"),
+        new_code_cell("import matplotlib.pyplot as plt\nfrom IPython.display import HTML, Markdown, display\n"
+                      "from tqdm.auto import tqdm\nfor _ in tqdm(range(3)):\n    pass\n"
+                      "fig, ax = plt.subplots()\nax.plot([3, 2, 1], color='#1a9933', lw=8)\n"
+                      "ax.set_title('Loss per epoch')\nplt.show()"),
+        new_code_cell("display(HTML('<table><tr><th>epoch</th></tr><tr><td>7</td></tr></table>'))\n"
+                      "display(Markdown('| a | b |\\n|---|---|\\n| 1 | 2 |'))"),
+        new_code_cell("def q1():\n    raise NotImplementedError('q1_demo: write it')\nq1()",
+                      metadata={"labkit": {"exercise": "q1_demo", "points": 1}}),
+        new_code_cell("1 / 0"),
+    ]
+    nb = new_notebook(cells=cells, metadata={"labkit": {"lesson": "01_l2_regularization", "title": "Real run"},
+                                             "kernelspec": {"name": "python3", "display_name": "Python 3"}})
+    NotebookClient(nb, timeout=120, allow_errors=True, kernel_name="python3",
+                   resources={"metadata": {"path": str(tmp_path)}}).execute()
+    page = report.render_html(nb)
+    cap = re.findall(r"<figcaption>(.*?)</figcaption>", page, re.S)
+    assert len(cap) == 1 and "Figure 1" in cap[0] and "Loss per epoch" in cap[0]
+    assert "<th>epoch</th>" in page and "<th>a</th>" in page
+    assert "Unfinished exercise <code>q1_demo</code>" in page and "ZeroDivisionError" in page
+    assert "<script" not in page.lower()

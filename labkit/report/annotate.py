@@ -75,6 +75,7 @@ class KeepProblemsVisible(Preprocessor):
 
     def preprocess(self, nb, resources):
         verdicts = resources.get("labkit", {}).get("verdicts") or {}
+        nb.metadata.pop("widgets", None)  # widget state is for a live page; reports show no widgets
         problems = {}
         for item in verdicts.get("cells") or []:
             if isinstance(item, dict) and isinstance(item.get("index"), int):

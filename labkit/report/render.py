@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import datetime as dt
+import functools
 from pathlib import Path
 
 from jinja2 import pass_context
@@ -48,8 +49,11 @@ class LabReportExporter(HTMLExporter):
         yield ("caption_html", caption_html)
 
 
+@functools.lru_cache(maxsize=1)
 def make_exporter() -> LabReportExporter:
-    """The exporter with the report pipeline, in order (see ``annotate``)."""
+    """The exporter with the report pipeline, in order (see ``annotate``). Built once per process:
+    compiling the templates is most of a render's time, and every step keeps its state in the
+    per-call ``resources``, so one instance serves every report."""
     tag_remove = TagRemovePreprocessor(
         enabled=True,
         remove_cell_tags={annotate.REMOVE_CELL},
