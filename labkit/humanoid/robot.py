@@ -105,7 +105,8 @@ def build_mjcf(c: RobotConfig = RobotConfig()) -> str:
     <material name="grid" texture="grid" texrepeat="8 8"/>
   </asset>
   <worldbody>
-    <light pos="0 0 3" dir="0 0 -1" directional="true"/>
+    <light pos="0 0 3" dir="0 0 -1" directional="true" castshadow="false"/>
+    <light pos="1 -1 2" dir="-1 1 -2" directional="true" castshadow="false" diffuse="0.3 0.3 0.3"/>
     <geom name="floor" type="plane" size="10 10 0.1" material="grid" contype="1" conaffinity="1"/>
     <body name="torso" pos="0 0 {hip_z0}">
       <freejoint name="root"/>
