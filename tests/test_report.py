@@ -61,7 +61,8 @@ def sample_notebook(student: str | None = "Ada Lovelace (al123)"):
         new_markdown_cell("Instructor note INSTRUCTOR_NOTE_SECRET", metadata={"tags": ["remove-cell"]}),
         new_markdown_cell("## The idea\n\nWe minimise $\\frac{1}{N}\\sum_i (y_i - w^\\top x_i)^2 + "
                           "\\lambda \\|w\\|_2^2$, i.e.\n\n$$\\hat w = (X^\\top X + \\lambda I)^{-1} X^\\top y$$"),
-        new_code_cell("def l2_penalty(ws, lam, m):\n    \"\"\"J_L2.\"\"\"\n    return lam / (2 * m) * sum((w ** 2).sum() for w in ws)",
+        new_code_cell("def l2_penalty(ws, lam, m):\n    \"\"\"J_L2.\"\"\"\n    ### BEGIN SOLUTION\n"
+                      "    return lam / (2 * m) * sum((w ** 2).sum() for w in ws)\n    ### END SOLUTION",
                       metadata={"labkit": {"exercise": "q1_l2_penalty", "points": 2}}),
         new_code_cell("check('q1_l2_penalty')", metadata={"tags": ["remove-cell"]},
                       outputs=[new_output("stream", name="stdout", text="CHECK_OUTPUT q1 passed\n")]),
@@ -148,9 +149,12 @@ def ink_fraction(png_path) -> float:
     return float((img < 200).mean())
 
 
-def check_pdf(pdf_path, tmp_path, *, min_figures: int) -> list:
-    """Reusable PDF check: pages rendered by pdftoppm, none blank, the figures visible.
-    Returns the page PNGs. ``min_figures``: pages that must show the sample figure colour."""
+def check_pdf(pdf_path, tmp_path, *, n_figures: int) -> list:
+    """Reusable PDF check (also for real lessons): every page rendered by pdftoppm has ink; the
+    PDF embeds ``n_figures`` figure images, none blank, on pages that render with ink.
+    Returns the page PNGs, in order."""
+    from PIL import Image
+
     info = subprocess.run(["pdfinfo", str(pdf_path)], capture_output=True, text=True, check=True).stdout
     pages = int(re.search(r"^Pages:\s+(\d+)", info, re.M).group(1))
     subprocess.run(["pdftoppm", "-r", "60", "-png", str(pdf_path), str(tmp_path / "page")], check=True)
@@ -158,7 +162,17 @@ def check_pdf(pdf_path, tmp_path, *, min_figures: int) -> list:
     assert len(pngs) == pages >= 1
     for png in pngs:
         assert ink_fraction(png) > 0.003, f"{png.name} is blank"
-    assert sum(colour_pixels(p) > 2000 for p in pngs) >= min_figures
+    listing = subprocess.run(["pdfimages", "-list", str(pdf_path)], capture_output=True, text=True,
+                             check=True).stdout.splitlines()[2:]
+    figure_pages = [int(row.split()[0]) for row in listing if int(row.split()[3]) >= 100 and int(row.split()[4]) >= 100]
+    assert len(figure_pages) == n_figures, listing
+    subprocess.run(["pdfimages", "-png", str(pdf_path), str(tmp_path / "img")], check=True)
+    for img in tmp_path.glob("img-*.png"):
+        pixels = np.asarray(Image.open(img).convert("L"))
+        if min(pixels.shape) >= 100:
+            assert pixels.std() > 5, f"{img.name}: a blank figure"
+    for page in figure_pages:
+        assert ink_fraction(pngs[page - 1]) > 0.02, f"page {page} holds a figure but shows little"
     return pngs
 
 
@@ -185,7 +199,7 @@ def test_missing_student_is_marked():
 
 
 def test_scaffolding_hidden_but_tagged_outputs_kept(html):
-    for secret in ("SETUP_VERSIONS", "labkit.setup", "EPOCHS = 300", "EPOCHS = 3", "CHECK_OUTPUT",
+    for secret in ("BEGIN SOLUTION", "END SOLUTION", "SETUP_VERSIONS", "labkit.setup", "EPOCHS = 300", "EPOCHS = 3", "CHECK_OUTPUT",
                    "check(", "INSTRUCTOR_NOTE_SECRET", "SCAFFOLD_INPUT_SECRET", "HIDDEN_OUTPUT_SECRET"):
         assert secret not in html, secret
     assert "VISIBLE_OUTPUT_OF_REMOVE_INPUT" in html  # remove-input keeps the output
@@ -357,8 +371,9 @@ def test_pdf_pages_show_the_figure(tmp_path):
     assert report.main([str(path), "--pdf"]) == 0
     pdf = tmp_path / "01_l2_regularization.pdf"
     assert pdf.read_bytes()[:5] == b"%PDF-"
-    pngs = check_pdf(pdf, tmp_path, min_figures=1)
+    pngs = check_pdf(pdf, tmp_path, n_figures=1)
     assert 2 <= len(pngs) <= 8  # A4 pages of this short notebook
+    assert sum(colour_pixels(p) > 2000 for p in pngs) == 1  # the green bars, on one page
 
 
 @needs_chromium

@@ -163,6 +163,9 @@ class DecorateReport(Preprocessor):
     def _exercise(cell, meta, checks, attention, anchor):
         name = meta["exercise"]
         info = note(cell)
+        # the instructor's solution markers are authoring scaffolding, not part of the answer
+        cell.source = "\n".join(line for line in cell.source.split("\n")
+                                if not line.strip().startswith((contract.BEGIN, contract.END)))
         info["exercise"] = name
         info["points"] = meta.get("points")
         verdict = checks.get(name)

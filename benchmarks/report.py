@@ -1,0 +1,98 @@
+"""Benchmark: how long a lab report takes (target: under 10 s for HTML + PDF of a lesson).
+
+    python benchmarks/report.py [EXECUTED.ipynb ...]
+
+Without arguments it renders a lesson-sized synthetic notebook (the test suite's sample notebook
+plus ten more matplotlib figures, formulas and tables); pass executed lesson notebooks (e.g.
+``labkit grade --keep`` output) to time real ones. Baseline: plain nbconvert with the ``lab``
+template on the same notebook. Prints a table; the last line is one JSON object.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import nbformat
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "tests"))
+sys.path.insert(0, str(REPO))
+TARGET_S = 10.0
+
+
+def lesson_sized_notebook():
+    """The tests' sample notebook grown to a lesson's size: 11 figures, 30 formulas, tables."""
+    from nbformat.v4 import new_code_cell, new_markdown_cell, new_output
+    from test_report import figure_png, sample_notebook
+
+    nb = sample_notebook()
+    for k in range(10):
+        nb.cells.append(new_markdown_cell(f"## Experiment {k}\n\nWith $\\lambda_{k} = 10^{{-{k}}}$ the loss "
+                                          "$\\frac{1}{N}\\sum_i \\ell(f_\\theta(x_i), y_i) + \\lambda \\|\\theta\\|^2$."))
+        rows = "".join(f"| {e} | {1 / (e + 1):.3f} |\n" for e in range(20))
+        nb.cells.append(new_code_cell(f"ax.set_title('Run {k}')\nplt.show()\nprint(table)", outputs=[
+            new_output("display_data", data={"image/png": figure_png(f"Run {k}"), "text/plain": "<Figure>"}),
+            new_output("stream", name="stdout", text="| epoch | loss |\n|---|---|\n" + rows)]))
+    return nb
+
+
+def timed(fn, *args, **kw):
+    t0 = time.perf_counter()
+    out = fn(*args, **kw)
+    return time.perf_counter() - t0, out
+
+
+def bench(path: Path, workdir: Path) -> dict:
+    from nbconvert import HTMLExporter
+
+    from labkit.report import find_chromium, render_html
+
+    nb = nbformat.read(str(path), as_version=4)
+    cold, html = timed(render_html, nb)
+    warm, _ = timed(render_html, nb)
+    base, _ = timed(lambda: HTMLExporter(template_name="lab").from_notebook_node(nb))
+    # what a student waits for: the whole command, a fresh Python (imports) included
+    cmd = [sys.executable, "-c", "import sys; from labkit.report import main; sys.exit(main(sys.argv[1:]))",
+           str(path), "-o", str(workdir / f"{path.stem}.html")]
+    cli_html, _ = timed(subprocess.run, cmd, check=True, capture_output=True, cwd=REPO)
+    cli_pdf = None
+    if find_chromium():
+        cli_pdf, proc = timed(subprocess.run, cmd + ["--pdf"], capture_output=True, cwd=REPO)
+        cli_pdf = cli_pdf if proc.returncode == 0 else None
+    return {"notebook": path.name, "kB_html": len(html) // 1024, "render_cold_s": cold, "render_warm_s": warm,
+            "nbconvert_lab_s": base, "cli_html_s": cli_html, "cli_html_pdf_s": cli_pdf}
+
+
+def main(argv: list[str]) -> None:
+    import os
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        paths = [Path(a).resolve() for a in argv]
+        if not paths:
+            paths = [tmp / "lesson_sized.ipynb"]
+            nbformat.write(lesson_sized_notebook(), str(paths[0]))
+        rows = [bench(p, tmp) for p in paths]
+    fmt = lambda x: "   n/a" if x is None else f"{x:6.2f}"  # noqa: E731
+    load = os.getloadavg()[0]
+    print(f"labkit report timings (seconds; load average {load:.1f} on {os.cpu_count()} CPUs; target < {TARGET_S:g} s)")
+    print(f"{'notebook':<28} {'HTML kB':>7} {'render':>7} {'warm':>7} {'baseline':>9} {'CLI html':>9} {'CLI +pdf':>9}")
+    print(f"{'':<28} {'':>7} {'(labkit)':>7} {'':>7} {'(nbconv)':>9} {'':>9} {'':>9}")
+    for r in rows:
+        print(f"{r['notebook']:<28} {r['kB_html']:>7} {fmt(r['render_cold_s']):>7} {fmt(r['render_warm_s']):>7} "
+              f"{fmt(r['nbconvert_lab_s']):>9} {fmt(r['cli_html_s']):>9} {fmt(r['cli_html_pdf_s']):>9}")
+    worst = max((r["cli_html_pdf_s"] or r["cli_html_s"]) for r in rows)
+    print(json.dumps({"report_cli_html_pdf_s": round(worst, 2),
+                      "render_html_cold_s": round(max(r["render_cold_s"] for r in rows), 3),
+                      "render_html_warm_s": round(max(r["render_warm_s"] for r in rows), 3),
+                      "baseline_nbconvert_lab_s": round(max(r["nbconvert_lab_s"] for r in rows), 3),
+                      "pdf": all(r["cli_html_pdf_s"] is not None for r in rows),
+                      "target_s": TARGET_S, "under_target": worst < TARGET_S, "load_avg": round(load, 1)}))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
