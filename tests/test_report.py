@@ -104,6 +104,8 @@ def sample_notebook(student: str | None = "Ada Lovelace (al123)"):
         meta["student"] = student
     nb = new_notebook(cells=cells, metadata={"labkit": meta, "kernelspec": {"name": "python3", "display_name": "Python 3",
                                                                          "language": "python"}})
+    for count, cell in enumerate(c for c in nb.cells if c.cell_type == "code"):
+        cell.execution_count = count + 1  # as a kernel that ran every cell leaves them
     nb.cells[6].metadata["execution"] = {"iopub.status.idle": "2025-03-04T10:11:12.000Z"}
     return nb
 
@@ -242,6 +244,18 @@ def test_errors_and_unfinished_visible(html):
            "NameError: name 'undefined_name' is not defined" in html
     attention = html[html.index('class="labkit-attention"'):html.index("</section>", html.index('class="labkit-attention"'))]
     assert "NameError" in attention and "q2_fit_ridge" in attention and "w2" in attention
+
+
+def test_cells_not_run_are_flagged():
+    nb = sample_notebook()
+    fig = next(c for c in nb.cells if c.cell_type == "code" and "set_title" in c.source)
+    fig.outputs, fig.execution_count = [], None
+    assert "1 code cell(s) were not run" in report.render_html(nb)
+    for cell in nb.cells:
+        if cell.cell_type == "code":
+            cell.outputs, cell.execution_count = [], None
+    page = report.render_html(nb)
+    assert "saved without outputs" in page and "not run" not in report.render_html(sample_notebook())
 
 
 def test_hidden_cell_errors_are_kept():

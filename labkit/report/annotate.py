@@ -111,7 +111,7 @@ class DecorateReport(Preprocessor):
         checks = {c.get("exercise"): c for c in verdicts.get("checks") or [] if isinstance(c, dict)}
         report["attention"] = attention = []
         self._strip_title_heading(nb, report)
-        heading, figures, errors = report.get("title") or "", 0, 0
+        heading, figures, errors, ran, not_run = report.get("title") or "", 0, 0, 0, []
         for i, cell in enumerate(nb.cells):
             info, meta = note(cell), contract.meta(cell)
             anchor = f"labkit-cell-{info.get('index', i)}"
@@ -141,7 +141,19 @@ class DecorateReport(Preprocessor):
                 if output.output_type == "error":
                     errors += 1
                     self._error(output, cell, info, errors, attention)
+            ran += cell.execution_count is not None or bool(cell.outputs)
+            # (TagRemovePreprocessor clears the execution count of remove-output cells too)
+            if (cell.execution_count is None and not cell.outputs and cell.source.strip()
+                    and REMOVE_OUTPUT not in contract.tags(cell)):
+                info["not_run"] = True
+                not_run.append(anchor)
         report["n_figures"] = figures
+        if not_run and not ran:
+            attention.insert(0, {"kind": "problem", "anchor": not_run[0], "text":
+                                 "The notebook was saved without outputs: run all cells, save, and export again."})
+        elif not_run:
+            attention.append({"kind": "not-run", "anchor": not_run[0],
+                              "text": f"{len(not_run)} code cell(s) were not run before saving."})
         nb.metadata["title"] = report.get("title") or report.get("lesson") or "Lab report"  # <title>
         return nb, resources
 

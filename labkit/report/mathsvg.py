@@ -13,6 +13,7 @@ import functools
 import html
 import io
 import re
+import threading
 
 import matplotlib
 from matplotlib import figure, mathtext
@@ -21,6 +22,7 @@ from nbconvert.filters.markdown_mistune import IPythonRenderer
 
 BODY_PT = 11.5  # inline formulas match the body text size
 DISPLAY_PT = 13.0  # display formulas a little larger, like LaTeX's \[ \]
+_RC_LOCK = threading.Lock()  # rc_context changes global rcParams: one formula at a time
 
 # Common TeX that mathtext spells differently (it has no \lVert, \tfrac, ...).
 _REWRITES = [
@@ -51,7 +53,7 @@ def tex_to_svg(tex: str, size_pt: float = BODY_PT) -> tuple[str, float] | None:
     if not expr:
         return None
     prop = FontProperties(size=size_pt)
-    with matplotlib.rc_context({"mathtext.fontset": "cm", "svg.fonttype": "path", "svg.hashsalt": "labkit"}):
+    with _RC_LOCK, matplotlib.rc_context({"mathtext.fontset": "cm", "svg.fonttype": "path", "svg.hashsalt": "labkit"}):
         try:
             width, height, depth, _, _ = mathtext.MathTextParser("path").parse(f"${expr}$", dpi=72, prop=prop)
             fig = figure.Figure(figsize=(max(width, 1) / 72.0, max(height, 1) / 72.0))
