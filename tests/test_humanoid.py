@@ -120,3 +120,17 @@ def test_playback_is_deterministic(expert):
     b = Simulator().play(q, expert.initial_pelvis())
     np.testing.assert_array_equal(a.pelvis, b.pelvis)
     np.testing.assert_array_equal(WalkingExpert().trajectory()[1][:300], q)
+
+
+def test_ankle_feedback_survives_a_push_that_topples_the_time_indexed_gait(expert):
+    from labkit.humanoid import Push
+    from labkit.humanoid.feedback import StabilizedExpert
+
+    push = Push(8.0, (8.0, 0.0), 0.1)
+    _, q = expert.trajectory()
+    assert Simulator().play(q, expert.initial_pelvis(), push=push).fell
+    stabilized = StabilizedExpert(expert)
+    result, log = stabilized.rollout(push=push, record=True)
+    assert not result.fell
+    assert log["obs"].shape == (stabilized.k_end - stabilized.k_begin, 5)
+    np.testing.assert_array_equal(log["action"], log["expert_action"])
