@@ -198,6 +198,8 @@ def test_title_block_from_metadata(html):
 def test_missing_student_is_marked():
     page = report.render_html(sample_notebook(student=None), title="Custom title")
     assert "not filled in" in page and "Custom title" in page
+    page = report.render_html(sample_notebook(student=None), verdicts=VERDICTS)
+    assert "not filled in" not in page and "<dd>al123</dd>" in page
 
 
 def test_scaffolding_hidden_but_tagged_outputs_kept(html):

@@ -114,6 +114,8 @@ def report_context(nb, *, verdicts=None, show_code=True, title=None) -> dict:
     student = meta.get("student") if isinstance(meta.get("student"), str) else None
     student = student.strip() if student and student.strip() else None
     graded_as = str(verdicts["student"]) if verdicts and verdicts.get("student") else None
+    if student is None:  # feedback: the grader's id is the student (a report alone asks for a name)
+        student, graded_as = graded_as, None
     return {
         "title": title or (meta.get("title") if isinstance(meta.get("title"), str) else None),
         "lesson": meta.get("lesson") if isinstance(meta.get("lesson"), str) else (verdicts or {}).get("lesson"),
