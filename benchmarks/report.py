@@ -40,10 +40,24 @@ def lesson_sized_notebook():
     return nb
 
 
+REPEATS = 3  # commands are timed REPEATS times and the fastest kept: the machine is shared
+
+
 def timed(fn, *args, **kw):
     t0 = time.perf_counter()
     out = fn(*args, **kw)
     return time.perf_counter() - t0, out
+
+
+def best_of(cmd: list[str]) -> float | None:
+    """Fastest wall time of a command over REPEATS runs, None if it fails."""
+    times = []
+    for _ in range(REPEATS):
+        t, proc = timed(subprocess.run, cmd, capture_output=True, cwd=REPO)
+        if proc.returncode != 0:
+            return None
+        times.append(t)
+    return min(times)
 
 
 def bench(path: Path, workdir: Path) -> dict:
@@ -58,13 +72,14 @@ def bench(path: Path, workdir: Path) -> dict:
     # what a student waits for: the whole command, a fresh Python (imports) included
     cmd = [sys.executable, "-c", "import sys; from labkit.report import main; sys.exit(main(sys.argv[1:]))",
            str(path), "-o", str(workdir / f"{path.stem}.html")]
-    cli_html, _ = timed(subprocess.run, cmd, check=True, capture_output=True, cwd=REPO)
-    cli_pdf = None
-    if find_chromium():
-        cli_pdf, proc = timed(subprocess.run, cmd + ["--pdf"], capture_output=True, cwd=REPO)
-        cli_pdf = cli_pdf if proc.returncode == 0 else None
+    cli_html = best_of(cmd)
+    # baseline command: stock nbconvert to HTML (same imports, no report work, no PDF)
+    cli_base = best_of([sys.executable, "-m", "nbconvert", "--to", "html", "--output-dir", str(workdir / "plain"),
+                        str(path)])
+    cli_pdf = best_of(cmd + ["--pdf"]) if find_chromium() else None
     return {"notebook": path.name, "kB_html": len(html) // 1024, "render_cold_s": cold, "render_warm_s": warm,
-            "nbconvert_lab_s": base, "cli_html_s": cli_html, "cli_html_pdf_s": cli_pdf}
+            "nbconvert_lab_s": base, "cli_nbconvert_s": cli_base, "cli_html_s": cli_html,
+            "cli_html_pdf_s": cli_pdf}
 
 
 def main(argv: list[str]) -> None:
@@ -79,17 +94,21 @@ def main(argv: list[str]) -> None:
         rows = [bench(p, tmp) for p in paths]
     fmt = lambda x: "   n/a" if x is None else f"{x:6.2f}"  # noqa: E731
     load = os.getloadavg()[0]
-    print(f"labkit report timings (seconds; load average {load:.1f} on {os.cpu_count()} CPUs; target < {TARGET_S:g} s)")
-    print(f"{'notebook':<28} {'HTML kB':>7} {'render':>7} {'warm':>7} {'baseline':>9} {'CLI html':>9} {'CLI +pdf':>9}")
-    print(f"{'':<28} {'':>7} {'(labkit)':>7} {'':>7} {'(nbconv)':>9} {'':>9} {'':>9}")
+    print(f"labkit report timings (seconds, commands best of {REPEATS}; load average {load:.1f} on {os.cpu_count()} CPUs; target < {TARGET_S:g} s)")
+    print("in-process: render_html (first call, then warm) vs nbconvert's lab HTMLExporter;")
+    print("whole command (fresh Python): labkit report (HTML, HTML+PDF) vs `python -m nbconvert --to html`")
+    head = ("notebook", "HTML kB", "render", "warm", "nbconv", "cmd html", "cmd +pdf", "cmd nbconv")
+    print(f"{head[0]:<24}" + "".join(f"{h:>11}" for h in head[1:]))
     for r in rows:
-        print(f"{r['notebook']:<28} {r['kB_html']:>7} {fmt(r['render_cold_s']):>7} {fmt(r['render_warm_s']):>7} "
-              f"{fmt(r['nbconvert_lab_s']):>9} {fmt(r['cli_html_s']):>9} {fmt(r['cli_html_pdf_s']):>9}")
-    worst = max((r["cli_html_pdf_s"] or r["cli_html_s"]) for r in rows)
+        cells = [r["kB_html"], fmt(r["render_cold_s"]), fmt(r["render_warm_s"]), fmt(r["nbconvert_lab_s"]),
+                 fmt(r["cli_html_s"]), fmt(r["cli_html_pdf_s"]), fmt(r["cli_nbconvert_s"])]
+        print(f"{r['notebook']:<24}" + "".join(f"{c:>11}" for c in cells))
+    worst = max((r["cli_html_pdf_s"] or r["cli_html_s"] or float("inf")) for r in rows)
     print(json.dumps({"report_cli_html_pdf_s": round(worst, 2),
                       "render_html_cold_s": round(max(r["render_cold_s"] for r in rows), 3),
                       "render_html_warm_s": round(max(r["render_warm_s"] for r in rows), 3),
                       "baseline_nbconvert_lab_s": round(max(r["nbconvert_lab_s"] for r in rows), 3),
+                      "baseline_cmd_nbconvert_html_s": round(max(r["cli_nbconvert_s"] or float("inf") for r in rows), 2),
                       "pdf": all(r["cli_html_pdf_s"] is not None for r in rows),
                       "target_s": TARGET_S, "under_target": worst < TARGET_S, "load_avg": round(load, 1)}))
 

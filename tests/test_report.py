@@ -151,6 +151,32 @@ def ink_fraction(png_path) -> float:
     return float((img < 200).mean())
 
 
+def check_report_html(page: str, nb) -> None:
+    """Reusable check of a rendered report against its notebook (also for real lessons): every
+    cell tagged remove-cell is gone unless it raised, every exercise and question is framed,
+    every image output is a numbered figure, and the page is self-contained."""
+    images = 0
+    for cell in nb.cells:
+        tags = cell.get("metadata", {}).get("tags", [])
+        raised = any(o.get("output_type") == "error" for o in cell.get("outputs", []))
+        if "remove-cell" in tags and not raised:
+            assert f'id="cell-id={cell.id}"' not in page, f"hidden cell {cell.id} is in the report"
+            continue
+        if "remove-output" not in tags:
+            images += sum(o.get("output_type") in ("display_data", "execute_result") and
+                          any(m in o.get("data", {}) for m in ("image/png", "image/jpeg", "image/svg+xml"))
+                          for o in cell.get("outputs", []))
+        meta = cell.get("metadata", {}).get("labkit", {})
+        if meta.get("exercise"):
+            assert f"Exercise <code>{meta['exercise']}</code>" in page
+        if meta.get("question"):
+            assert f"Question <code>{meta['question']}</code>" in page
+    assert page.count('<figure class="labkit-figure"') == images
+    assert [int(n) for n in re.findall(r'<span class="labkit-fignum">Figure (\d+)</span>', page)] == \
+        list(range(1, images + 1))
+    assert "<script" not in page.lower() and "Content-Security-Policy" in page
+
+
 def check_pdf(pdf_path, tmp_path, *, n_figures: int) -> list:
     """Reusable PDF check (also for real lessons): every page rendered by pdftoppm has ink; the
     PDF embeds ``n_figures`` figure images, none blank, on pages that render with ink.
@@ -184,6 +210,10 @@ def check_pdf(pdf_path, tmp_path, *, n_figures: int) -> list:
 @pytest.fixture(scope="module")
 def html():
     return report.render_html(sample_notebook())
+
+
+def test_report_matches_its_notebook(html):
+    check_report_html(html, sample_notebook())
 
 
 def test_title_block_from_metadata(html):
@@ -423,6 +453,7 @@ def test_real_kernel_outputs(tmp_path):
     NotebookClient(nb, timeout=120, allow_errors=True, kernel_name="python3",
                    resources={"metadata": {"path": str(tmp_path)}}).execute()
     page = report.render_html(nb)
+    check_report_html(page, nb)
     cap = re.findall(r"<figcaption>(.*?)</figcaption>", page, re.S)
     assert len(cap) == 1 and "Figure 1" in cap[0] and "Loss per epoch" in cap[0]
     assert "<th>epoch</th>" in page and "<th>a</th>" in page
