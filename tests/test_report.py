@@ -459,3 +459,12 @@ def test_real_kernel_outputs(tmp_path):
     assert "<th>epoch</th>" in page and "<th>a</th>" in page
     assert "Unfinished exercise <code>q1_demo</code>" in page and "ZeroDivisionError" in page
     assert "<script" not in page.lower()
+
+
+def test_math_aliases_typeset_and_unknown_tex_shown_as_source():
+    from labkit.report.mathsvg import math_html
+
+    for tex in (r"\sum_{i\le k} \big(p(i)\big) \ge 0", r"\lVert w \rVert_2^2", r"\tfrac12 x"):
+        assert 'class="labkit-math"' in math_html(tex, display=True), tex
+    shown = math_html(r"\begin{aligned} a &= b \end{aligned}", display=True)
+    assert "labkit-tex" in shown and "\\begin{aligned} a &amp;= b" in shown

@@ -36,7 +36,14 @@ _REWRITES = [
     (re.compile(r"\\bm\{"), r"\\boldsymbol{"),
     (re.compile(r"\\intercal(?![a-zA-Z])"), r"\\top"),
     (re.compile(r"\\coloneqq(?![a-zA-Z])"), ":="),
+    (re.compile(r"\\(?:no)?limits(?![a-zA-Z])"), ""),
+    (re.compile(r"\\bmod(?![a-zA-Z])"), r"\\ \\mathrm{mod}\\ "),
 ]
+# short aliases mathtext lacks -> the names it knows
+_ALIASES = {"le": "leq", "ge": "geq", "gets": "leftarrow", "iff": "Leftrightarrow", "implies": "Rightarrow",
+            "land": "wedge", "lor": "vee", "lnot": "neg"}
+_REWRITES.append((re.compile(r"\\(" + "|".join(_ALIASES) + r")(?![a-zA-Z])"),
+                  lambda m: "\\" + _ALIASES[m.group(1)]))
 
 
 def _normalise(tex: str) -> str:
