@@ -1,0 +1,65 @@
+"""Figures and the inline video of lesson 02 (provided code)."""
+from __future__ import annotations
+
+import base64
+import os
+import tempfile
+
+import numpy as np
+
+from labkit.humanoid.robot import JOINT_NAMES, RIGHT_LEG_PLOT
+
+
+def plot_right_leg(t_expert: np.ndarray, q_expert: np.ndarray, fits: dict, title: str):
+    """The lab's figures: the five right-leg joints (degrees) of the expert and of each fit.
+
+    fits: {label: (t, q)} with q (len(t), 20) in rad. Returns the matplotlib figure.
+    """
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(RIGHT_LEG_PLOT), 1, figsize=(7, 9), sharex=True)
+    for ax, name in zip(axes, RIGHT_LEG_PLOT):
+        j = JOINT_NAMES.index(name)
+        ax.plot(t_expert, np.degrees(q_expert[:, j]), "k.", ms=3, label="expert (8 ms samples)")
+        for label, (t, q) in fits.items():
+            ax.plot(t, np.degrees(np.asarray(q)[:, j]), lw=1.5, label=label)
+        ax.set_ylabel(f"{name}\n(deg)", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="best")
+    axes[-1].set_xlabel("time in the gait cycle (s)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_error_vs_time(curves: dict, target_rmse: float, title: str):
+    """Held-out RMSE (deg, log scale) against training seconds; curves: {label: [(s, rmse), ...]}."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, points in curves.items():
+        s, e = zip(*sorted(points))
+        ax.plot(s, e, "o-", label=label)
+    ax.axhline(target_rmse, color="gray", ls="--", label=f"goal {target_rmse}°")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("training time (s, wall clock)")
+    ax.set_ylabel("held-out RMSE (deg)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def video_html(frames: list, fps: float, width: int = 480):
+    """An inline HTML5 video of RGB frames (H.264 through imageio's bundled ffmpeg)."""
+    from IPython.display import HTML
+
+    from labkit.humanoid.sim import save_video
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = save_video(frames, os.path.join(tmp, "walk.mp4"), fps)
+        data = base64.b64encode(open(path, "rb").read()).decode()
+    return HTML(f'<video width="{width}" controls loop autoplay muted>'
+                f'<source src="data:video/mp4;base64,{data}" type="video/mp4"></video>')

@@ -1,0 +1,117 @@
+"""Public checks of lesson 02 (imitation learning of a humanoid walk). They teach; grading never trusts them."""
+from labkit.selfcheck import expect, public_check
+
+LAB_SHAPES = [(75, 1), (75,), (50, 75), (50,), (20, 50), (20,)]
+
+
+@public_check("q1_gait_net")
+def gait_net_layers(ns):
+    """the lab's layer sizes: 1 -> 75 -> 50 -> 20"""
+    import torch
+
+    net = ns["make_gait_net"](1)
+    shapes = [tuple(p.shape) for p in net.parameters()]
+    expect(shapes == LAB_SHAPES, f"Parameter shapes are {shapes}: use Linear(n_inputs, 75), Linear(75, 50), "
+                                 "Linear(50, 20), in that order.")
+    out = net(torch.zeros(3, 1))
+    expect(tuple(out.shape) == (3, 20), "A batch of 3 times should give a (3, 20) output.")
+    expect([tuple(p.shape) for p in ns["make_gait_net"](6).parameters()][0] == (75, 6),
+           "n_inputs sets the width of the first layer's input.")
+
+
+@public_check("q1_gait_net")
+def gait_net_activations(ns):
+    """LeakyReLU(0.01) after each hidden layer, nothing after the output"""
+    import torch
+
+    net = ns["make_gait_net"](1)
+    with torch.no_grad():
+        for i, p in enumerate(net.parameters()):
+            p.fill_(0.0 if p.ndim == 1 else (-1.0 if i == 0 else 1.0))
+        value = float(net(torch.ones(1, 1))[0, 0])
+    # All-negative pre-activations: the slope of the leaky part decides the output.
+    expect(abs(value - 75 * 50 * 0.01 * 0.01 * -1.0) < 1e-6,
+           "With every first-layer weight -1 the hidden units are negative: their output must be 0.01 × "
+           "the input (LeakyReLU with negative_slope=0.01), and the last layer must stay linear.")
+
+
+@public_check("q2_fit_gait")
+def fit_gait_learns_a_line(ns):
+    """full-batch training of a tiny net on a line"""
+    import torch
+
+    torch.manual_seed(0)
+    net = torch.nn.Sequential(torch.nn.Linear(1, 8), torch.nn.Tanh(), torch.nn.Linear(8, 2))
+    x = torch.linspace(-1, 1, 16)[:, None]
+    y = torch.cat([2 * x, -x], dim=1)
+    with torch.no_grad():
+        initial = float(torch.mean((net(x) - y) ** 2))
+    losses = ns["fit_gait"](net, x, y, epochs=200, lr=1e-2)
+    expect(isinstance(losses, list) and len(losses) == 200, "Return a list with one loss per epoch.")
+    expect(all(isinstance(v, float) for v in losses), "Store plain floats: loss.item().")
+    expect(abs(losses[0] - initial) < 1e-5 * max(1.0, initial),
+           "losses[0] should be the mean squared error of the untrained net on all samples (the loss "
+           "computed before the first update, averaged over samples and joints).")
+    expect(losses[-1] < 0.05 * losses[0], "The loss should fall by far more than 20× in 200 Adam steps: "
+                                          "zero the gradients, backward, step — every epoch.")
+
+
+@public_check("q2_fit_gait")
+def fit_gait_schedule(ns):
+    """final_lr: a cosine learning-rate schedule"""
+    import torch
+
+    torch.manual_seed(0)
+    net = torch.nn.Linear(1, 1)
+    x, y = torch.ones(4, 1), torch.zeros(4, 1)
+    ns["fit_gait"](net, x, y, epochs=50, lr=1e-2, final_lr=1e-4)
+    torch.manual_seed(0)
+    ref = torch.nn.Linear(1, 1)
+    opt = torch.optim.Adam(ref.parameters(), lr=1e-2)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=50, eta_min=1e-4)
+    for _ in range(50):
+        opt.zero_grad()
+        torch.mean((ref(x) - y) ** 2).backward()
+        opt.step()
+        sched.step()
+    same = all(torch.allclose(a, b, atol=1e-6) for a, b in zip(net.parameters(), ref.parameters()))
+    expect(same, "With final_lr given, anneal the learning rate from lr to final_lr with "
+                 "torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=epochs, eta_min=final_lr), "
+                 "stepped once per epoch after the optimizer.")
+
+
+@public_check("q3_phase_features")
+def phase_features_values(ns):
+    """sin/cos harmonics of the phase"""
+    import math
+
+    import torch
+
+    f = ns["phase_features"]
+    t = torch.tensor([0.0, 0.25, 0.1])
+    out = f(t, 1.0, 2)
+    expect(tuple(out.shape) == (3, 4), "For N times and K harmonics return an (N, 2K) tensor.")
+    expect(torch.allclose(out[0], torch.tensor([0.0, 0.0, 1.0, 1.0]), atol=1e-6),
+           "At t = 0 every sine is 0 and every cosine 1: order the columns [sin k=1..K, cos k=1..K].")
+    expect(torch.allclose(out[1], torch.tensor([1.0, 0.0, 0.0, -1.0]), atol=1e-6),
+           "At a quarter period, sin(2π·1·t/T) = 1 and cos(2π·2·t/T) = -1.")
+    shifted = f(t + 2.5, 2.5, 3)
+    expect(torch.allclose(f(t, 2.5, 3), shifted, atol=1e-5), "The features must repeat every period.")
+    expect(abs(float(f(torch.tensor([0.3]), 2.0, 1)[0, 0]) - math.sin(2 * math.pi * 0.3 / 2.0)) < 1e-6,
+           "The angle is 2π k t / period.")
+
+
+@public_check("q4_walking_gait")
+def walking_gait_outputs(ns):
+    """joint angles in rad, close to the training samples, no kick at the wrap"""
+    import numpy as np
+
+    gait = ns["walking_gait"]
+    data = ns["data"]
+    q = np.asarray(gait(data.t))
+    expect(q.shape == (len(data.t), 20), "walking_gait(t) returns an (N, 20) numpy array for N times.")
+    rmse = float(np.degrees(np.sqrt(np.mean((q - data.q) ** 2))))
+    expect(rmse < 1.0, f"The fit is {rmse:.2f}° RMSE on the training samples: undo the normalisation "
+                       "(× std + mean) and feed phase features, as in training.")
+    ends = np.asarray(gait(np.array([data.period - 1e-6, 0.0])))
+    expect(np.degrees(np.abs(ends[0] - ends[1]).max()) < 0.2, "The end of the cycle should meet its start.")
