@@ -146,13 +146,15 @@ class DecorateReport(Preprocessor):
             if (cell.execution_count is None and not cell.outputs and cell.source.strip()
                     and REMOVE_OUTPUT not in contract.tags(cell)):
                 info["not_run"] = True
-                not_run.append(anchor)
+                not_run.append(info)
         report["n_figures"] = figures
-        if not_run and not ran:
-            attention.insert(0, {"kind": "problem", "anchor": not_run[0], "text":
+        if not_run and not ran:  # one message, not a badge on every cell
+            for info in not_run:
+                info.pop("not_run")
+            attention.insert(0, {"kind": "problem", "anchor": not_run[0]["anchor"], "text":
                                  "The notebook was saved without outputs: run all cells, save, and export again."})
         elif not_run:
-            attention.append({"kind": "not-run", "anchor": not_run[0],
+            attention.append({"kind": "not-run", "anchor": not_run[0]["anchor"],
                               "text": f"{len(not_run)} code cell(s) were not run before saving."})
         nb.metadata["title"] = report.get("title") or report.get("lesson") or "Lab report"  # <title>
         return nb, resources
