@@ -287,7 +287,7 @@ def test_cells_not_run_are_flagged():
         if cell.cell_type == "code":
             cell.outputs, cell.execution_count = [], None
     page = report.render_html(nb)
-    assert "saved without outputs" in page and "labkit-not-run" not in page
+    assert "saved without outputs" in page and "this cell was not run" not in page
     assert "not run" not in report.render_html(sample_notebook())
 
 
