@@ -269,7 +269,7 @@ def test_tables_render_as_tables(html):
 
 
 def test_errors_and_unfinished_visible(html):
-    assert html.count("labkit-error--unfinished") >= 2  # hidden check cell + experiment cell
+    assert html.count('class="labkit-error labkit-error--unfinished"') == 2  # hidden check cell + experiment
     assert "Unfinished exercise <code>q2_fit_ridge</code>" in html
     assert "still raises <code>NotImplementedError</code>" in html  # the stub itself
     assert "NameError: name &#39;undefined_name&#39; is not defined" in html or \
@@ -305,7 +305,8 @@ def test_questions_show_answers_and_flag_unanswered(html):
     q2 = text.index("When does regularization hurt?")
     assert q1 < a1 < q2
     assert "Double-click this cell" not in html  # the placeholder is replaced by the flag
-    assert "No answer given to <code>w2</code>" in html and "labkit-badge--unanswered" in html
+    assert "No answer given to <code>w2</code>" in html
+    assert html.count('<span class="labkit-badge labkit-badge--unanswered">') == 2  # question head + attention
 
 
 def test_answer_without_metadata_is_the_next_markdown_cell():
