@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import nbformat
-from jupyter_client import KernelManager
+from jupyter_client import AsyncKernelManager
 from jupyter_client.kernelspec import KernelSpecManager
 from nbclient import NotebookClient
 from nbclient.exceptions import CellTimeoutError, DeadKernelError
@@ -81,11 +81,12 @@ class Sandbox:
     channel_dir = property(lambda s: s.root / "run" / "channel")
     ipcdir = property(lambda s: s.root / "run" / "ipc")
 
-    def kernel_manager(self) -> KernelManager:
+    def kernel_manager(self) -> AsyncKernelManager:
         spec = self.root / "spec" / KERNEL_NAME
         spec.mkdir(parents=True, exist_ok=True)
         cfg_path = self.root / "spec" / "sandbox.json"
-        conn = self.root / "connection-grader.json"
+        self._n = getattr(self, "_n", 0) + 1  # fresh names per kernel: a killed kernel leaves its sockets
+        conn = self.root / f"connection-grader-{self._n}.json"
         env = {"PATH": os.path.dirname(sys.executable) + ":/usr/bin:/bin", "HOME": str(self.workdir),
                "LANG": "C.UTF-8", "MPLBACKEND": "module://matplotlib_inline.backend_inline",
                "MPLCONFIGDIR": str(self.workdir / ".cache" / "matplotlib"), "MUJOCO_GL": "egl",
@@ -104,8 +105,8 @@ class Sandbox:
                                                        "language": "python"}))
         ksm = KernelSpecManager(kernel_dirs=[str(self.root / "spec")])
         ksm.ensure_native_kernel = False
-        return KernelManager(kernel_name=KERNEL_NAME, kernel_spec_manager=ksm, transport="ipc",
-                             ip=str(self.ipcdir / "k"), connection_file=str(conn))
+        return AsyncKernelManager(kernel_name=KERNEL_NAME, kernel_spec_manager=ksm, transport="ipc",
+                             ip=str(self.ipcdir / f"k{self._n}"), connection_file=str(conn))
 
     def kill_leftovers(self) -> None:
         """Kill every process still running as this run's uid (fork bombs, daemons)."""
@@ -241,10 +242,6 @@ class Session:
         if self.client is not None:
             try:
                 self.client._cleanup_kernel()
-            except Exception:
-                pass
-            try:
-                self.client.km.shutdown_kernel(now=True)
             except Exception:
                 pass
             self.client = None

@@ -78,7 +78,7 @@ def grade(paths: list[str], out: Path, jobs_n: int = 1, seed: int | None = None,
         counter = ctx.Value("i", 0)
         with ProcessPoolExecutor(max_workers=max(1, jobs_n), mp_context=ctx, initializer=jobs._init_worker,
                                  initargs=(counter,)) as pool:
-            refs = _references(pool, root, {s["lesson"] for s in todo}, seed, limits, out, lessons)
+            refs = _references(pool, root, {s["lesson"] for s in todo}, seed, limits, out, lessons, progress)
             futures = {pool.submit(jobs.grade_job, str(root), s, refs[s["lesson"]], seed, limits, str(out), keep): s
                        for s in todo}
             bar = tqdm(total=len(futures), desc="grading", unit="nb", disable=not progress)
@@ -123,7 +123,8 @@ def _ungraded(base: dict, status: str, message: str, info: dict | None) -> dict:
                 cells=[], questions=(info or {}).get("questions", []), hash=None)
 
 
-def _references(pool, root: Path, needed: set, seed: int, limits: Limits, out: Path, lessons: dict) -> dict:
+def _references(pool, root: Path, needed: set, seed: int, limits: Limits, out: Path, lessons: dict,
+                progress: bool = True) -> dict:
     """The solution notebook's evidence per lesson for this seed, cached in OUT/.cache."""
     refs, futures = {}, {}
     for lesson in sorted(needed):
@@ -132,7 +133,7 @@ def _references(pool, root: Path, needed: set, seed: int, limits: Limits, out: P
             refs[lesson] = json.loads(path.read_text())
         else:
             futures[pool.submit(jobs.reference_job, str(root), lesson, seed, limits, str(out))] = (lesson, path)
-    for fut in tqdm(as_completed(futures), total=len(futures), desc="reference runs", disable=not futures):
+    for fut in tqdm(as_completed(futures), total=len(futures), desc="reference runs", disable=not (futures and progress)):
         lesson, path = futures[fut]
         refs[lesson] = fut.result()  # a broken solution is the instructor's problem: let it raise
         record.atomic_write(path, json.dumps(refs[lesson]))

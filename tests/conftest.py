@@ -1,0 +1,60 @@
+"""Shared fixtures: the toy course, notebook builders, and a grading helper."""
+from __future__ import annotations
+
+import copy
+import csv
+from pathlib import Path
+
+import nbformat
+import pytest
+
+from labkit import contract
+
+REPO = Path(__file__).resolve().parent.parent
+TOY = Path(__file__).resolve().parent / "toycourse"
+TOY_LESSON = "01_l2_regularization"
+
+
+def toy_solution():
+    return contract.read(TOY / "solutions" / f"{TOY_LESSON}.ipynb")
+
+
+def toy_student():
+    return contract.to_student(toy_solution())
+
+
+def with_cell(nb, source: str, after: str | None = None, replace: str | None = None):
+    """A copy of nb with a code cell inserted after the exercise ``after`` (or replacing ``replace``'s code)."""
+    nb = copy.deepcopy(nb)
+    idx = {e.name: e.index for e in contract.exercises(nb)}
+    if replace:
+        nb.cells[idx[replace]].source = source
+        return nb
+    at = idx[after] + 1 if after else len(nb.cells)
+    nb.cells.insert(at, nbformat.v4.new_code_cell(source))
+    return nb
+
+
+def write(nb, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(contract.dumps(nb), encoding="utf-8")
+    return path
+
+
+def read_grades(out: Path) -> dict[str, dict]:
+    with open(out / "grades.csv") as f:
+        return {r["student"]: r for r in csv.DictReader(f)}
+
+
+@pytest.fixture
+def toy_grade(tmp_path):
+    """grade(paths, **kw) on the toy course into tmp_path/out; returns (rows by student, results)."""
+    from labkit.grader.pipeline import grade
+
+    def run(paths, out=None, **kw):
+        out = out or tmp_path / "out"
+        kw.setdefault("seed", 1234)
+        results = grade([str(p) for p in paths], out, root=TOY, progress=False, **kw)
+        return read_grades(out), {r["student"]: r for r in results}
+
+    return run
