@@ -230,7 +230,8 @@ class MazeVectorEnv(VectorEnv):
     one of its next episode (from a random free cell); the last observation of the finished episode
     is in ``info["final_obs"]`` and its status in ``info["status"]`` ("win"/"lose", else
     "playing"). ``reset(options={"starts": cells})`` puts the rats on given cells (one per env),
-    e.g. every free cell at once for a batched greedy rollout.
+    e.g. every free cell at once for a batched greedy rollout. ``info["action_mask"]`` holds the
+    moves that do not hit a wall from each rat's (new) cell.
     """
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
@@ -250,6 +251,13 @@ class MazeVectorEnv(VectorEnv):
         self._padded[1:-1, 1:-1] = self.grid.astype(bool)
         self._free = np.array(self.free_cells, dtype=np.int64)
         self._rows = np.arange(self.num_envs)
+        self._mask_of_cell = np.zeros(self.grid.shape + (4,), dtype=np.int8)  # valid moves per cell
+        for cell in self.free_cells:
+            self._mask_of_cell[cell][self.single_env.valid_actions(cell)] = 1
+
+    def action_mask(self) -> np.ndarray:
+        """``(num_envs, 4)`` int8: 1 where the move does not hit a wall (also ``info["action_mask"]``)."""
+        return self._mask_of_cell[self.agent[:, 0], self.agent[:, 1]]
 
     def _observe(self) -> np.ndarray:
         obs = np.broadcast_to(self.single_env._free_obs, (self.num_envs, self.grid.size)).copy()
@@ -275,7 +283,7 @@ class MazeVectorEnv(VectorEnv):
             if not all(tuple(cell) in self.free_cells for cell in starts.tolist()):
                 raise ValueError("every start must be a free cell other than the target")
         self._restart(np.ones(self.num_envs, dtype=bool), starts)
-        return self._observe(), {}
+        return self._observe(), {"action_mask": self.action_mask()}
 
     def step(self, actions):
         actions = np.asarray(actions, dtype=np.int64).reshape(self.num_envs)
@@ -297,7 +305,8 @@ class MazeVectorEnv(VectorEnv):
         final_obs = self._observe()
         if terminated.any():
             self._restart(terminated)
-        info = {"final_obs": final_obs, "status": status, "_final_obs": terminated}
+        info = {"final_obs": final_obs, "_final_obs": terminated, "status": status,
+                "action_mask": self.action_mask()}
         return (self._observe(), rewards.astype(np.float32), terminated,
                 np.zeros(self.num_envs, dtype=bool), info)
 

@@ -134,6 +134,7 @@ def test_vector_env_follows_the_same_rules_as_maze_env():
                 n_finished += 1
                 env.reset(options={"start": tuple(venv.agent[i])})
             np.testing.assert_array_equal(obs[i], env.observation_of(env.agent))
+            assert np.flatnonzero(info["action_mask"][i]).tolist() == env.valid_actions()
     assert n_finished > 0 and not truncated.any()
 
 
