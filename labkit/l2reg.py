@@ -39,7 +39,9 @@ class L2Config:
     epochs: int = 5000  # passes over the training set (the lab's num_epochs)
     batch_size: int = 50  # mini-batch size (Keras' fit(batch_size=...); 4 steps per epoch)
     lr: float = 1e-3  # Adam's learning rate (Keras' and torch's default)
-    lams: tuple[float, ...] = (0.0, 0.002, 0.02)  # λ values compared (the lab's 0.002, the report's 0.02)
+    # λ compared, in this lesson's convention J_L2 = λ/(2m)·Σθ²: the lab's Keras l2(0.002) and its
+    # report's l2(0.02) are λ = 2m·0.002 = 0.8 and 2m·0.02 = 8 with m = 200
+    lams: tuple[float, ...] = (0.0, 0.8, 8.0)
     include_biases: bool = False  # penalise biases too? (Keras' kernel_regularizer does not)
     data_seed: int = 0  # seeds the two datasets (gtz uses data_seed, xor data_seed + 1)
     init_seed: int = 0  # seeds the initial weights (shared by all λ of one dataset)
@@ -210,6 +212,33 @@ def minibatches(x: torch.Tensor, y: torch.Tensor, batch_size: int,
         yield xs[:, start:start + batch_size], ys[:, start:start + batch_size]
 
 
+class PerModelAdamW:
+    """``torch.optim.AdamW`` for a :class:`StackedMLP`, with one ``weight_decay`` per model.
+
+    AdamW's own ``weight_decay`` is one number per parameter group, and the K stacked models share each
+    tensor, so it cannot give them different decays. AdamW's decay is *decoupled* from the gradient:
+    each step multiplies the weights by (1 − lr·wd) and then takes Adam's step, which does not depend on
+    the weights' values — so Adam followed by that multiplication, per model, is the same arithmetic
+    (``tests/test_l2reg.py`` checks it against ``torch.optim.AdamW``). Decays the weights W1, W2 only;
+    the biases get Adam's step alone. Use it wherever an optimizer is expected (``zero_grad``, ``step``).
+    """
+
+    def __init__(self, model: StackedMLP, lr: float, weight_decay: Sequence[float] | torch.Tensor):
+        self.adam = torch.optim.Adam(model.parameters(), lr=lr, fused=True)
+        self.weights = model.weights
+        factor = 1 - lr * torch.as_tensor(weight_decay, dtype=torch.float32)
+        self.factor = factor.expand(model.n_models).reshape(-1, 1, 1)
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        self.adam.zero_grad(set_to_none=set_to_none)
+
+    @torch.no_grad()
+    def step(self) -> None:
+        for w in self.weights:
+            w.mul_(self.factor)  # θ ← (1 − lr·wd_k)·θ, as torch's AdamW does before its Adam update
+        self.adam.step()
+
+
 # ---------------------------------------------------------------- plots and tables (the lab's figures)
 def _colour(lam: float, lams: Sequence[float]) -> str:
     import matplotlib.pyplot as plt
@@ -239,7 +268,8 @@ def plot_costs(costs: np.ndarray, stack: Stack, axes=None):
 def _true_boundary(ax, kind: str, box: float) -> None:
     style = dict(color="k", lw=1, ls="--", alpha=0.6)
     if kind == "gtz":
-        ax.plot([-box, box], [box, -box], **style)
+        far = 2 * box  # past the axes' limits, which clip it
+        ax.plot([-far, far], [far, -far], **style)
     else:
         ax.axhline(0, **style)
         ax.axvline(0, **style)

@@ -151,3 +151,30 @@ def test_results_table_html():
     assert out.startswith("<table><caption>results</caption>") and out.count("<tr>") == 3
     assert "<th>held-out acc</th>" in out and "0.9123" in out and "&lt;b&gt;" in out
     assert l2reg.results_table_html([]) == "<table></table>"
+
+
+def test_per_model_adamw_equals_torch_adamw():
+    """Per-model decoupled decay == torch.optim.AdamW(weights: wd, biases: 0) run on each model alone."""
+    ds = l2reg.make_dataset("xor", n=40, seed=0)
+    stack = l2reg.stack_models({"xor": ds}, [0.0, 0.0])
+    decays = [0.5, 3.0]
+    model = l2reg.StackedMLP(seeds=[1, 1], hidden=10)
+    singles = [l2reg.StackedMLP(seeds=[1], hidden=10) for _ in decays]
+    opt = l2reg.PerModelAdamW(model, lr=0.01, weight_decay=decays)
+    single_opts = [torch.optim.AdamW([{"params": net.weights, "weight_decay": wd},
+                                      {"params": net.biases, "weight_decay": 0.0}], lr=0.01)
+                   for net, wd in zip(singles, decays)]
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(6):
+        for xb, yb in l2reg.minibatches(stack.x, stack.y, 16, gen):
+            opt.zero_grad()
+            F.binary_cross_entropy_with_logits(model(xb), yb, reduction="none").mean(1).sum().backward()
+            opt.step()
+            for k, (net, single_opt) in enumerate(zip(singles, single_opts)):
+                single_opt.zero_grad()
+                F.binary_cross_entropy_with_logits(net(xb[k:k + 1]), yb[k:k + 1]).backward()
+                single_opt.step()
+    for k, net in enumerate(singles):
+        for stacked, single in zip(model.parameters(), net.parameters()):
+            torch.testing.assert_close(stacked[k], single[0], rtol=1e-5, atol=1e-6)
+    assert model.W1[1].norm() < model.W1[0].norm()  # the larger decay shrank its weights more
