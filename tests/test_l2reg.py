@@ -121,11 +121,11 @@ def test_minibatches_cover_the_epoch_with_a_shared_order():
 
 def test_stack_models_layout():
     datasets = l2reg.make_datasets(l2reg.L2Config(n_train=30))
-    stack = l2reg.stack_models(datasets, [0, 0.002, 0.02])
+    stack = l2reg.stack_models(datasets, [0, 0.8, 8])
     assert stack.x.shape == (6, 30, 2) and stack.y.shape == (6, 30) and stack.lam.shape == (6,)
     assert stack.kinds == ["gtz"] * 3 + ["xor"] * 3
     assert torch.equal(stack.x[4], datasets["xor"].x)
-    torch.testing.assert_close(stack.lam, torch.tensor([0, 0.002, 0.02] * 2))
+    torch.testing.assert_close(stack.lam, torch.tensor([0, 0.8, 8] * 2))
 
 
 def test_plots_draw_every_panel():
@@ -135,7 +135,7 @@ def test_plots_draw_every_panel():
     grid = l2reg.heldout_grid(side=20)
     model = l2reg.StackedMLP(seeds=range(6), hidden=5)
     fig = l2reg.plot_decision_regions(model.predict_proba(grid.x).numpy(), grid, stack, datasets, suptitle="t")
-    assert len(fig.axes) == 6 and fig.axes[4].get_title() == "xor, λ = 0.002"
+    assert len(fig.axes) == 6 and fig.axes[4].get_title() == "xor, λ = 0.8"
     axes = l2reg.plot_costs(np.linspace(1, 0.1, 12)[:, None].repeat(6, 1), stack)
     assert len(axes) == 2 and len(axes[1].get_lines()) == 3
     ax = l2reg.plot_dataset(datasets["xor"])
