@@ -176,10 +176,14 @@ class Session:
                                    interrupt_on_timeout=False, startup_timeout=60, record_timing=False,
                                    resources={"metadata": {"path": str(self.sandbox.workdir)}})
         self.client.output_cap = self.limits.output_bytes
-        log = open(self.sandbox.root / "kernel.log", "ab")  # kernel stdout/stderr: diagnostics only
-        self.client.start_new_kernel(cwd=str(self.sandbox.workdir), stdout=log, stderr=log)
-        log.close()
-        self.client.start_new_kernel_client()
+        log_path = self.sandbox.root / "kernel.log"
+        with open(log_path, "ab") as log:  # kernel stdout/stderr: diagnostics only
+            self.client.start_new_kernel(cwd=str(self.sandbox.workdir), stdout=log, stderr=log)
+        try:
+            self.client.start_new_kernel_client()
+        except RuntimeError as exc:
+            tail = log_path.read_text(errors="replace")[-2000:]
+            raise RuntimeError(f"{exc}; kernel log:\n{tail}") from None
 
     def run_notebook(self, bad: dict[int, str]) -> tuple[object, dict[int, str]]:
         """Run every code cell not in ``bad``; returns ``(executed nb, bad)``, growing ``bad`` and
@@ -213,22 +217,24 @@ class Session:
             bad[failed[0]] = failed[1]
         return nb, bad
 
-    def run_code(self, code: str, timeout: float) -> tuple[str, str]:
-        """Execute probe code in the live kernel: ``("ok"|"timeout"|"dead", detail)``."""
+    def run_code(self, code: str, timeout: float, output_cap: int) -> tuple[str, str, list]:
+        """Execute probe code in the live kernel: ``("ok"|"timeout"|"dead", detail, outputs)``."""
         cell = nbformat.v4.new_code_cell(code)
         idx = len(self.client.nb.cells)
         self.client.nb.cells.append(cell)
-        old, self.client.timeout = self.client.timeout, timeout
+        old = self.client.timeout, self.client.output_cap
+        self.client.timeout, self.client.output_cap = timeout, output_cap
         try:
             self.client.execute_cell(cell, idx)
-            return "ok", ""
+            return "ok", "", cell.outputs
         except CellTimeoutError:
-            return "timeout", f"ran longer than {timeout:.0f} s"
+            return "timeout", f"ran longer than {timeout:.0f} s", []
         except DeadKernelError:
-            return "dead", self.exit_reason()
+            return "dead", self.exit_reason(), []
         finally:
-            self.client.timeout = old
+            self.client.timeout, self.client.output_cap = old
             self.client.nb.cells.pop()
+            self.client.__dict__.get("_labkit_sizes", {}).pop(idx, None)
 
     def exit_reason(self) -> str:
         try:

@@ -69,13 +69,29 @@ def run_seed(out: Path, seed: int | None) -> int:
 
 
 # ------------------------------------------------------------------ work done in worker processes
-_slot = {"n": 0}
+_slot = {"n": 0, "lock": None}
 
 
 def _init_worker(counter) -> None:
+    """Claim a sandbox uid slot for this worker's lifetime. A lock file per slot keeps two grader runs
+    on one machine (or two workers) from sharing a uid, since leftovers are killed by uid."""
+    import fcntl
+    import os
+
+    lock_dir = Path("/tmp/labkit-slots")
+    lock_dir.mkdir(mode=0o755, exist_ok=True)
     with counter.get_lock():
-        _slot["n"] = counter.value
+        start = counter.value
         counter.value += 1
+    for n in range(start, start + 1000):
+        f = open(lock_dir / f"{n % 1000}.lock", "w")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        _slot.update(n=n % 1000, lock=f)
+        break
     logging.basicConfig(level=logging.WARNING)
 
 

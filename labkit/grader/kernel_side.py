@@ -1,5 +1,8 @@
 """Code the grader sends INTO the student's kernel (as text, never imported there from labkit,
-which the student may have patched). It calls one probe and writes plain JSON to the channel file.
+which the student may have patched). It restores the builtins, numpy and torch saved by the guard
+cell (see ``labkit.grader.prepare``), calls one probe and publishes plain JSON as one display
+message of its own MIME type, tagged with a nonce made for this probe: no file, no new socket, so a
+kernel whose files or descriptors are exhausted still reports.
 
 Encoding of values: bool/int/float/str/None as JSON; lists and tuples as lists; dicts with str keys
 as objects; numpy arrays, numpy scalars and torch tensors as ``{"__nd__": [dtype, shape, base64]}``;
@@ -7,7 +10,16 @@ anything else as ``{"__unsupported__": type name}``. Never pickle.
 """
 
 
-def __labkit_probe(src, name, seed, path, cap):
+def __labkit_probe(src, name, seed, nonce, cap, guard):
+    _saved = globals().get(guard)
+    if isinstance(_saved, dict):  # undo monkeypatching of builtins / numpy / torch before probing
+        for _mod, _attrs in _saved.items():
+            for _k, _v in _attrs.items():
+                try:
+                    if getattr(_mod, _k, None) is not _v:
+                        setattr(_mod, _k, _v)
+                except Exception:
+                    pass
     import base64 as _b64
     import json as _json
 
@@ -83,5 +95,5 @@ def __labkit_probe(src, name, seed, path, cap):
     data = _json.dumps(result)
     if len(data) > cap:
         data = _json.dumps({"ok": False, "kind": "too-large", "message": f"{len(data)} bytes"})
-    with open(path, "w") as f:
-        f.write(data)
+    get_ipython().display_pub.publish(data={"text/x-labkit-evidence": data},
+                                      metadata={"labkit_nonce": nonce})

@@ -1,7 +1,8 @@
 """Step 4, probe: call the student's exercise functions in the kernel, read back plain data.
 
-Each probe gets its own channel file with an unguessable name, created for that call only; the
-grader reads at most ``evidence_bytes`` of it and decodes JSON (never pickle, never eval).
+Each probe gets its own nonce; the evidence comes back as one display message of the MIME type
+``MIME`` carrying that nonce, in the probe cell's own outputs only. The grader reads at most
+``evidence_bytes`` of it and decodes JSON (never pickle, never eval).
 """
 from __future__ import annotations
 
@@ -33,30 +34,30 @@ def probe_seed(seed: int, exercise: str) -> int:
     return int(seed) * 1_000_003 + zlib.crc32(exercise.encode()) % 1_000_003
 
 
-def probe_code(fn, exercise: str, seed: int, channel: Path, cap: int) -> str:
+MIME = "text/x-labkit-evidence"
+
+
+def probe_code(fn, exercise: str, seed: int, nonce: str, cap: int, guard: str) -> str:
     src = textwrap.dedent(inspect.getsource(fn))
-    call = f"__labkit_probe({src!r}, {fn.__name__!r}, {probe_seed(seed, exercise)}, {str(channel)!r}, {cap})"
+    call = f"__labkit_probe({src!r}, {fn.__name__!r}, {probe_seed(seed, exercise)}, {nonce!r}, {cap}, {guard!r})"
     return f"{KERNEL_SIDE}\n{call}\ndel __labkit_probe\n"
 
 
-def new_channel(channel_dir: Path) -> Path:
-    return channel_dir / f"{secrets.token_hex(16)}.json"
+def new_nonce() -> str:
+    return secrets.token_hex(16)
 
 
-def read_channel(path: Path, cap: int) -> dict | None:
-    """The evidence message (values still encoded), or None when the file is missing, oversized or not our format."""
-    try:
-        with open(path, "rb") as f:
-            raw = f.read(cap + 1)
-    except OSError:
-        return None
-    finally:
-        path.unlink(missing_ok=True)
-    if len(raw) > cap:
+def read_channel(outputs: list, nonce: str, cap: int) -> dict | None:
+    """The evidence message (values still encoded) among the probe cell's outputs, or None when it is
+    missing, oversized or not our format."""
+    raws = [o.get("data", {}).get(MIME) for o in outputs if o.get("output_type") == "display_data"
+            and o.get("metadata", {}).get("labkit_nonce") == nonce]
+    raw = raws[-1] if raws else None
+    if not isinstance(raw, str) or len(raw) > cap:
         return None
     try:
-        msg = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError, RecursionError):
+        msg = json.loads(raw)
+    except (ValueError, RecursionError):
         return None
     if not isinstance(msg, dict) or not isinstance(msg.get("ok"), bool):
         return None

@@ -14,7 +14,7 @@ from labkit.grader.autograder import HiddenTests
 from labkit.grader.execute import Sandbox, Session
 from labkit.grader.limits import Limits
 from labkit.grader.prepare import prepare
-from labkit.grader.probe import new_channel, probe_code, read_channel
+from labkit.grader.probe import new_nonce, probe_code, read_channel
 
 
 @dataclass
@@ -28,7 +28,8 @@ class Evidence:
 def collect(nb, name: str, hidden: HiddenTests, exercises: list[str], seed: int, limits: Limits,
             slot: int, mask: list) -> Evidence:
     limits = limits.override(hidden.module)
-    prepared = prepare(nb, hidden.parameters)
+    guard = f"__labkit_guard_{new_nonce()}"
+    prepared = prepare(nb, hidden.parameters, guard)
     t0 = time.monotonic()
     sandbox = Sandbox.create(name, nbformat.writes(prepared), limits, slot, mask)
     session = Session(prepared, sandbox, limits)
@@ -44,11 +45,11 @@ def collect(nb, name: str, hidden: HiddenTests, exercises: list[str], seed: int,
                 continue
             if session.client is None:  # a previous probe killed the kernel: run the notebook again
                 executed, bad = session.run_notebook(bad)
-            channel = new_channel(sandbox.channel_dir)
-            state, detail = session.run_code(probe_code(fn, ex, seed, channel, limits.evidence_bytes),
-                                             limits.probe_timeout)
+            nonce = new_nonce()
+            state, detail, outputs = session.run_code(probe_code(fn, ex, seed, nonce, limits.evidence_bytes, guard),
+                                                      limits.probe_timeout, limits.evidence_bytes + 100_000)
             if state == "ok":
-                messages[ex] = read_channel(channel, limits.evidence_bytes) or {"ok": False, "kind": "no-evidence"}
+                messages[ex] = read_channel(outputs, nonce, limits.evidence_bytes) or {"ok": False, "kind": "no-evidence"}
             else:
                 messages[ex] = {"ok": False, "kind": state, "message": detail}
                 session.stop()
