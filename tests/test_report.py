@@ -416,8 +416,9 @@ def test_main_rejects_a_broken_notebook(tmp_path, capsys):
 def test_pdf_pages_show_the_figure(tmp_path):
     path = tmp_path / "01_l2_regularization.ipynb"
     nbformat.write(sample_notebook(), str(path))
-    assert report.main([str(path), "--pdf"]) == 0
-    pdf = tmp_path / "01_l2_regularization.pdf"
+    assert report.main([str(path), "-o", str(tmp_path / "out" / "report.pdf")]) == 0  # .pdf implies --pdf
+    assert (tmp_path / "out" / "report.html").exists()
+    pdf = tmp_path / "out" / "report.pdf"
     assert pdf.read_bytes()[:5] == b"%PDF-"
     pngs = check_pdf(pdf, tmp_path, n_figures=1)
     assert 2 <= len(pngs) <= 8  # A4 pages of this short notebook
