@@ -10,7 +10,7 @@ cubic between samples and the expert can be evaluated at any time (e.g. the lab'
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np

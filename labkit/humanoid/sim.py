@@ -13,7 +13,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from labkit.humanoid.robot import JOINT_NAMES, RobotConfig, joint_qpos_indices, load_model
+from labkit.humanoid.robot import RobotConfig, joint_qpos_indices, load_model
 
 
 @dataclass(frozen=True)
