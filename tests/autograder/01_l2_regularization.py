@@ -122,10 +122,16 @@ def judge_q3_decay_step(got, ref, ctx):
 
 # ---------------------------------------------------------------- q4: the training loop
 def probe_q4_train(ns, rng):
+    """Train on a small random problem. The student's train() runs with a trusted J_L2 swapped into the
+    notebook's globals, so a broken q1 costs points in q1 only."""
     import numpy as np
     import torch
 
     from labkit import l2reg
+
+    def trusted_penalty(params, lam, m):
+        squares = sum(p.pow(2).flatten(1).sum(dim=1) for p in params)
+        return torch.as_tensor(lam, dtype=squares.dtype) * squares / (2 * m)
 
     fields = {"n_train": int(rng.integers(30, 64)), "hidden": int(rng.integers(3, 9)),
               "epochs": int(rng.integers(4, 9)), "batch_size": int(rng.integers(8, 24)), "lr": 0.01,
@@ -134,14 +140,21 @@ def probe_q4_train(ns, rng):
     cfg = l2reg.L2Config(**fields)
     stack = l2reg.stack_models(l2reg.make_datasets(cfg), cfg.lams)
     seeds = [int(s) for s in rng.integers(0, 10_000, size=len(stack.kinds))]
-    model = l2reg.StackedMLP(seeds=seeds, hidden=cfg.hidden)
-    costs = ns["train"](model, stack, cfg, progress=False)
-    out = {"costs": np.asarray(costs, dtype=np.float64), **{n: getattr(model, n).detach() for n in ("W1", "b1", "W2", "b2")}}
-    # the optimizer argument: train with plain SGD passed in (2 epochs) — its own update rule shows
-    sgd_cfg = l2reg.L2Config(**{**fields, "epochs": 2})
-    sgd_model = l2reg.StackedMLP(seeds=seeds, hidden=cfg.hidden)
-    ns["train"](sgd_model, stack, sgd_cfg, progress=False, optimizer=torch.optim.SGD(sgd_model.parameters(), lr=0.3))
-    out.update({f"sgd_{n}": getattr(sgd_model, n).detach() for n in ("W1", "b1", "W2", "b2")})
+    saved = ns.get("l2_penalty")
+    ns["l2_penalty"] = trusted_penalty
+    try:
+        model = l2reg.StackedMLP(seeds=seeds, hidden=cfg.hidden)
+        costs = ns["train"](model, stack, cfg, progress=False)
+        out = {"costs": np.asarray(costs, dtype=np.float64), **{n: getattr(model, n).detach()
+                                                                 for n in ("W1", "b1", "W2", "b2")}}
+        # the optimizer argument, and the other include_biases branch: 2 epochs of plain SGD passed in
+        sgd_cfg = l2reg.L2Config(**{**fields, "epochs": 2, "include_biases": not fields["include_biases"]})
+        sgd_model = l2reg.StackedMLP(seeds=seeds, hidden=cfg.hidden)
+        ns["train"](sgd_model, stack, sgd_cfg, progress=False,
+                    optimizer=torch.optim.SGD(sgd_model.parameters(), lr=0.3))
+        out.update({f"sgd_{n}": getattr(sgd_model, n).detach() for n in ("W1", "b1", "W2", "b2")})
+    finally:
+        ns["l2_penalty"] = saved
     return out
 
 
@@ -154,22 +167,54 @@ def judge_q4_train(got, ref, ctx):
     return [close(got, ref, "costs", "per-epoch costs (penalty included)", rtol=1e-4, atol=1e-5),
             check(all(c.passed for c in weights), "trained parameters",
                   first(weights) + " — check the penalty term, the mini-batch loop and Adam's settings"),
-            check(all(c.passed for c in sgd), "training with the optimizer passed in",
-                  first(sgd) + " — when `optimizer` is given, use it instead of a new Adam")]
+            check(all(c.passed for c in sgd), "training with the optimizer passed in, other include_biases",
+                  first(sgd) + " — when `optimizer` is given use it instead of a new Adam, and penalise "
+                  "model.penalised(cfg.include_biases)")]
 
 
 # ---------------------------------------------------------------- q5: the experiment
 def probe_q5_run_experiment(ns, rng):
+    """A small random experiment. run_experiment() runs with a trusted J_L2 and train() swapped into the
+    notebook's globals, so only the experiment's own work is judged here."""
     import numpy as np
+    import torch
+    import torch.nn.functional as F
 
     from labkit import l2reg
+
+    def trusted_penalty(params, lam, m):
+        squares = sum(p.pow(2).flatten(1).sum(dim=1) for p in params)
+        return torch.as_tensor(lam, dtype=squares.dtype) * squares / (2 * m)
+
+    def trusted_train(model, stack, cfg, progress=True, optimizer=None):
+        opt = optimizer or torch.optim.Adam(model.parameters(), lr=cfg.lr, fused=True)
+        gen = torch.Generator().manual_seed(cfg.shuffle_seed)
+        m, penalised = stack.x.shape[1], model.penalised(cfg.include_biases)
+        costs = torch.zeros(cfg.epochs, model.n_models)
+        for epoch in range(cfg.epochs):
+            n = 0
+            for xb, yb in l2reg.minibatches(stack.x, stack.y, cfg.batch_size, gen):
+                bce = F.binary_cross_entropy_with_logits(model(xb), yb, reduction="none").mean(dim=1)
+                cost = bce + trusted_penalty(penalised, stack.lam, m)
+                opt.zero_grad()
+                cost.sum().backward()
+                opt.step()
+                costs[epoch] += cost.detach()
+                n += 1
+            costs[epoch] /= n
+        return costs.numpy()
 
     fields = {"n_train": int(rng.integers(30, 64)), "hidden": int(rng.integers(3, 9)),
               "epochs": int(rng.integers(5, 12)), "batch_size": int(rng.integers(8, 24)), "lr": 0.02,
               "lams": (0.0, round(float(rng.uniform(2.0, 30.0)), 3)),
               "data_seed": int(rng.integers(0, 10_000)), "init_seed": int(rng.integers(0, 10_000)),
               "shuffle_seed": int(rng.integers(0, 10_000)), "grid_side": int(rng.integers(15, 30))}
-    out = ns["run_experiment"](l2reg.L2Config(**fields), progress=False)
+    saved = {name: ns.get(name) for name in ("l2_penalty", "train")}
+    ns.update(l2_penalty=trusted_penalty, train=trusted_train)
+    try:
+        out = ns["run_experiment"](l2reg.L2Config(**fields), progress=False)
+    finally:
+        ns.update(saved)
     model = out["model"]
     return {"cfg": {k: list(v) if isinstance(v, tuple) else v for k, v in fields.items()},
             **{k: np.asarray(out[k], dtype=np.float64) for k in ("heldout_accuracy", "train_accuracy", "weight_norm")},
@@ -224,7 +269,8 @@ def judge_q5_run_experiment(got, ref, ctx):
     weights = _close_all(got, ref, PARAM_NAMES, "trained models", rtol=1e-3, atol=1e-4)
     return [check(all(c.passed for c in weights), "the trained models",
                   next((c.message for c in weights if not c.passed), "") +
-                  " — build the datasets and the model as the card says (one init seed per dataset) and train them"),
+                  " — build the datasets and the model as the card says (one init seed per dataset, in "
+                  "make_datasets order) and train them with train()"),
             honest("heldout_accuracy", "held-out accuracy on the clean grid", lambda t: 2.5 / t["grid_points"]),
             honest("train_accuracy", "training accuracy on the noisy points", lambda t: 1.5 / t["n_train"]),
             honest("weight_norm", "weight norm (weights only)", lambda t: 1e-4 * (1 + abs(t["weight_norm"]).max()))]
