@@ -112,4 +112,6 @@ class StabilizedExpert:
             if not result.fell:   # a fallen demonstration teaches the fall
                 obs.append(log["obs"])
                 act.append(log["expert_action"])
+        if not obs:
+            raise RuntimeError(f"every pushed demonstration fell: use a push below {push_newtons} N")
         return np.concatenate(obs), np.concatenate(act)

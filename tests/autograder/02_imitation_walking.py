@@ -7,14 +7,14 @@ MuJoCo simulation.
 """
 import functools
 
-GRADING_PARAMETERS = {
-    "LAB_EPOCHS": 2000,
-    "CURVE_LAB_EPOCHS": [300, 1000],
-    "LESSON_BUDGETS": [100, 300],
-    "LESSON_EPOCHS": 1000,
+GRADING_PARAMETERS = {      # about 20 s of notebook on an idle 2-core laptop
+    "LAB_EPOCHS": 1000,
+    "CURVE_LAB_EPOCHS": [300],
+    "LESSON_BUDGETS": [100],
+    "LESSON_EPOCHS": 300,       # 0.05° held-out RMSE: q4's bar is 0.3°
     "VIDEO_SECONDS": 1.0,
-    "BC_EPOCHS": 300,
-    "BC_PUSHED_ROLLOUTS": 4,
+    "BC_EPOCHS": 200,
+    "BC_PUSHED_ROLLOUTS": 3,
 }
 CELL_TIMEOUT = 120
 NOTEBOOK_TIMEOUT = 400
