@@ -134,3 +134,18 @@ def test_ankle_feedback_survives_a_push_that_topples_the_time_indexed_gait(exper
     assert not result.fell
     assert log["obs"].shape == (stabilized.k_end - stabilized.k_begin, 5)
     np.testing.assert_array_equal(log["action"], log["expert_action"])
+
+
+def test_gait_dataset_and_yardsticks(expert):
+    from labkit.humanoid.data import gait_dataset, heldout_rmse_deg, wrap_jump_deg
+
+    data = gait_dataset(expert)
+    assert data.t.shape == (125,) and data.q.shape == (125, 20) and data.period == 1.0
+    np.testing.assert_allclose(data.t_heldout - data.t, 0.004)
+    exact = lambda t: np.array([expert.joint_targets(expert.cycle_start + s) for s in t])  # noqa: E731
+    assert heldout_rmse_deg(exact, data) < 1e-9
+    assert wrap_jump_deg(exact, data.period) < 0.01
+    late = lambda t: exact(np.asarray(t) + 0.004)  # noqa: E731  (4 ms late)
+    assert heldout_rmse_deg(late, data) > 0.05
+    ramp = lambda t: exact(t) + np.asarray(t)[:, None] * np.radians(2.0)  # noqa: E731
+    assert abs(wrap_jump_deg(ramp, data.period) - 2.0) < 0.02
