@@ -10,6 +10,7 @@ template on the same notebook. Prints a table; the last line is one JSON object.
 from __future__ import annotations
 
 import json
+import resource
 import subprocess
 import sys
 import tempfile
@@ -49,15 +50,20 @@ def timed(fn, *args, **kw):
     return time.perf_counter() - t0, out
 
 
-def best_of(cmd: list[str]) -> float | None:
-    """Fastest wall time of a command over REPEATS runs, None if it fails."""
-    times = []
+def best_of(cmd: list[str]) -> tuple[float | None, float | None]:
+    """(fastest wall time, its CPU time: user+sys of the command and its children) over REPEATS
+    runs; (None, None) if it fails. CPU time is the figure the machine's load disturbs least."""
+    best = (None, None)
     for _ in range(REPEATS):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t, proc = timed(subprocess.run, cmd, capture_output=True, cwd=REPO)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
         if proc.returncode != 0:
-            return None
-        times.append(t)
-    return min(times)
+            return None, None
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        if best[0] is None or t < best[0]:
+            best = (t, cpu)
+    return best
 
 
 def bench(path: Path, workdir: Path) -> dict:
@@ -72,14 +78,14 @@ def bench(path: Path, workdir: Path) -> dict:
     # what a student waits for: the whole command, a fresh Python (imports) included
     cmd = [sys.executable, "-c", "import sys; from labkit.report import main; sys.exit(main(sys.argv[1:]))",
            str(path), "-o", str(workdir / f"{path.stem}.html")]
-    cli_html = best_of(cmd)
+    cli_html, cpu_html = best_of(cmd)
     # baseline command: stock nbconvert to HTML (same imports, no report work, no PDF)
-    cli_base = best_of([sys.executable, "-m", "nbconvert", "--to", "html", "--output-dir", str(workdir / "plain"),
+    cli_base, cpu_base = best_of([sys.executable, "-m", "nbconvert", "--to", "html", "--output-dir", str(workdir / "plain"),
                         str(path)])
-    cli_pdf = best_of(cmd + ["--pdf"]) if find_chromium() else None
+    cli_pdf, cpu_pdf = best_of(cmd + ["--pdf"]) if find_chromium() else (None, None)
     return {"notebook": path.name, "kB_html": len(html) // 1024, "render_cold_s": cold, "render_warm_s": warm,
             "nbconvert_lab_s": base, "cli_nbconvert_s": cli_base, "cli_html_s": cli_html,
-            "cli_html_pdf_s": cli_pdf}
+            "cli_html_pdf_s": cli_pdf, "cpu_nbconvert_s": cpu_base, "cpu_html_s": cpu_html, "cpu_html_pdf_s": cpu_pdf}
 
 
 def main(argv: list[str]) -> None:
@@ -103,12 +109,15 @@ def main(argv: list[str]) -> None:
         cells = [r["kB_html"], fmt(r["render_cold_s"]), fmt(r["render_warm_s"]), fmt(r["nbconvert_lab_s"]),
                  fmt(r["cli_html_s"]), fmt(r["cli_html_pdf_s"]), fmt(r["cli_nbconvert_s"])]
         print(f"{r['notebook']:<24}" + "".join(f"{c:>11}" for c in cells))
+        cpu = [fmt(r["cpu_html_s"]), fmt(r["cpu_html_pdf_s"]), fmt(r["cpu_nbconvert_s"])]
+        print(f"{'  CPU s of the commands':<24}" + " " * 44 + "".join(f"{c:>11}" for c in cpu))
     worst = max((r["cli_html_pdf_s"] or r["cli_html_s"] or float("inf")) for r in rows)
     print(json.dumps({"report_cli_html_pdf_s": round(worst, 2),
                       "render_html_cold_s": round(max(r["render_cold_s"] for r in rows), 3),
                       "render_html_warm_s": round(max(r["render_warm_s"] for r in rows), 3),
                       "baseline_nbconvert_lab_s": round(max(r["nbconvert_lab_s"] for r in rows), 3),
                       "baseline_cmd_nbconvert_html_s": round(max(r["cli_nbconvert_s"] or float("inf") for r in rows), 2),
+                      "report_cli_html_pdf_cpu_s": round(max(r["cpu_html_pdf_s"] or r["cpu_html_s"] or 0 for r in rows), 2),
                       "pdf": all(r["cli_html_pdf_s"] is not None for r in rows),
                       "target_s": TARGET_S, "under_target": worst < TARGET_S, "load_avg": round(load, 1)}))
 
