@@ -178,3 +178,32 @@ def test_per_model_adamw_equals_torch_adamw():
         for stacked, single in zip(model.parameters(), net.parameters()):
             torch.testing.assert_close(stacked[k], single[0], rtol=1e-5, atol=1e-6)
     assert model.W1[1].norm() < model.W1[0].norm()  # the larger decay shrank its weights more
+
+
+def _exercise_namespace(nb):
+    """The notebook's imports plus its exercise cells, executed (no experiments: fast)."""
+    from labkit import contract
+
+    setup = nb.cells[contract.setup_index(nb)].source.replace("labkit.setup(", "labkit.setup(quiet=True, ")
+    ns = {}
+    exec(setup, ns)
+    for ex in contract.exercises(nb):
+        exec(nb.cells[ex.index].source, ns)
+    return ns
+
+
+def test_public_checks_pass_on_the_solution_and_see_the_stubs():
+    from pathlib import Path
+
+    from labkit import contract
+    from labkit.selfcheck import checks_for, run_checks
+
+    nb = contract.read(Path(__file__).parents[1] / "solutions" / "01_l2_regularization.ipynb")
+    names = [e.name for e in contract.exercises(nb)]
+    assert set(checks_for("01_l2_regularization")) == set(names)  # every exercise has public checks
+    solved, stubs = _exercise_namespace(nb), _exercise_namespace(contract.to_student(nb))
+    for name in names:
+        assert {r[1] for r in run_checks(name, solved, "01_l2_regularization")} == {"passed"}, name
+        assert run_checks(name, stubs, "01_l2_regularization")[0][1] == "not-implemented", name
+    wrong = dict(solved, l2_penalty=lambda params, lam, m: solved["l2_penalty"](params, lam, m) * 2)
+    assert "failed" in {r[1] for r in run_checks("q1_l2_penalty", wrong, "01_l2_regularization")}
