@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     rep.add_argument("notebook")
     rep.add_argument("-o", "--output")
     rep.add_argument("--pdf", action="store_true")
-    rep.add_argument("--no-code", action="store_true", help="fold exercise code")
+    rep.add_argument("--no-code", action="store_true", help="fold all code cells")
     rep.set_defaults(fn=cmd_report)
     args = p.parse_args(argv)
     return args.fn(args)

@@ -96,7 +96,10 @@ def _init_worker(counter) -> None:
 
 
 def _mask(root: Path, out: Path) -> list[str]:
-    return [str(root / "solutions"), str(root / "tests"), str(out.resolve())]
+    """Folders the kernel must not see: instructor files of this course and of the installed one,
+    and the output folder."""
+    tops = {root.resolve(), course_root()}
+    return sorted({str(t / d) for t in tops for d in ("solutions", "tests")} | {str(out.resolve())})
 
 
 def reference_job(root: str, lesson: str, seed: int, limits: Limits, out: str) -> dict:

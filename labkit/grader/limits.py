@@ -12,7 +12,7 @@ class Limits:
     memory_bytes: int = 8 * 2**30        # address space of the kernel (torch maps ~2 GB at import)
     cpu_seconds: int = 3600              # CPU time of the kernel process, all threads summed
     processes: int = 512                 # processes + threads of the run's uid (RLIMIT_NPROC)
-    file_bytes: int = 2 * 2**30          # largest file the kernel may write
+    file_bytes: int = 2**30              # largest file the kernel may write
     open_files: int = 1024               # open file descriptors
     output_bytes: int = 2_000_000        # notebook output kept per cell
     evidence_bytes: int = 64 * 2**20     # size cap of the evidence channel per probe

@@ -50,17 +50,26 @@ def grade(paths: list[str], out: Path, jobs_n: int = 1, seed: int | None = None,
     for sub in jobs.discover(paths):
         raw = _read(sub.path)
         loaded = load(sub.path, raw) if raw is not None else None
-        lesson = loaded.lesson if loaded else None
+        lesson = loaded.lesson if loaded and loaded.lesson else None
+        if lesson is None and (loaded is None or loaded.status == "invalid-notebook"):
+            lesson = contract.lesson_of({}, sub.path)[0]  # unreadable: the file name is all we have
         base = {"student": sub.student, "lesson": lesson, "path": str(sub.path),
                 "key": _sha(sub.student, lesson or sub.path.name)}
         if loaded is None or loaded.status != "ok":
             msg = loaded.message if loaded else "the file could not be read"
-            info = lessons.get(lesson) or (_lesson_info(root, lesson) if lesson else None)
+            info = lessons.get(lesson) or (_lesson_info(root, lesson) if lesson and _has(root, lesson) else None)
             results[base["key"]] = _ungraded(base, loaded.status if loaded else "invalid-notebook", msg, info)
             record.write_outputs(out, results[base["key"]], None)
             continue
         if lesson not in lessons:
-            lessons[lesson] = _lesson_info(root, lesson)
+            try:
+                lessons[lesson] = _lesson_info(root, lesson)
+            except FileNotFoundError:
+                results[base["key"]] = _ungraded(base, "unknown-lesson", f"this notebook is lesson {lesson}, which "
+                                                 "this course has no grader for: submit the notebook of the "
+                                                 "assignment", None)
+                record.write_outputs(out, results[base["key"]], None)
+                continue
         info = lessons[lesson]
         base["hash"] = _sha(raw, info["digest"], seed, labkit.__version__)
         base["notes"] = loaded.notes
@@ -106,8 +115,14 @@ def _read(path: Path) -> bytes | None:
         return None
 
 
+def _has(root: Path, lesson: str) -> bool:
+    return (root / "solutions" / f"{lesson}.ipynb").exists() and (root / "tests" / "autograder" / f"{lesson}.py").exists()
+
+
 def _lesson_info(root: Path, lesson: str) -> dict:
     sol = root / "solutions" / f"{lesson}.ipynb"
+    if not _has(root, lesson):
+        raise FileNotFoundError(f"no solution or hidden tests for {lesson} under {root}")
     nb = contract.read(sol)
     hidden = load_hidden_tests(root, lesson)
     return {"exercises": {e.name: e.points for e in contract.exercises(nb)},
