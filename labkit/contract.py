@@ -134,6 +134,7 @@ def strip_solution(source: str, exercise: str, hint: str = "") -> str:
 def to_student(nb):
     """The student version of a solution notebook: solutions stripped, answers blanked, no outputs."""
     nb = copy.deepcopy(nb)
+    nb.metadata.setdefault("labkit", {}).setdefault("student", "")  # students fill in their name for reports
     for cell in nb.cells:
         m = meta(cell)
         if cell.cell_type == "code":
