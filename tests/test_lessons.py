@@ -30,3 +30,35 @@ def test_solution_full_marks_lesson_zero(lesson, tmp_path):
     for student in ("solutions", "lessons"):
         assert (out / "results" / student / f"{lesson}.json").exists()
         assert (out / "feedback" / student / f"{lesson}.html").stat().st_size > 10_000
+    _report_checks(out / "executed" / "solutions" / f"{lesson}.ipynb", tmp_path)
+
+
+def _report_checks(executed, tmp_path):
+    """The graded solution as a lab report: HTML (figures numbered, scaffolding hidden, screenshot
+    with ink) and PDF (pages with figures)."""
+    import shutil
+
+    import nbformat
+    from test_report import check_pdf, check_report_html, ink_fraction
+
+    from labkit.report import write_report
+
+    nb = nbformat.read(executed, as_version=4)
+    n_figures = sum(o.get("output_type") in ("display_data", "execute_result") and "image/png" in o.get("data", {})
+                    for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    assert n_figures >= 2, "a finished lesson shows its experiments as figures"
+    paths = write_report(executed, tmp_path / "report.html", pdf=True)
+    page = (tmp_path / "report.html").read_text()
+    check_report_html(page, nb)
+    pdf = [p for p in paths if p.suffix == ".pdf"]
+    assert pdf, "Chromium is required for PDF reports (.ci/run installs it)"
+    check_pdf(pdf[0], tmp_path, n_figures=n_figures)
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    shot = tmp_path / "shot.png"
+    import subprocess
+
+    subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+                    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                    f"--user-data-dir={tmp_path / 'chrome'}", f"--screenshot={shot}", "--window-size=1200,2400",
+                    (tmp_path / "report.html").as_uri()], check=True, capture_output=True, timeout=120)
+    assert ink_fraction(shot) > 0.02
