@@ -174,7 +174,8 @@ class Session:
         km = self.sandbox.kernel_manager()
         self.client = CappedClient(nb, km=km, timeout=self.limits.cell_timeout, allow_errors=True,
                                    interrupt_on_timeout=False, startup_timeout=60, record_timing=False,
-                                   resources={"metadata": {"path": str(self.sandbox.workdir)}})
+                                   resources={"metadata": {"path": str(self.sandbox.workdir)}},
+                                   shutdown_kernel="immediate")  # graceful waits seconds; we kill leftovers anyway
         self.client.output_cap = self.limits.output_bytes
         log_path = self.sandbox.root / "kernel.log"
         with open(log_path, "ab") as log:  # kernel stdout/stderr: diagnostics only
