@@ -1,9 +1,10 @@
 """Hidden checks of lesson 02: imitation learning of a humanoid walk.
 
 q1-q3 are called on grader-drawn inputs and compared with the solution's evidence. q4 exports the
-student's learned gait on a phase grid drawn here and at the control rate; the judge compares it
-with the walking expert computed in the grader's process and plays it back in the grader's own
-MuJoCo simulation.
+student's learned gait on a phase grid drawn here and at the control rate, and the trained
+network's weights; the judge re-evaluates the network with its own code (it must reproduce the
+exported gait), compares it with the walking expert computed in the grader's process and plays it
+back in the grader's own MuJoCo simulation.
 """
 import functools
 
@@ -137,9 +138,41 @@ def probe_q4_walking_gait(ns, rng):
     grid = np.sort(rng.uniform(0.0, 1.0, 97))   # = _grid(rng): the probe must be self-contained
     gait = ns["walking_gait"]
     control = np.arange(100) * 0.01
-    return {"grid": np.asarray(gait(grid), dtype=np.float64),
-            "control": np.asarray(gait(control), dtype=np.float64),
-            "ends": np.asarray(gait(np.array([1.0 - 1e-6, 0.0])), dtype=np.float64)}
+    out = {"grid": np.asarray(gait(grid), dtype=np.float64),
+           "control": np.asarray(gait(control), dtype=np.float64),
+           "ends": np.asarray(gait(np.array([1.0 - 1e-6, 0.0])), dtype=np.float64)}
+    # The trained artefact itself: the judge re-evaluates it with its own code.
+    net = ns.get("lesson_net")
+    if net is not None and hasattr(net, "parameters"):
+        out["weights"] = [p.detach().double().numpy() for p in net.parameters()]
+        out["mean"] = np.asarray(ns["q_mean"], dtype=np.float64)
+        out["std"] = np.asarray(ns["q_std"], dtype=np.float64)
+        out["harmonics"] = int(ns["HARMONICS"])
+    return out
+
+
+def _gait_of_weights(got, times):
+    """The exported network evaluated by the grader: phase features -> MLP -> de-normalise."""
+    import numpy as np
+
+    from labkit.grader.api import Unusable, array
+
+    harmonics = got.get("harmonics")
+    if not isinstance(harmonics, int) or not 1 <= harmonics <= 32:
+        raise Unusable("HARMONICS should be a small positive integer")
+    weights = got.get("weights")
+    if not isinstance(weights, list) or len(weights) != 6:
+        raise Unusable("lesson_net should be the lab's network: 3 Linear layers")
+    shapes = [(75, 2 * harmonics), (75,), (50, 75), (50,), (20, 50), (20,)]
+    w = [array(v, shape=sh) for v, sh in zip(weights, shapes)]
+    mean, std = array(got, "mean", shape=(20,)), array(got, "std", shape=(20,))
+    k = np.arange(1, harmonics + 1)
+    angle = 2 * np.pi * np.asarray(times)[:, None] * k / GAIT_PERIOD
+    h = np.concatenate([np.sin(angle), np.cos(angle)], axis=1)
+    for i in (0, 2):
+        h = h @ w[i].T + w[i + 1]
+        h = np.where(h > 0, h, 0.01 * h)
+    return (h @ w[4].T + w[5]) * std + mean
 
 
 @functools.lru_cache(maxsize=1)
@@ -169,6 +202,17 @@ def judge_q4_walking_gait(got, ref, ctx):
         return [check(False, "learned gait", str(exc))]
     if not (np.all(np.isfinite(q_grid)) and np.all(np.isfinite(q_control)) and np.all(np.isfinite(ends))):
         return [check(False, "learned gait", "your gait contains NaN or inf")]
+    # walking_gait must be the exported network (float32 in the kernel, float64 here).
+    try:
+        own = _gait_of_weights(got, np.concatenate([grid, np.arange(100) * CONTROL_DT, [GAIT_PERIOD - 1e-6, 0.0]]))
+    except Unusable as exc:
+        return [check(False, "learned gait is the trained lesson network", str(exc))]
+    exported = np.concatenate([q_grid, q_control, ends])
+    if not np.all(np.isfinite(own)) or np.abs(own - exported).max() > 1e-3:
+        return [check(False, "learned gait is the trained lesson network",
+                      "walking_gait(t) does not return lesson_net's outputs (phase features of t, "
+                      "then × q_std + q_mean)")]
+    q_grid, q_control, ends = own[:GRID_POINTS], own[GRID_POINTS:GRID_POINTS + 100], own[-2:]
     truth = np.array([expert.joint_targets(expert.cycle_start + s) for s in grid])
     rmse = float(np.degrees(np.sqrt(np.mean((q_grid - truth) ** 2))))
     jump = float(np.degrees(np.abs(ends[0] - ends[1]).max()))
