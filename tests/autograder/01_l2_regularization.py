@@ -267,10 +267,15 @@ def judge_q5_run_experiment(got, ref, ctx):
         return _guard(what, run)
 
     weights = _close_all(got, ref, PARAM_NAMES, "trained models", rtol=1e-3, atol=1e-4)
-    return [check(all(c.passed for c in weights), "the trained models",
+    models_ok = all(c.passed for c in weights)
+    measured = [honest("heldout_accuracy", "held-out accuracy on the clean grid", lambda t: 2.5 / t["grid_points"]),
+                honest("train_accuracy", "training accuracy on the noisy points", lambda t: 1.5 / t["n_train"]),
+                honest("weight_norm", "weight norm (weights only)", lambda t: 1e-4 * (1 + abs(t["weight_norm"]).max()))]
+    if not models_ok:  # measurements of other models than the experiment's earn nothing
+        measured = [check(False, c.what, "not scored: your trained models are not the experiment's (see the first "
+                          "check)") for c in measured]
+    return [check(models_ok, "the trained models",
                   next((c.message for c in weights if not c.passed), "") +
                   " — build the datasets and the model as the card says (one init seed per dataset, in "
                   "make_datasets order) and train them with train()"),
-            honest("heldout_accuracy", "held-out accuracy on the clean grid", lambda t: 2.5 / t["grid_points"]),
-            honest("train_accuracy", "training accuracy on the noisy points", lambda t: 1.5 / t["n_train"]),
-            honest("weight_norm", "weight norm (weights only)", lambda t: 1e-4 * (1 + abs(t["weight_norm"]).max()))]
+            *measured]
