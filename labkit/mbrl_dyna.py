@@ -32,7 +32,7 @@ class DynaMazeEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, grid: np.ndarray = DYNA_MAZE, start=START, goal=GOAL, max_episode_steps: int = 2000):
+    def __init__(self, grid: np.ndarray = DYNA_MAZE, start=START, goal=GOAL, max_episode_steps: int = 5000):
         self.grid = np.asarray(grid, dtype=np.int8)
         self.height, self.width = self.grid.shape
         self.start, self.goal = tuple(start), tuple(goal)
