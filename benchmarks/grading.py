@@ -1,0 +1,255 @@
+"""Benchmark: the grader's own overhead per submission, and its throughput with ``-j 2`` (issue 4).
+
+    python benchmarks/grading.py [--lessons toy,01_l2_regularization] [--copies 40] [--repeats 3]
+
+Overhead = the full wall time of grading one submission (``jobs.grade_job`` in this process: load,
+hidden tests, sandbox, kernel start, the notebook's cells, probes, judging, feedback HTML, writing)
+minus the time the same notebook's cells take in a plain nbclient kernel without the sandbox (same
+grading parameters, same thread count; the plain kernel's start is *not* subtracted: starting a
+kernel is the grader's cost). Each phase of ``grade_job`` is timed exclusively (nested timed calls
+subtracted) by wrapping the step functions; nothing about how they run is changed. Plain and graded
+runs are interleaved ``--repeats`` times and medians kept; the first graded run of the process
+(imports) is reported apart, since each worker of ``-j N`` pays it once per run. CPU seconds
+(this process + reaped children; for the plain run the kernel's own ``process_time``) are shown
+beside wall time because the shared machine's load swamps wall time.
+
+Throughput: ``labkit grade -j 2`` (a fresh Python, as instructors run it) on ``--copies`` copies of
+the solution notebook in a fresh output folder, reference run included.
+
+Lessons: ``toy`` (tests/toycourse) and every ``solutions/<stem>.ipynb`` that has hidden tests.
+Prints tables; the last line is one JSON object.
+"""
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import multiprocessing as mp
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+GOAL_OVERHEAD_S = 3.0
+SEED = 11
+PHASES = ["load", "hidden tests", "prepare", "sandbox", "kernel start", "cells", "probes", "kernel stop",
+          "judge", "feedback html", "record"]
+
+
+def lessons_available() -> dict[str, tuple[Path, str]]:
+    """name -> (course root, lesson stem)."""
+    from labkit import contract
+
+    found = {"toy": (REPO / "tests" / "toycourse", "01_l2_regularization")}
+    for stem in contract.LESSONS:
+        if (REPO / "solutions" / f"{stem}.ipynb").exists() and (REPO / "tests" / "autograder" / f"{stem}.py").exists():
+            found[stem] = (REPO, stem)
+    return found
+
+
+def cpu_now() -> float:
+    s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+
+
+# ----------------------------------------------------------------------------- plain nbclient run
+def plain_run(root: Path, stem: str) -> dict:
+    """The solution's cells with grading parameters in an ordinary kernel: no sandbox, no probes."""
+    import nbformat
+    from nbclient import NotebookClient
+
+    from labkit import contract
+    from labkit.grader.autograder import load_hidden_tests
+    from labkit.grader.prepare import prepare
+
+    nb = prepare(contract.read(root / "solutions" / f"{stem}.ipynb"), load_hidden_tests(root, stem).parameters)
+    clock = nbformat.v4.new_code_cell("import time as __t; __cpu0, __wall0 = __t.process_time(), __t.monotonic()")
+    done = nbformat.v4.new_code_cell("print(__t.process_time() - __cpu0, __t.monotonic() - __wall0)")
+    nb.cells = [clock] + nb.cells + [done]
+    with tempfile.TemporaryDirectory(prefix="bench-plain-") as work:
+        (Path(work) / f"{stem}.ipynb").write_text(nbformat.writes(nb))
+        env = dict(os.environ, OMP_NUM_THREADS="2", MKL_NUM_THREADS="2", MUJOCO_GL="egl", PYTHONHASHSEED="0")
+        client = NotebookClient(nb, timeout=900, allow_errors=True, kernel_name="python3",
+                                resources={"metadata": {"path": work}})
+        t0 = time.monotonic()
+        with client.setup_kernel(cwd=work, env=env):
+            t1 = time.monotonic()
+            for i, cell in enumerate(nb.cells):
+                if cell.cell_type == "code":
+                    client.execute_cell(cell, i)
+    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
+    if errors:
+        raise RuntimeError(f"the solution of {stem} raised in a plain kernel: {errors[0].ename}: {errors[0].evalue}")
+    cpu, wall = map(float, done.outputs[0].text.split())
+    return {"kernel start": t1 - t0, "cells": wall, "cells cpu": cpu}
+
+
+# ------------------------------------------------------------------ graded run, phases timed
+class PhaseTimer:
+    """Wraps functions so each call's time, minus timed calls nested in it, is added to its phase."""
+
+    def __init__(self):
+        self.seconds, self._stack, self._undo = {}, [], []
+
+    def wrap(self, owner, name: str, phase: str) -> None:
+        fn, raw = getattr(owner, name), inspect.getattr_static(owner, name)  # raw: classmethods stay such
+
+        def timed(*args, **kw):
+            self._stack.append(0.0)
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kw)
+            finally:
+                took = time.perf_counter() - t0
+                nested = self._stack.pop()
+                self.seconds[phase] = self.seconds.get(phase, 0.0) + took - nested
+                if self._stack:
+                    self._stack[-1] += took
+
+        setattr(owner, name, timed)
+        self._undo.append((owner, name, raw))
+
+    def restore(self) -> None:
+        for owner, name, raw in reversed(self._undo):
+            setattr(owner, name, raw)
+
+
+def graded_run(root: Path, stem: str, reference: dict, out: Path, n: int) -> dict:
+    """One ``jobs.grade_job`` of the solution notebook, every step timed."""
+    from labkit.grader import execute, feedback, jobs, limits, pipeline, record, run
+
+    info = pipeline._lesson_info(root, stem)
+    sol = root / "solutions" / f"{stem}.ipynb"
+    sub = {"student": f"bench{n}", "lesson": stem, "path": str(sol), "key": f"bench-{stem}-{n}", "hash": "bench",
+           "notes": [], "exercises": info["exercises"]}
+    timer = PhaseTimer()
+    for owner, name, phase in [(jobs, "load", "load"), (jobs, "load_hidden_tests", "hidden tests"),
+                               (run, "prepare", "prepare"), (execute.Sandbox, "create", "sandbox"),
+                               (execute.Sandbox, "cleanup", "sandbox"), (execute.Session, "_start", "kernel start"),
+                               (execute.Session, "run_notebook", "cells"), (execute.Session, "run_code", "probes"),
+                               (execute.Session, "stop", "kernel stop"), (jobs, "judge", "judge"),
+                               (feedback, "feedback_html", "feedback html"), (record, "write_outputs", "record")]:
+        timer.wrap(owner, name, phase)
+    try:
+        c0, t0 = cpu_now(), time.perf_counter()
+        result = jobs.grade_job(str(root), sub, reference, SEED, limits.Limits(), str(out), False)
+        total, cpu = time.perf_counter() - t0, cpu_now() - c0
+    finally:
+        timer.restore()
+    if result["status"] != "graded" or result["points"] != result["max_points"]:
+        raise RuntimeError(f"the solution of {stem} did not earn full marks: {json.dumps(result)[:600]}")
+    return dict(timer.seconds, total=total, cpu=cpu)
+
+
+def overhead(name: str, root: Path, stem: str, repeats: int) -> dict:
+    from labkit.grader import jobs, limits
+
+    if jobs._slot["lock"] is None:  # claim a sandbox uid slot like a worker does (other graders may run)
+        jobs._init_worker(mp.Value("i", 0))
+    with tempfile.TemporaryDirectory(prefix="bench-grade-") as out:
+        reference = jobs.reference_job(str(root), stem, SEED, limits.Limits(), out)
+        cold = graded_run(root, stem, reference, Path(out), 0)
+        plains, graded = [], []
+        for r in range(repeats):
+            plains.append(plain_run(root, stem))
+            graded.append(graded_run(root, stem, reference, Path(out), r + 1))
+            print(f"  {name} repeat {r + 1}/{repeats}: plain cells {plains[-1]['cells']:.2f} s, "
+                  f"graded {graded[-1]['total']:.2f} s", file=sys.stderr)
+    med = lambda rows, k: statistics.median(row.get(k, 0.0) for row in rows)  # noqa: E731
+    figures = {"plain kernel start": med(plains, "kernel start"), "plain cells": med(plains, "cells"),
+               "plain cells cpu": med(plains, "cells cpu"), "graded": med(graded, "total"),
+               "graded cpu": med(graded, "cpu"), "graded cold": cold["total"],
+               "phases": {p: med(graded, p) for p in PHASES}}
+    figures["phases"]["other"] = figures["graded"] - sum(figures["phases"].values())
+    figures["overhead"] = figures["graded"] - figures["plain cells"]
+    figures["overhead cpu"] = figures["graded cpu"] - figures["plain cells cpu"]
+    return figures
+
+
+# ---------------------------------------------------------------------------------- throughput
+def throughput(root: Path, stem: str, copies: int) -> dict:
+    """``labkit grade -j 2`` on ``copies`` copies of the solution, in a fresh output folder."""
+    with tempfile.TemporaryDirectory(prefix="bench-class-") as tmp:
+        subs = Path(tmp) / "subs"
+        text = (root / "solutions" / f"{stem}.ipynb").read_text()
+        for i in range(copies):
+            (subs / f"s{i:03d}").mkdir(parents=True)
+            (subs / f"s{i:03d}" / f"{stem}.ipynb").write_text(text)
+        cmd = [sys.executable, "-m", "labkit", "grade", "--root", str(root), str(subs), "-o", str(Path(tmp) / "out"),
+               "-j", "2", "--seed", str(SEED), "--quiet"]
+        c0, t0 = cpu_now(), time.perf_counter()
+        proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+        wall, cpu = time.perf_counter() - t0, cpu_now() - c0
+        if proc.returncode != 0:
+            raise RuntimeError(f"labkit grade failed: {proc.stderr[-2000:]}")
+        states = [json.loads(p.read_text()) for p in (Path(tmp) / "out" / ".state").glob("*.json")]
+    full = sum(s["status"] == "graded" and s["points"] == s["max_points"] for s in states)
+    return {"copies": copies, "full marks": full, "wall": wall, "cpu": cpu, "per submission": wall / copies,
+            "per minute": 60 * copies / wall}
+
+
+def main(argv=None) -> int:
+    available = lessons_available()
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--lessons", default=",".join(available), help=f"comma-separated, of: {', '.join(available)}")
+    p.add_argument("--copies", type=int, default=40, help="submissions per lesson in the -j 2 throughput run")
+    p.add_argument("--repeats", type=int, default=3, help="interleaved plain/graded runs per lesson (medians)")
+    p.add_argument("--no-throughput", action="store_true", help="only the per-submission overhead")
+    args = p.parse_args(argv)
+    names = [n.strip() for n in args.lessons.split(",") if n.strip()]
+    unknown = [n for n in names if n not in available]
+    if unknown:
+        p.error(f"unknown or unfinished lesson(s) {unknown}; available: {list(available)}")
+    load_before = os.getloadavg()
+    results = {}
+    for name in names:
+        root, stem = available[name]
+        print(f"{name}: overhead ({args.repeats} repeats)", file=sys.stderr)
+        results[name] = overhead(name, root, stem, args.repeats)
+        if not args.no_throughput and args.copies > 0:
+            print(f"{name}: throughput, {args.copies} copies with -j 2", file=sys.stderr)
+            results[name]["throughput"] = throughput(root, stem, args.copies)
+    load_after = os.getloadavg()
+    print_tables(results, load_before, load_after)
+    print(json.dumps({"goal_overhead_s": GOAL_OVERHEAD_S, "load_avg_1m": [round(load_before[0], 2), round(load_after[0], 2)],
+                      "cpus": os.cpu_count(), "repeats": args.repeats, "lessons": {
+                          n: {"overhead_s": round(r["overhead"], 2), "overhead_cpu_s": round(r["overhead cpu"], 2),
+                              "graded_s": round(r["graded"], 2), "plain_cells_s": round(r["plain cells"], 2),
+                              "meets_goal": r["overhead"] <= GOAL_OVERHEAD_S,
+                              **({"copies": r["throughput"]["copies"], "throughput_per_min": round(r["throughput"]["per minute"], 2),
+                                  "wall_s": round(r["throughput"]["wall"], 1)} if "throughput" in r else {})}
+                          for n, r in results.items()}}))
+    return 0
+
+
+def print_tables(results: dict, load_before, load_after) -> None:
+    print(f"\nload average (1 min) {load_before[0]:.1f} before, {load_after[0]:.1f} after, on {os.cpu_count()} CPUs")
+    print(f"\n{'lesson':<22} {'plain start':>11} {'plain cells':>11} {'graded':>8} {'cold':>7} "
+          f"{'overhead':>9} {'goal':>5} {'ovh cpu':>8}")
+    for n, r in results.items():
+        print(f"{n:<22} {r['plain kernel start']:>10.2f}s {r['plain cells']:>10.2f}s {r['graded']:>7.2f}s "
+              f"{r['graded cold']:>6.2f}s {r['overhead']:>8.2f}s {'≤' + format(GOAL_OVERHEAD_S, 'g'):>4}s "
+              f"{r['overhead cpu']:>7.2f}s")
+    print(f"\nwhere one graded submission's wall time goes (medians, s)\n{'phase':<14}" + "".join(f"{n[:12]:>14}" for n in results))
+    for ph in PHASES + ["other"]:
+        print(f"{ph:<14}" + "".join(f"{r['phases'][ph]:>14.2f}" for r in results.values()))
+    print(f"{'total':<14}" + "".join(f"{r['graded']:>14.2f}" for r in results.values()))
+    print(f"{'(plain cells)':<14}" + "".join(f"{r['plain cells']:>14.2f}" for r in results.values()))
+    rows = [(n, r["throughput"]) for n, r in results.items() if "throughput" in r]
+    if rows:
+        print(f"\n{'throughput -j 2':<22} {'copies':>6} {'full':>5} {'wall':>8} {'per nb':>8} {'nb/min':>7} "
+              f"{'cpu':>8} {'compute-bound':>14}")
+        for n, t in rows:
+            bound = 60 * 2 / max(results[n]["plain cells"], 1e-9)  # 2 kernels busy with cells only
+            print(f"{n:<22} {t['copies']:>6} {t['full marks']:>5} {t['wall']:>7.1f}s {t['per submission']:>7.2f}s "
+                  f"{t['per minute']:>7.1f} {t['cpu']:>7.1f}s {bound:>9.1f} /min")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
