@@ -32,7 +32,8 @@ def setup(seed: int = 0, lesson: str | None = None, threads: int | None = None, 
     Args:
         seed: seeds python's ``random``, numpy's global RNG and torch.
         lesson: the lesson stem (``"03_maze_dqn"``), so ``check(...)`` knows which checks to run.
-        threads: torch intra-op threads (default: all cores, at most 4 — small nets gain nothing more).
+        threads: torch intra-op threads (default 1: the course's networks are tiny, and extra threads
+            only add synchronisation — 20× slower per step measured on a busy 2-core laptop).
     Returns the seed.
     """
     if not os.environ.get("DISPLAY") and "MUJOCO_GL" not in os.environ:
@@ -46,7 +47,7 @@ def setup(seed: int = 0, lesson: str | None = None, threads: int | None = None, 
     except ImportError as exc:
         raise ImportError(f"labkit needs {exc.name}: run `pip install -r environment.txt` from the course "
                           "folder, then restart the kernel.") from None
-    torch.set_num_threads(threads or max(1, min(4, os.cpu_count() or 1)))
+    torch.set_num_threads(threads or 1)
     seed_everything(seed)
     _state.update(lesson=lesson, seed=seed)
     if not quiet:

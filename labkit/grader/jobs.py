@@ -121,8 +121,17 @@ def grade_job(root: str, sub: dict, reference: dict, seed: int, limits: Limits, 
     """Everything after load for one submission; never raises (a grader bug becomes a status)."""
     from labkit.grader.run import collect
 
+    import signal
+
     root, out = Path(root), Path(out)
     result = dict(sub)
+
+    def overran(signum, frame):  # last line of defence: no submission may hold a worker forever
+        raise Overran("the whole submission overran its time budget")
+
+    budget = limits.notebook_timeout + (len(sub["exercises"]) + 2) * limits.probe_timeout + 300
+    signal.signal(signal.SIGALRM, overran)
+    signal.alarm(int(budget))
     try:
         loaded = load(Path(sub["path"]), Path(sub["path"]).read_bytes())
         hidden = load_hidden_tests(root, sub["lesson"])
@@ -146,14 +155,25 @@ def grade_job(root: str, sub: dict, reference: dict, seed: int, limits: Limits, 
             import nbformat
             record.atomic_write(out / "executed" / result["student"] / f"{sub['lesson']}.ipynb",
                                 nbformat.writes(ev.executed))
+    except Overran as exc:
+        log.error("grading %s: %s", sub["path"], exc)
+        result.update(status="timeout", points=0.0, outcomes=[], cells=[], questions=[],
+                      message=f"{exc}; look for cells that wait forever", max_points=sum(sub["exercises"].values()))
+        html = None
     except Exception:
         log.error("grading %s failed:\n%s", sub["path"], traceback.format_exc())
         result.update(status="grader-error", points=0.0, outcomes=[], cells=[], questions=[],
                       message="the grader failed on this submission; your instructor has the log",
                       max_points=sum(sub["exercises"].values()))
         html = None
+    finally:
+        signal.alarm(0)
     record.write_outputs(out, result, html)
     return result
+
+
+class Overran(BaseException):
+    """Raised by SIGALRM; a BaseException so no library's ``except Exception`` swallows it."""
 
 
 def _no_judge(got, ref, ctx):
