@@ -8,7 +8,9 @@ minus the time the same notebook's cells take in a plain nbclient kernel without
 grading parameters, same thread count; the plain kernel's start is *not* subtracted: starting a
 kernel is the grader's cost). Each phase of ``grade_job`` is timed exclusively (nested timed calls
 subtracted) by wrapping the step functions; nothing about how they run is changed. Plain and graded
-runs are interleaved ``--repeats`` times and medians kept; the first graded run of the process
+runs are interleaved ``--repeats`` times; the overhead is the median over (graded, plain run just
+before it) pairs, which saw similar load, and "best" is fastest graded minus fastest plain; phases
+are medians. The first graded run of the process
 (imports) is reported apart, since each worker of ``-j N`` pays it once per run. CPU seconds
 (this process + reaped children; for the plain run the kernel's own ``process_time``) are shown
 beside wall time because the shared machine's load swamps wall time.
@@ -167,8 +169,10 @@ def overhead(name: str, root: Path, stem: str, repeats: int) -> dict:
                "graded cpu": med(graded, "cpu"), "graded cold": cold["total"],
                "phases": {p: med(graded, p) for p in PHASES}}
     figures["phases"]["other"] = figures["graded"] - sum(figures["phases"].values())
-    figures["overhead"] = figures["graded"] - figures["plain cells"]
-    figures["overhead cpu"] = figures["graded cpu"] - figures["plain cells cpu"]
+    # each graded run is paired with the plain run just before it (similar load): median of the pairs
+    figures["overhead"] = statistics.median(g["total"] - q["cells"] for g, q in zip(graded, plains))
+    figures["overhead best"] = min(g["total"] for g in graded) - min(q["cells"] for q in plains)
+    figures["overhead cpu"] = statistics.median(g["cpu"] - q["cells cpu"] for g, q in zip(graded, plains))
     return figures
 
 
@@ -219,7 +223,8 @@ def main(argv=None) -> int:
     print_tables(results, load_before, load_after)
     print(json.dumps({"goal_overhead_s": GOAL_OVERHEAD_S, "load_avg_1m": [round(load_before[0], 2), round(load_after[0], 2)],
                       "cpus": os.cpu_count(), "repeats": args.repeats, "lessons": {
-                          n: {"overhead_s": round(r["overhead"], 2), "overhead_cpu_s": round(r["overhead cpu"], 2),
+                          n: {"overhead_s": round(r["overhead"], 2), "overhead_best_s": round(r["overhead best"], 2),
+                                 "overhead_cpu_s": round(r["overhead cpu"], 2),
                               "graded_s": round(r["graded"], 2), "plain_cells_s": round(r["plain cells"], 2),
                               "meets_goal": r["overhead"] <= GOAL_OVERHEAD_S,
                               **({"copies": r["throughput"]["copies"], "throughput_per_min": round(r["throughput"]["per minute"], 2),
@@ -231,10 +236,11 @@ def main(argv=None) -> int:
 def print_tables(results: dict, load_before, load_after) -> None:
     print(f"\nload average (1 min) {load_before[0]:.1f} before, {load_after[0]:.1f} after, on {os.cpu_count()} CPUs")
     print(f"\n{'lesson':<22} {'plain start':>11} {'plain cells':>11} {'graded':>8} {'cold':>7} "
-          f"{'overhead':>9} {'goal':>5} {'ovh cpu':>8}")
+          f"{'overhead':>9} {'(best)':>7} {'goal':>5} {'cells cpu':>10} {'graded cpu':>11} {'ovh cpu':>8}")
     for n, r in results.items():
         print(f"{n:<22} {r['plain kernel start']:>10.2f}s {r['plain cells']:>10.2f}s {r['graded']:>7.2f}s "
-              f"{r['graded cold']:>6.2f}s {r['overhead']:>8.2f}s {'≤' + format(GOAL_OVERHEAD_S, 'g'):>4}s "
+              f"{r['graded cold']:>6.2f}s {r['overhead']:>8.2f}s {r['overhead best']:>6.2f}s "
+              f"{'≤' + format(GOAL_OVERHEAD_S, 'g'):>4}s {r['plain cells cpu']:>9.2f}s {r['graded cpu']:>10.2f}s "
               f"{r['overhead cpu']:>7.2f}s")
     print(f"\nwhere one graded submission's wall time goes (medians, s)\n{'phase':<14}" + "".join(f"{n[:12]:>14}" for n in results))
     for ph in PHASES + ["other"]:
