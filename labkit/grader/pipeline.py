@@ -43,6 +43,7 @@ def grade(paths: list[str], out: Path, jobs_n: int = 1, seed: int | None = None,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     _log_to(out)
+    _sweep_temp_files(out)
     limits = limits or Limits()
     seed = jobs.run_seed(out, seed)
     states = record.load_states(out)
@@ -166,6 +167,13 @@ def _write_csv(out: Path, results: dict, lessons: dict) -> None:
     e2, _ = record.columns(rows)
     ex_cols += [e for e in e2 if e not in ex_cols]
     record.write_csv(out, rows, ex_cols, q_cols)
+
+
+def _sweep_temp_files(out: Path) -> None:
+    """Remove what an atomic write cut short by ``kill -9`` left behind (``.NAME.*.tmp``)."""
+    for p in out.rglob(".*.tmp"):
+        if p.is_file():
+            p.unlink(missing_ok=True)
 
 
 def _log_to(out: Path) -> None:
