@@ -177,6 +177,9 @@ def _sweep_temp_files(out: Path) -> None:
 
 
 def _log_to(out: Path) -> None:
+    for h in list(log.handlers):  # one log file: this run's
+        log.removeHandler(h)
+        h.close()
     handler = logging.FileHandler(out / "grader.log")
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
     log.addHandler(handler)
