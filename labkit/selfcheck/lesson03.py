@@ -1,0 +1,230 @@
+"""Public checks of lesson 03 (maze DQN): fast, fixed inputs, hints that teach. They run in the
+student's kernel and prove nothing; the hidden checks at grading use other inputs."""
+from labkit.selfcheck import expect, public_check
+
+
+def _transitions(first, n, obs_size=3):
+    """n transitions whose reward is their index (first, first+1, ...): easy to tell apart."""
+    import numpy as np
+
+    idx = np.arange(first, first + n)
+    obs = np.tile(idx[:, None], (1, obs_size)).astype(np.float32)
+    return obs, idx % 4, idx.astype(np.float32), obs + 0.5, (idx % 2).astype(np.float32)
+
+
+def _TableNet(table):
+    """A fake Q-network: Q-values looked up by the rat's cell in a (n_rows, n_cols, 4) table."""
+    import torch
+
+    class TableNet(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.register_buffer("table", torch.as_tensor(table, dtype=torch.float32).reshape(-1, 4))
+
+        def forward(self, obs):
+            obs = torch.as_tensor(obs, dtype=torch.float32)
+            return self.table[(obs == 0.5).float().argmax(dim=-1)]
+
+    return TableNet()
+
+
+def _tensor_input_net(*layers):
+    """nn.Sequential that also accepts NumPy observations (like the lesson's QNetwork)."""
+    import torch
+
+    class ToTensor(torch.nn.Module):
+        def forward(self, obs):
+            return torch.as_tensor(obs, dtype=torch.float32)
+
+    return torch.nn.Sequential(ToTensor(), *layers)
+
+
+def _shortest_path_table(maze):
+    """Q-table whose greedy move steps toward the cheese along a shortest path (BFS from the target)."""
+    import numpy as np
+
+    from labkit.maze import MOVES, as_maze
+
+    grid = as_maze(maze)
+    n_rows, n_cols = grid.shape
+    dist = np.full(grid.shape, 10**6)
+    dist[-1, -1], frontier = 0, [(n_rows - 1, n_cols - 1)]
+    while frontier:
+        nxt = []
+        for r, c in frontier:
+            for dr, dc in MOVES:
+                rr, cc = r + int(dr), c + int(dc)
+                if 0 <= rr < n_rows and 0 <= cc < n_cols and grid[rr, cc] and dist[rr, cc] > dist[r, c] + 1:
+                    dist[rr, cc] = dist[r, c] + 1
+                    nxt.append((rr, cc))
+        frontier = nxt
+    table = np.zeros(grid.shape + (4,))
+    for r in range(n_rows):
+        for c in range(n_cols):
+            for a, (dr, dc) in enumerate(MOVES):
+                rr, cc = r + int(dr), c + int(dc)
+                inside = 0 <= rr < n_rows and 0 <= cc < n_cols and grid[rr, cc]
+                table[r, c, a] = -dist[rr, cc] if inside else -10**7
+    return table
+
+
+@public_check("q1_replay_memory")
+def memory_keeps_the_newest(ns):
+    """capacity 4 after 6 transitions: the last 4 are kept (FIFO)"""
+    memory = ns["ReplayMemory"](4, 3)
+    memory.remember(*_transitions(0, 3))
+    expect(len(memory) == 3, f"after remembering 3 transitions len(memory) should be 3, got {len(memory)}")
+    memory.remember(*_transitions(3, 3))
+    expect(len(memory) == 4, "len(memory) never exceeds the capacity")
+    obs, actions, rewards, next_obs, dones = memory.sample(50)
+    expect(len(rewards) == 4, "sample(50) from 4 stored transitions returns all 4 (min(50, len(memory)))")
+    expect(sorted(float(r) for r in rewards) == [2.0, 3.0, 4.0, 5.0],
+           "the memory must hold the 4 NEWEST transitions: overwrite the oldest first")
+    expect(all(float(o[0]) == float(r) and float(n[0]) == float(r) + 0.5 for o, r, n in zip(obs, rewards, next_obs)),
+           "obs, reward and next_obs of one sampled row must come from the same transition")
+
+
+@public_check("q1_replay_memory")
+def sample_without_replacement(ns):
+    """sample(k) returns k distinct transitions as tensors of the documented dtypes"""
+    import torch
+
+    memory = ns["ReplayMemory"](20, 3)
+    memory.remember(*_transitions(0, 20))
+    obs, actions, rewards, next_obs, dones = memory.sample(12)
+    expect(all(isinstance(t, torch.Tensor) for t in (obs, actions, rewards, next_obs, dones)),
+           "sample returns torch tensors (obs, actions, rewards, next_obs, dones)")
+    expect(tuple(obs.shape) == (12, 3) and tuple(rewards.shape) == (12,), "sample(12) gives obs (12, 3), rewards (12,)")
+    expect(len(set(rewards.tolist())) == 12, "the 12 sampled transitions must be distinct (no replacement)")
+    expect(actions.dtype == torch.int64 and obs.dtype == torch.float32 and dones.dtype == torch.float32,
+           "dtypes: actions int64, obs / rewards / next_obs / dones float32")
+
+
+@public_check("q2_td_target")
+def target_of_a_tiny_net(ns):
+    """y = r + γ max Q_target(s'), and y = r for a transition that ended the game"""
+    import torch
+
+    net = torch.nn.Linear(2, 3, bias=False)
+    with torch.no_grad():
+        net.weight.copy_(torch.tensor([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]))
+    y = ns["td_target"](torch.tensor([0.5, -0.04]), torch.tensor([[1.0, 2.0], [-1.0, -3.0]]),
+                        torch.tensor([1.0, 0.0]), net, 0.9)
+    expect(isinstance(y, torch.Tensor) and tuple(y.shape) == (2,), "td_target returns a (B,) tensor")
+    expect(abs(float(y[0]) - 0.5) < 1e-6, "a transition with done = 1 has target r: no bootstrap after the game ends")
+    expect(abs(float(y[1]) - (-0.04 + 0.9 * -1.0)) < 1e-5,
+           "for done = 0 the target is r + γ · (the LARGEST Q-value of s' over actions)")
+    expect(not y.requires_grad, "the target must carry no gradient: compute it under torch.no_grad()")
+
+
+@public_check("q3_epsilon_greedy")
+def greedy_and_random(ns):
+    """ε = 0 picks argmax; ε = 1 picks uniformly among valid moves"""
+    import numpy as np
+
+    f = ns["epsilon_greedy"]
+    q = np.array([[0.1, 0.9, 0.3, 0.2], [1.0, -1.0, 0.0, 0.5]] * 500)
+    mask = np.array([[1, 0, 1, 1], [0, 1, 1, 0]] * 500)
+    greedy = np.asarray(f(q, 0.0, mask, np.random.default_rng(0)))
+    expect(greedy.shape == (1000,), "one action per row: shape (B,)")
+    expect((greedy == q.argmax(axis=1)).all(), "with ε = 0 every action is argmax Q — even into a wall")
+    rand = np.asarray(f(q, 1.0, mask, np.random.default_rng(1)))
+    expect(mask[np.arange(1000), rand].all(), "random moves must be valid: draw only where action_mask is 1")
+    first = rand[0::2]
+    shares = [np.mean(first == a) for a in (0, 2, 3)]
+    expect(min(shares) > 0.25, "with ε = 1 each valid move should come up about equally often")
+    again = np.asarray(f(q, 1.0, mask, np.random.default_rng(1)))
+    expect((again == rand).all(), "use only the rng argument for randomness (same rng seed, same actions)")
+
+
+@public_check("q4_greedy_wins")
+def wins_with_a_shortest_path_policy(ns):
+    """a shortest-path policy wins everywhere; a loop and a wall lose where they should"""
+    import numpy as np
+
+    from labkit.maze import MAZE_7X7, MazeEnv
+
+    table = _shortest_path_table(MAZE_7X7)
+    wins = np.asarray(ns["greedy_wins"](_TableNet(table), MAZE_7X7))
+    cells = MazeEnv(MAZE_7X7).free_cells
+    expect(wins.shape == (len(cells),) and wins.dtype == bool, f"return a bool array of shape ({len(cells)},)")
+    expect(wins.all(), "the greedy policy that follows a shortest path wins from every free cell")
+    table[6, 5] = [0, 0, 0, 1]          # next to the cheese: DOWN, into the edge of the grid
+    wins = np.asarray(ns["greedy_wins"](_TableNet(table), MAZE_7X7))
+    expect(not wins[cells.index((6, 5))], "a rat that bumps into a wall forever never wins")
+    expect(wins[cells.index((5, 6))], "cells whose path avoids the bad cell still win")
+    table[6, 5] = [1, 0, 0, 0]          # LEFT to (6, 4), whose greedy move is RIGHT: a two-cell loop
+    wins = np.asarray(ns["greedy_wins"](_TableNet(table), MAZE_7X7))
+    expect(not wins[cells.index((6, 4))] and not wins[cells.index((6, 5))],
+           "a rat walking back and forth between two cells never wins: stop and count it as lost")
+
+
+@public_check("q5_dqn_update")
+def update_lowers_the_loss(ns):
+    """repeated steps on one batch lower the loss and leave the target network alone"""
+    import torch
+
+    torch.manual_seed(0)
+    q_net, target = torch.nn.Linear(3, 4), torch.nn.Linear(3, 4)
+    before = [p.clone() for p in target.parameters()]
+    opt = torch.optim.SGD(q_net.parameters(), lr=0.1)
+    batch = (torch.randn(8, 3), torch.randint(0, 4, (8,)), torch.randn(8), torch.randn(8, 3),
+             torch.tensor([0.0, 1.0] * 4))
+    losses = [ns["dqn_update"](q_net, target, opt, batch, 0.9) for _ in range(30)]
+    expect(isinstance(losses[0], float), "return the loss as a Python float (float(loss))")
+    expect(losses[-1] < 0.5 * losses[0], "the loss should fall on a fixed batch: zero_grad, backward, step")
+    expect(all(torch.equal(a, b) for a, b in zip(before, target.parameters())), "only q_net may change")
+
+
+@public_check("q6_train_dqn")
+def solves_a_small_maze(ns):
+    """trains on a random 4x4 maze until the greedy rat wins from every cell"""
+    from labkit.maze import random_maze
+
+    maze = random_maze(4, seed=1)
+    q_net, history = ns["train_dqn"](maze, ns["DQNConfig"](max_updates=3000), seed=0)
+    expect(isinstance(history, dict) and {"rows", "solved", "updates", "seconds"} <= set(history),
+           "return (q_net, history) with history keys rows, solved, updates, seconds")
+    expect(history["solved"], "a 4x4 maze is solved in a few hundred steps: check the loop (sync, check, remember)")
+    expect(ns["greedy_wins"](q_net, maze).all(), "history says solved, but greedy_wins disagrees")
+    row = history["rows"][-1]
+    expect({"update", "loss", "games", "wins", "win_rate", "greedy", "seconds"} <= set(row),
+           "each row has update, loss, games, wins, win_rate, greedy, seconds")
+
+
+@public_check("q7_atari_qnet")
+def atari_network_shapes(ns):
+    """128 -> 1024 -> 1024 -> n_actions with two BatchNorm layers"""
+    import torch
+
+    net = ns["AtariRamQNet"](4)
+    shapes = [tuple(p.shape) for p in net.parameters()]
+    expect(sorted(shapes) == sorted([(1024, 128), (1024,), (1024,), (1024,), (1024, 1024), (1024,), (1024,),
+                                     (1024,), (4, 1024), (4,)]),
+           "parameters: Linear(128, 1024), BatchNorm1d(1024), Linear(1024, 1024), BatchNorm1d(1024), Linear(1024, 4)")
+    expect(sum(isinstance(m, torch.nn.BatchNorm1d) for m in net.modules()) == 2, "two BatchNorm1d layers")
+    net.eval()
+    out = net(torch.randint(0, 256, (5, 128), dtype=torch.uint8))
+    expect(tuple(out.shape) == (5, 4), "uint8 RAM of shape (5, 128) gives Q-values of shape (5, 4)")
+
+
+@public_check("q8_atari_update")
+def atari_update_modes(ns):
+    """the step trains q_net's batch statistics, not the target's, and leaves both in eval mode"""
+    import torch
+
+    torch.manual_seed(0)
+    make = lambda: torch.nn.Sequential(torch.nn.Linear(128, 8), torch.nn.ReLU(), torch.nn.BatchNorm1d(8),
+                                       torch.nn.Linear(8, 3))
+    q_net, target = make(), make()
+    target.load_state_dict(q_net.state_dict())
+    target.train()
+    batch = (torch.rand(16, 128) * 255, torch.randint(0, 3, (16,)), torch.randn(16), torch.rand(16, 128) * 255,
+             torch.zeros(16))
+    loss = ns["atari_update"](q_net, target, torch.optim.SGD(q_net.parameters(), lr=0.01), batch, 0.99)
+    expect(isinstance(loss, float), "return the loss as a float")
+    expect(not q_net.training, "leave q_net in eval mode after the step (ready to act)")
+    expect(float(q_net[2].running_mean.abs().sum()) > 0, "q_net must be in train mode during the step "
+                                                         "(its BatchNorm running averages should move)")
+    expect(float(target[2].running_mean.abs().sum()) == 0 and not target.training,
+           "the target network must be in eval mode: its running averages stay as they are")
