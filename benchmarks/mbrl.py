@@ -129,7 +129,7 @@ def main() -> None:
     load = os.getloadavg()[0]
     ns = load_solution()
     t0 = time.perf_counter()
-    eval_at = (20, 40, 60, 100, 200, 300) if args.quick else (20, 40, 60, 80, 100, 150, 200, 300, 400)
+    eval_at = (20, 50, 100, 200, 300) if args.quick else (20, 50, 100, 150, 200, 300, 500, 1000)
     print("MBRL on Pendulum-v1 (10 evaluation episodes per point)", flush=True)
     mb = mbrl_figures(ns, args.seeds, eval_at)
     print("BC vs DAgger (expert: CEM with the true dynamics; 20 evaluation episodes per point)", flush=True)

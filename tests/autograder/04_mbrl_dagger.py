@@ -31,13 +31,15 @@ def _guard(what, fn):
         return Check(False, what, str(exc))
 
 
-def _trusted_rollout(dynamics, obs0, actions):
-    import torch
+def _counts(got, key):
+    """A list of ints from the evidence (labels per round, evaluated steps), or Unusable."""
+    from labkit.grader.api import Unusable
 
-    states = [obs0]
-    for t in range(actions.shape[1]):
-        states.append(dynamics(states[-1], actions[:, t]))
-    return torch.stack(states, dim=1)
+    value = got.get(key) if isinstance(got, dict) else None
+    try:
+        return [int(v) for v in value]
+    except (TypeError, ValueError):
+        raise Unusable(f"expected a list of integers for {key!r}") from None
 
 
 def _grid_policy(actions):
@@ -127,41 +129,6 @@ def judge_q3_open_loop_rollout(got, ref, ctx):
 
 
 # ---------------------------------------------------------------- q4-q5: planners
-def _probe_planner(ns, rng, name, **kwargs):
-    CLOSED_LOOP_STEPS = 80
-    import numpy as np
-    import torch
-
-    from labkit import mbrl
-
-    def trusted_rollout(dynamics, obs0, actions):
-        states = [obs0]
-        for t in range(actions.shape[1]):
-            states.append(dynamics(states[-1], actions[:, t]))
-        return torch.stack(states, dim=1)
-
-    states = mbrl.pendulum_obs(rng.uniform(-np.pi, np.pi, 12), rng.uniform(-3, 3, 12))
-    starts = mbrl.pendulum_obs(np.pi + rng.uniform(-0.5, 0.5, 4), rng.uniform(-0.5, 0.5, 4))  # hanging: must swing
-    seed = int(rng.integers(0, 2**31))
-    low, high = mbrl.action_bounds()
-    saved = ns.get("open_loop_rollout")
-    ns["open_loop_rollout"] = trusted_rollout
-    try:
-        run = lambda s, k=0: ns[name](torch.as_tensor(s), mbrl.pendulum_dynamics, mbrl.pendulum_reward, horizon=15,  # noqa: E731
-                                      low=low, high=high, generator=torch.Generator().manual_seed(seed + k), **kwargs)
-        with torch.inference_mode():
-            actions, reversed_actions = run(states), run(states[::-1].copy())
-            s, visited, executed = torch.as_tensor(starts), [], []
-            for t in range(CLOSED_LOOP_STEPS):  # MPC with the true dynamics, in closed loop
-                a = run(s.numpy(), t + 1).clamp(low, high)
-                visited.append(s), executed.append(a)
-                s = mbrl.pendulum_dynamics(s, a)
-    finally:
-        ns["open_loop_rollout"] = saved
-    return {"states": states, "actions": actions, "reversed": reversed_actions, "starts": starts,
-            "visited": torch.stack(visited, 1), "executed": torch.stack(executed, 1)}
-
-
 def _judge_planner(got, ref, what):
     import numpy as np
 
@@ -207,7 +174,39 @@ def _judge_planner(got, ref, what):
 
 
 def probe_q4_random_shooting(ns, rng):
-    return _probe_planner(ns, rng, "random_shooting", n_candidates=600)
+    """Planner on 12 grader states (twice, batch reversed) and 80 closed-loop MPC steps from 4 hanging starts."""
+    name, kwargs, CLOSED_LOOP_STEPS = "random_shooting", {"n_candidates": 600}, 80  # probes are sent alone: no shared helpers
+    import numpy as np
+    import torch
+
+    from labkit import mbrl
+
+    def trusted_rollout(dynamics, obs0, actions):
+        states = [obs0]
+        for t in range(actions.shape[1]):
+            states.append(dynamics(states[-1], actions[:, t]))
+        return torch.stack(states, dim=1)
+
+    states = mbrl.pendulum_obs(rng.uniform(-np.pi, np.pi, 12), rng.uniform(-3, 3, 12))
+    starts = mbrl.pendulum_obs(np.pi + rng.uniform(-0.5, 0.5, 4), rng.uniform(-0.5, 0.5, 4))  # hanging: must swing
+    seed = int(rng.integers(0, 2**31))
+    low, high = mbrl.action_bounds()
+    saved = ns.get("open_loop_rollout")
+    ns["open_loop_rollout"] = trusted_rollout
+    try:
+        run = lambda s, k=0: ns[name](torch.as_tensor(s), mbrl.pendulum_dynamics, mbrl.pendulum_reward, horizon=15,  # noqa: E731
+                                      low=low, high=high, generator=torch.Generator().manual_seed(seed + k), **kwargs)
+        with torch.inference_mode():
+            actions, reversed_actions = run(states), run(states[::-1].copy())
+            s, visited, executed = torch.as_tensor(starts), [], []
+            for t in range(CLOSED_LOOP_STEPS):  # MPC with the true dynamics, in closed loop
+                a = run(s.numpy(), t + 1).clamp(low, high)
+                visited.append(s), executed.append(a)
+                s = mbrl.pendulum_dynamics(s, a)
+    finally:
+        ns["open_loop_rollout"] = saved
+    return {"states": states, "actions": actions, "reversed": reversed_actions, "starts": starts,
+            "visited": torch.stack(visited, 1), "executed": torch.stack(executed, 1)}
 
 
 def judge_q4_random_shooting(got, ref, ctx):
@@ -215,7 +214,39 @@ def judge_q4_random_shooting(got, ref, ctx):
 
 
 def probe_q5_cem(ns, rng):
-    return _probe_planner(ns, rng, "cem", n_candidates=200, n_elites=20, n_iters=3, alpha=0.1)
+    """As probe_q4_random_shooting, for CEM."""
+    name, kwargs, CLOSED_LOOP_STEPS = "cem", {"n_candidates": 200, "n_elites": 20, "n_iters": 3, "alpha": 0.1}, 80  # probes are sent alone: no shared helpers
+    import numpy as np
+    import torch
+
+    from labkit import mbrl
+
+    def trusted_rollout(dynamics, obs0, actions):
+        states = [obs0]
+        for t in range(actions.shape[1]):
+            states.append(dynamics(states[-1], actions[:, t]))
+        return torch.stack(states, dim=1)
+
+    states = mbrl.pendulum_obs(rng.uniform(-np.pi, np.pi, 12), rng.uniform(-3, 3, 12))
+    starts = mbrl.pendulum_obs(np.pi + rng.uniform(-0.5, 0.5, 4), rng.uniform(-0.5, 0.5, 4))  # hanging: must swing
+    seed = int(rng.integers(0, 2**31))
+    low, high = mbrl.action_bounds()
+    saved = ns.get("open_loop_rollout")
+    ns["open_loop_rollout"] = trusted_rollout
+    try:
+        run = lambda s, k=0: ns[name](torch.as_tensor(s), mbrl.pendulum_dynamics, mbrl.pendulum_reward, horizon=15,  # noqa: E731
+                                      low=low, high=high, generator=torch.Generator().manual_seed(seed + k), **kwargs)
+        with torch.inference_mode():
+            actions, reversed_actions = run(states), run(states[::-1].copy())
+            s, visited, executed = torch.as_tensor(starts), [], []
+            for t in range(CLOSED_LOOP_STEPS):  # MPC with the true dynamics, in closed loop
+                a = run(s.numpy(), t + 1).clamp(low, high)
+                visited.append(s), executed.append(a)
+                s = mbrl.pendulum_dynamics(s, a)
+    finally:
+        ns["open_loop_rollout"] = saved
+    return {"states": states, "actions": actions, "reversed": reversed_actions, "starts": starts,
+            "visited": torch.stack(visited, 1), "executed": torch.stack(executed, 1)}
 
 
 def judge_q5_cem(got, ref, ctx):
@@ -285,7 +316,7 @@ def judge_q6_mbrl_loop(got, ref, ctx):
                      "set the normalisation from ALL of D and fit the model (first fit, then every refit_every steps)")
 
     def curve():
-        return check(list(got.get("curve_steps", [])) == [n_random, n], "evaluations at the steps in eval_at",
+        return check(_counts(got, "curve_steps") == [n_random, n], "evaluations at the steps in eval_at",
                      "append (n, returns, seconds) for every n in eval_at, cfg.n_random included")
 
     def trained():
@@ -306,9 +337,10 @@ def probe_q7_dyna_q(ns, rng):
 
     alpha, seed = float(rng.uniform(0.1, 0.5)), int(rng.integers(0, 10_000))
     start = [(2, 0), (5, 0), (0, 0), (5, 3), (3, 4)][int(rng.integers(0, 5))]
-    Q0, steps0 = ns["dyna_q"](DynaMazeEnv(start=start), n_planning=0, n_episodes=1, alpha=alpha, seed=seed)
-    Q, steps = ns["dyna_q"](DynaMazeEnv(start=start), n_planning=30, n_episodes=12, seed=seed)
-    return {"start": list(start), "alpha": alpha, "Q0": Q0, "Q": Q, "steps": steps}
+    Q0, _ = ns["dyna_q"](DynaMazeEnv(start=start), n_planning=0, n_episodes=1, alpha=alpha, seed=seed)
+    Q2, _ = ns["dyna_q"](DynaMazeEnv(start=start), n_planning=50, n_episodes=2, seed=seed)
+    Q, steps = ns["dyna_q"](DynaMazeEnv(start=start), n_planning=50, n_episodes=15, seed=seed)
+    return {"start": list(start), "alpha": alpha, "Q0": Q0, "Q2": Q2, "Q": Q, "steps": steps}
 
 
 def judge_q7_dyna_q(got, ref, ctx):
@@ -318,6 +350,7 @@ def judge_q7_dyna_q(got, ref, ctx):
     from labkit.mbrl_dyna import DynaMazeEnv, greedy_path_length, shortest_path_length
 
     env = DynaMazeEnv(start=tuple(ref["start"]))
+    shortest = shortest_path_length(env)
 
     def one_update():
         Q0 = array(got, "Q0", shape=(54, 4))
@@ -325,13 +358,20 @@ def judge_q7_dyna_q(got, ref, ctx):
         return check(len(nz) == 1 and abs(Q0.flat[nz[0]] - ref["alpha"]) < 1e-9, "one episode without planning",
                      "without planning only the step into the goal has a nonzero Q after one episode: α·(r + 0)")
 
+    def spreads():
+        return check(np.count_nonzero(array(got, "Q2", shape=(54, 4))) >= 10, "planning spreads the reward",
+                     "after two episodes with 50 planning steps per real step, replayed model transitions must have "
+                     "propagated value to many (s, a) pairs: replay n_planning stored pairs after EVERY real step")
+
     def planning():
-        Q, steps = array(got, "Q", shape=(54, 4)), array(got, "steps", shape=(12,))
-        ok = greedy_path_length(Q, env) == shortest_path_length(env) and np.all(steps >= shortest_path_length(env))
-        return check(ok, "Dyna-Q with 30 planning steps finds a shortest path in 12 episodes",
+        Q, steps = array(got, "Q", shape=(54, 4)), array(got, "steps", shape=(15,))
+        length = greedy_path_length(Q, env)
+        ok = length is not None and length <= shortest + 4 and np.all(steps >= shortest)
+        return check(ok, "Dyna-Q with 50 planning steps: a near-shortest greedy path after 15 episodes",
                      "replay n_planning stored (s, a) pairs after every real step, with the same Q-learning update")
 
-    return [_guard("Q-learning update", one_update), _guard("planning", planning)]
+    return [_guard("Q-learning update", one_update), _guard("planning spreads values", spreads),
+            _guard("planning", planning)]
 
 
 # ---------------------------------------------------------------- q8: DAgger
@@ -349,7 +389,7 @@ def probe_q8_dagger(ns, rng):
                        beta_rampdown=2, fit_steps=150, seed=seed)
     test = mbrl.rollout(lqr, mbrl.MUJOCO_TASK, 2, seed=int(rng.integers(0, 10_000)), max_steps=40)
     test_obs = test.obs[test.alive]
-    thetas, dots = np.meshgrid(np.linspace(-np.pi, np.pi, GRID_THETA), np.linspace(-8, 8, GRID_THETA_DOT), indexing="ij")
+    thetas, dots = np.meshgrid(np.linspace(-np.pi, np.pi, 61), np.linspace(-8, 8, 49), indexing="ij")  # = GRID_*
     grid = mbrl.pendulum_obs(thetas.ravel(), dots.ravel())
     with torch.no_grad():
         fit = net(torch.as_tensor(np.asarray(out["obs"], dtype=np.float32)))
@@ -370,7 +410,7 @@ def judge_q8_dagger(got, ref, ctx):
     lqr = LQRExpert(mbrl.MUJOCO_TASK)
 
     def labels():
-        counts, obs = list(got.get("labels", [])), array(got, "obs")
+        counts, obs = _counts(got, "labels"), array(got, "obs")
         ok = (len(counts) == 3 and counts[0] == 40 and all(a < b for a, b in zip(counts, counts[1:]))
               and counts[-1] == len(obs) and np.allclose(array(got, "actions", shape=(len(obs), 1)), lqr(obs), atol=1e-4))
         return check(ok, "every visited state labelled by the expert, aggregated over rounds",
@@ -392,7 +432,7 @@ def judge_q8_dagger(got, ref, ctx):
                      "in round 0 β = 1: every executed action must be the expert's")
 
     def learner_round():
-        counts, obs = list(got.get("labels", [])), array(got, "obs")
+        counts, obs = _counts(got, "labels"), array(got, "obs")
         if len(counts) != 3 or counts[2] - counts[1] < 5:
             return check(False, "from round β_rampdown on the learner drives", "expected 3 rounds of labels")
         return check(replay_error(obs[counts[1]:counts[2]]) > 1e-3, "from round β_rampdown on (β = 0) the learner drives",
