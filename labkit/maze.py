@@ -260,7 +260,8 @@ class MazeVectorEnv(VectorEnv):
         return self._mask_of_cell[self.agent[:, 0], self.agent[:, 1]]
 
     def _observe(self) -> np.ndarray:
-        obs = np.broadcast_to(self.single_env._free_obs, (self.num_envs, self.grid.size)).copy()
+        obs = np.empty((self.num_envs, self.grid.size), dtype=np.float32)
+        obs[:] = self.single_env._free_obs
         obs[self._rows, self.agent[:, 0] * self.grid.shape[1] + self.agent[:, 1]] = AGENT_MARK
         return obs
 
@@ -294,21 +295,23 @@ class MazeVectorEnv(VectorEnv):
         self.agent[free] = wanted[free]
         r, c = self.agent[:, 0], self.agent[:, 1]
         at_target = (r == self.grid.shape[0] - 1) & (c == self.grid.shape[1] - 1)
-        revisit = self.visited[self._rows, r, c]
-        rewards = np.where(~free, REWARD_WALL, np.where(
-            at_target, REWARD_WIN, np.where(revisit, REWARD_VISITED, REWARD_STEP)))
+        rewards = np.where(self.visited[self._rows, r, c], REWARD_VISITED, REWARD_STEP)
+        rewards[at_target] = REWARD_WIN
+        rewards[~free] = REWARD_WALL
         self.visited[self._rows, r, c] = True
         self.total_reward += rewards
         lost = ~at_target & (self.total_reward < self.single_env.loss_threshold)
         terminated = at_target | lost
-        status = np.where(at_target, "win", np.where(lost, "lose", "playing"))
+        status = np.full(self.num_envs, "playing", dtype="<U7")
+        status[at_target], status[lost] = "win", "lose"
         final_obs = self._observe()
-        if terminated.any():
+        obs = final_obs
+        if terminated.any():  # same-step autoreset: those rats start their next game now
             self._restart(terminated)
+            obs = self._observe()
         info = {"final_obs": final_obs, "_final_obs": terminated, "status": status,
                 "action_mask": self.action_mask()}
-        return (self._observe(), rewards.astype(np.float32), terminated,
-                np.zeros(self.num_envs, dtype=bool), info)
+        return obs, rewards.astype(np.float32), terminated, np.zeros(self.num_envs, dtype=bool), info
 
 
 ENV_ID = "labkit/Maze-v0"

@@ -98,7 +98,7 @@ def plot_curves(curves: dict, x_label: str = "environment steps", y_label: str =
                 title: str | None = None) -> Figure:
     """Line plot of named curves, ``{name: (xs, ys)}`` or ``{name: [(xs, ys), ...]}`` (several
     seeds: drawn thin, with their mean on a common grid drawn thick) — for the ablation."""
-    fig = Figure(figsize=(6.4, 3.8), layout="constrained")
+    fig = Figure(figsize=(8.4, 3.8), layout="constrained")
     ax = fig.subplots()
     for i, (name, runs) in enumerate(curves.items()):
         runs = [runs] if isinstance(runs, tuple) else list(runs)
@@ -112,7 +112,7 @@ def plot_curves(curves: dict, x_label: str = "environment steps", y_label: str =
         ax.plot([], [], color=colour, linewidth=2.5, label=name)
     ax.set_xlabel(x_label)
     ax.set_ylabel(y_label)
-    ax.legend()
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))   # outside: the curves fill the axes
     if title:
         ax.set_title(title)
     return fig
