@@ -10,7 +10,7 @@ there is one implementation of the algorithms, not two) with seeds, on one torch
    minute of wall time.
 2. BC (full expert episodes) vs DAgger (rounds of 2×50-step rollouts): expert labels until the
    seed-mean normalised return reaches 0.9, the expert being CEM with the true dynamics.
-3. One action of that planner vs one action of the distilled policy.
+3. One action of that planner vs one action of the distilled policy (exported to NumPy, and as a torch module).
 
     python benchmarks/mbrl.py [--seeds 3] [--quick]
 
@@ -136,7 +136,8 @@ def main() -> None:
     im = imitation_figures(ns, args.seeds, (1, 2, 3, 4, 6, 8) if not args.quick else (1, 2, 4, 8), 8 if not args.quick else 5, 800)
     obs = ns["mbrl"].pendulum_obs([2.5], [0.3])[0]
     t_plan = ns["mbrl"].time_per_action(ns["expert"], obs, repeats=50)
-    t_pol = ns["mbrl"].time_per_action(ns["as_policy"](im["policy"]), obs, repeats=500)
+    t_pol = ns["mbrl"].time_per_action(ns["mbrl"].numpy_policy(im["policy"]), obs, repeats=500)
+    t_torch = ns["mbrl"].time_per_action(ns["as_policy"](im["policy"]), obs, repeats=500)
 
     def summary(rows, key):
         vals = [r[key] for r in rows]
@@ -153,7 +154,9 @@ def main() -> None:
     print(f"| expert labels to 90 % of the expert: BC | {im['bc_labels'] or 'not reached'} | — |")
     print(f"| expert labels to 90 % of the expert: DAgger | {im['dagger_labels'] or 'not reached'} | ≤ BC / 3 |")
     print(f"| BC / DAgger labels (per seed) | {ratio and round(ratio, 2)} ({im['per_seed']}) | ≥ 3 |")
-    print(f"| one action: planner vs distilled policy | {t_plan * 1e3:.2f} ms vs {t_pol * 1e6:.0f} µs = {t_plan / t_pol:.0f}× | ≥ 100× |")
+    print(f"| one action: planner vs distilled policy (NumPy) | {t_plan * 1e3:.2f} ms vs {t_pol * 1e6:.0f} µs = {t_plan / t_pol:.0f}× | ≥ 100× |")
+    print(f"| one action: planner vs distilled policy (torch module) | {t_plan * 1e3:.2f} ms vs {t_torch * 1e6:.0f} µs = "
+          f"{t_plan / t_torch:.0f}× | — |")
     print(f"| expert / random return | {im['expert']:.0f} / {im['random']:.0f} | — |")
     print(f"benchmark wall time {time.perf_counter() - t0:.0f} s")
     cem_steps, cem_secs = summary(mb["CEM"], "steps"), summary(mb["CEM"], "seconds")
@@ -166,6 +169,7 @@ def main() -> None:
                       "bc_labels_to_90pct": im["bc_labels"], "dagger_labels_to_90pct": im["dagger_labels"],
                       "bc_over_dagger_labels": ratio, "planner_ms_per_action": t_plan * 1e3,
                       "policy_us_per_action": t_pol * 1e6, "policy_speedup": t_plan / t_pol,
+                      "torch_policy_us_per_action": t_torch * 1e6, "torch_policy_speedup": t_plan / t_torch,
                       "sac_reference_steps": 4000, "sac_reference_seconds": 60}))
 
 

@@ -185,6 +185,31 @@ def normalized_return(returns, expert_return: float, random_return: float) -> fl
     return float((np.mean(returns) - random_return) / (expert_return - random_return))
 
 
+def numpy_policy(net: torch.nn.Sequential) -> Policy:
+    """The same MLP as a NumPy function: a deployed policy pays no autograd or dispatcher overhead.
+
+    ``net`` is an ``nn.Sequential`` of ``Linear`` layers and ``Tanh`` / ``ReLU`` / ``SiLU`` activations;
+    its weights are copied now (later training does not change the returned policy).
+    """
+    acts = {torch.nn.Tanh: np.tanh, torch.nn.ReLU: lambda x: np.maximum(x, 0.0),
+            torch.nn.SiLU: lambda x: x / (1.0 + np.exp(-x))}
+    layers = []
+    for module in net:
+        if isinstance(module, torch.nn.Linear):
+            layers.append((module.weight.detach().numpy().T.copy(), module.bias.detach().numpy().copy()))
+        elif type(module) in acts:
+            layers.append(acts[type(module)])
+        else:
+            raise TypeError(f"numpy_policy supports Linear, Tanh, ReLU and SiLU layers, not {type(module).__name__}")
+
+    def act(obs):
+        x = np.asarray(obs, dtype=np.float32)
+        for layer in layers:
+            x = x @ layer[0] + layer[1] if isinstance(layer, tuple) else layer(x)
+        return x
+    return act
+
+
 def time_per_action(policy: Policy, obs: np.ndarray, repeats: int = 20, warmup: int = 2) -> float:
     """Median wall seconds of one ``policy(obs)`` call on one observation (``obs`` shape (obs_dim,))."""
     batch = np.asarray(obs, dtype=np.float32).reshape(1, -1)

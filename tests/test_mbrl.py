@@ -122,6 +122,20 @@ def test_normalized_return():
     assert mbrl.normalized_return([-1200], expert_return=-200, random_return=-1200) == pytest.approx(0.0)
 
 
+def test_numpy_policy_matches_the_torch_module():
+    torch.manual_seed(0)
+    net = torch.nn.Sequential(torch.nn.Linear(3, 16), torch.nn.Tanh(), torch.nn.Linear(16, 8), torch.nn.SiLU(),
+                              torch.nn.Linear(8, 8), torch.nn.ReLU(), torch.nn.Linear(8, 1))
+    obs = np.random.default_rng(0).normal(size=(5, 3)).astype(np.float32)
+    fast = mbrl.numpy_policy(net)
+    with torch.no_grad():
+        np.testing.assert_allclose(fast(obs), net(torch.as_tensor(obs)).numpy(), rtol=1e-5, atol=1e-6)
+        net[0].weight.add_(1.0)  # a copy: later changes to net do not leak in
+    assert not np.allclose(fast(obs), net(torch.as_tensor(obs)).detach().numpy())
+    with pytest.raises(TypeError):
+        mbrl.numpy_policy(torch.nn.Sequential(torch.nn.Linear(3, 1), torch.nn.Sigmoid()))
+
+
 def test_time_per_action_measures_something():
     t = mbrl.time_per_action(lambda o: np.zeros((len(o), 1)), np.zeros(3), repeats=5)
     assert 0 < t < 0.1

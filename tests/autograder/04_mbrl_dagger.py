@@ -275,7 +275,7 @@ def probe_q6_mbrl_loop(ns, rng):
     with torch.no_grad():
         fit = out["model"](torch.as_tensor(np.asarray(out["obs"], dtype=np.float32)),
                            torch.as_tensor(np.asarray(out["actions"], dtype=np.float32)))
-        trained = ns["mbrl_model"](torch.as_tensor(states), torch.as_tensor(acts))
+        trained = ns["mbrl_model"](torch.as_tensor(states), torch.as_tensor(acts)) if "mbrl_model" in ns else None
     return {"gains": [k1, k2], "n_random": n_random, "seed": seed, "obs": out["obs"], "actions": out["actions"],
             "next_obs": out["next_obs"], "fit": fit, "curve_steps": [int(c[0]) for c in out["curve"]],
             "states": states, "state_actions": acts, "trained": trained}
@@ -320,6 +320,9 @@ def judge_q6_mbrl_loop(got, ref, ctx):
                      "append (n, returns, seconds) for every n in eval_at, cfg.n_random included")
 
     def trained():
+        if isinstance(got, dict) and got.get("trained") is None:
+            return check(False, "the model your MBRL run trained predicts the pendulum",
+                         "no mbrl_model in the notebook: run the learning-curve cell of section 5")
         states, acts = array(ref, "states"), array(ref, "state_actions")
         truth = mbrl.pendulum_dynamics(torch.as_tensor(states, dtype=torch.float32),
                                        torch.as_tensor(acts, dtype=torch.float32)).numpy()
@@ -394,7 +397,7 @@ def probe_q8_dagger(ns, rng):
     with torch.no_grad():
         fit = net(torch.as_tensor(np.asarray(out["obs"], dtype=np.float32)))
         on_test = net(torch.as_tensor(test_obs))
-        pendulum = ns["dagger_policy"](torch.as_tensor(grid))
+        pendulum = ns["dagger_policy"](torch.as_tensor(grid)) if "dagger_policy" in ns else None  # section 7 ran?
     return {"obs": out["obs"], "actions": out["actions"], "labels": [int(x) for x in out["labels"]], "fit": fit,
             "test_obs": test_obs, "on_test": on_test, "pendulum_grid": pendulum}
 
@@ -445,6 +448,9 @@ def judge_q8_dagger(got, ref, ctx):
                      "the policy is fit to the aggregated data", "fit_policy on ALL states and labels after every round")
 
     def distilled():
+        if isinstance(got, dict) and got.get("pendulum_grid") is None:
+            return check(False, "your distilled pendulum policy swings up in the grader's env",
+                         "no dagger_policy in the notebook: run the BC-vs-DAgger cell of section 7")
         rng = ctx.rng("q8 rollouts")
         seed = int(rng.integers(0, 10_000))
         shape = (GRID_THETA * GRID_THETA_DOT, 1)
