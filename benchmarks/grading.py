@@ -9,8 +9,8 @@ grading parameters, same thread count; the plain kernel's start is *not* subtrac
 kernel is the grader's cost). Each phase of ``grade_job`` is timed exclusively (nested timed calls
 subtracted) by wrapping the step functions; nothing about how they run is changed. Plain and graded
 runs are interleaved ``--repeats`` times; the overhead is the median over (graded, plain run just
-before it) pairs, which saw similar load, and "best" is fastest graded minus fastest plain; phases
-are medians. The first graded run of the process
+before it) pairs, which saw similar load, and "best" is fastest graded minus fastest plain; the
+phases shown are those of the graded run with the median total. The first graded run of the process
 (imports) is reported apart, since each worker of ``-j N`` pays it once per run. CPU seconds
 (this process + reaped children; for the plain run the kernel's own ``process_time``) are shown
 beside wall time because the shared machine's load swamps wall time.
@@ -64,6 +64,7 @@ def cpu_now() -> float:
 def plain_run(root: Path, stem: str) -> dict:
     """The solution's cells with grading parameters in an ordinary kernel: no sandbox, no probes."""
     import nbformat
+    from jupyter_client import KernelManager
     from nbclient import NotebookClient
 
     from labkit import contract
@@ -77,8 +78,8 @@ def plain_run(root: Path, stem: str) -> dict:
     with tempfile.TemporaryDirectory(prefix="bench-plain-") as work:
         (Path(work) / f"{stem}.ipynb").write_text(nbformat.writes(nb))
         env = dict(os.environ, OMP_NUM_THREADS="2", MKL_NUM_THREADS="2", MUJOCO_GL="egl", PYTHONHASHSEED="0")
-        client = NotebookClient(nb, timeout=900, allow_errors=True, kernel_name="python3",
-                                resources={"metadata": {"path": work}})
+        km = KernelManager(kernel_name="python3", transport="ipc", ip=str(Path(work) / "kernel"))  # as the grader
+        client = NotebookClient(nb, km=km, timeout=900, allow_errors=True, resources={"metadata": {"path": work}})
         t0 = time.monotonic()
         with client.setup_kernel(cwd=work, env=env):
             t1 = time.monotonic()
@@ -167,8 +168,10 @@ def overhead(name: str, root: Path, stem: str, repeats: int) -> dict:
     figures = {"plain kernel start": med(plains, "kernel start"), "plain cells": med(plains, "cells"),
                "plain cells cpu": med(plains, "cells cpu"), "graded": med(graded, "total"),
                "graded cpu": med(graded, "cpu"), "graded cold": cold["total"],
-               "phases": {p: med(graded, p) for p in PHASES}}
-    figures["phases"]["other"] = figures["graded"] - sum(figures["phases"].values())
+               "phases": {}}
+    typical = sorted(graded, key=lambda g: g["total"])[(len(graded) - 1) // 2]  # the median run's phases sum up
+    figures["phases"] = {p: typical.get(p, 0.0) for p in PHASES}
+    figures["phases"]["other"] = typical["total"] - sum(figures["phases"].values())
     # each graded run is paired with the plain run just before it (similar load): median of the pairs
     figures["overhead"] = statistics.median(g["total"] - q["cells"] for g, q in zip(graded, plains))
     figures["overhead best"] = min(g["total"] for g in graded) - min(q["cells"] for q in plains)
@@ -242,7 +245,7 @@ def print_tables(results: dict, load_before, load_after) -> None:
               f"{r['graded cold']:>6.2f}s {r['overhead']:>8.2f}s {r['overhead best']:>6.2f}s "
               f"{'≤' + format(GOAL_OVERHEAD_S, 'g'):>4}s {r['plain cells cpu']:>9.2f}s {r['graded cpu']:>10.2f}s "
               f"{r['overhead cpu']:>7.2f}s")
-    print(f"\nwhere one graded submission's wall time goes (medians, s)\n{'phase':<14}" + "".join(f"{n[:12]:>14}" for n in results))
+    print(f"\nwhere one graded submission's wall time goes (the median run, s)\n{'phase':<14}" + "".join(f"{n[:12]:>14}" for n in results))
     for ph in PHASES + ["other"]:
         print(f"{ph:<14}" + "".join(f"{r['phases'][ph]:>14.2f}" for r in results.values()))
     print(f"{'total':<14}" + "".join(f"{r['graded']:>14.2f}" for r in results.values()))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -125,11 +126,17 @@ def our_kernels(grader_pid: int) -> dict[int, str]:
     return {p: cmds[p] for p in ours if "ipykernel" in cmds.get(p, "") and "labkit-run-" in cmds[p]}
 
 
+SANDBOX_DIR = re.compile(r"/\S*labkit-run-[^/\s]+")
+
+
 def alive(pid: int, cmd: str) -> bool:
+    """Whether ``pid`` still runs in the same sandbox (the launcher execs into the kernel: the command
+    line changes, the sandbox folder in it does not)."""
     try:
-        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace") == cmd
+        now = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
     except OSError:
         return False
+    return SANDBOX_DIR.search(cmd).group(0) in now
 
 
 @pytest.fixture(scope="module")
@@ -144,39 +151,65 @@ def uninterrupted(toy_class) -> Path:
     return out
 
 
-@pytest.mark.slow
-def test_kill_and_resume_gives_the_uninterrupted_csv(toy_class, uninterrupted):
+@pytest.fixture(scope="module")
+def killed_and_resumed(toy_class) -> dict:
+    """``kill -9`` the grader's process group once a row is recorded and a kernel is busy with another
+    submission, then re-run the same command to completion. Returns what was seen at the kill."""
     out = toy_class.parent / "out-killed"
-    n_graded = sum(1 for k in KINDS if k not in STATUS)
     proc = subprocess.Popen(grade_cmd(toy_class, out), cwd=REPO, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)  # its own process group
     kernels = {}
-    try:
+    try:  # kill once a row is recorded and a kernel is busy with another submission: truly mid-run
         deadline = time.monotonic() + 600
-        while not graded_states(out):
-            assert proc.poll() is None, "the grader exited before recording anything"
+        while True:
+            assert proc.poll() is None, "the grader exited before the kill"
             assert time.monotonic() < deadline, "nothing graded in 10 minutes"
-            kernels.update(our_kernels(proc.pid))
+            live = our_kernels(proc.pid)
+            kernels.update(live)
+            if graded_states(out) and any(Path(SANDBOX_DIR.search(c).group(0)).exists() for c in live.values()):
+                break
             time.sleep(0.02)
-        kernels.update(our_kernels(proc.pid))
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # the grader and its workers (kernels have their own sessions)
         proc.wait()
     before = graded_states(out)
-    assert 1 <= len(before) < n_graded, f"kill landed after {len(before)} of {n_graded} graded rows"
     recorded = {p: v for s in before for p, v in record_files(out, s).items()}
-
+    orphans = {p: c for p, c in kernels.items() if alive(p, c)}  # kernels have their own sessions
+    in_flight = {d for d in (Path(SANDBOX_DIR.search(c).group(0)) for c in kernels.values()) if d.exists()}
     run_grader(toy_class, out)
+    return {"out": out, "before": before, "recorded": recorded, "orphans": orphans, "in_flight": in_flight}
 
+
+@pytest.mark.slow
+def test_kill_and_resume_gives_the_uninterrupted_csv(killed_and_resumed, uninterrupted):
+    out, before = killed_and_resumed["out"], killed_and_resumed["before"]
+    n_graded = sum(1 for k in KINDS if k not in STATUS)
+    assert 1 <= len(before) < n_graded, f"kill landed after {len(before)} of {n_graded} graded rows"
     assert (out / "grades.csv").read_bytes() == (uninterrupted / "grades.csv").read_bytes()
     assert results_json(out) == results_json(uninterrupted)
     assert not temp_files(out), temp_files(out)
+    recorded = killed_and_resumed["recorded"]
     after = {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in recorded}
     assert after == recorded, "a submission recorded before the kill was graded again"
     assert len(graded_states(out)) == n_graded
-    # kernels orphaned by the kill exit on their own (ipykernel's parent poller) or are killed by uid
-    assert kernels, "saw no kernel of the killed run (the poll loop is broken)"
-    assert not [p for p, c in kernels.items() if alive(p, c)], "kernels of the killed run still running"
+
+
+@pytest.mark.slow
+def test_kernels_of_a_killed_run_do_not_outlive_it(killed_and_resumed):
+    """Kernels have their own sessions, so the kill of the grader's group does not reach them: they
+    must exit on their own (ipykernel's parent poller) or be killed by the next run."""
+    orphans = killed_and_resumed["orphans"]
+    assert orphans, "no kernel was running at the kill (the poll loop is broken)"
+    assert not [p for p, c in orphans.items() if alive(p, c)], "kernels of the killed run still running"
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="a killed run's sandbox folders stay in /tmp (proposed: reclaim the "
+                   "folders of unlocked uid slots when a worker starts)")
+def test_sandbox_folders_of_a_killed_run_are_reclaimed(killed_and_resumed):
+    in_flight = killed_and_resumed["in_flight"]
+    assert in_flight, "no sandbox was in use at the kill (the poll loop is broken)"
+    assert not [d for d in in_flight if d.exists()], "sandbox folders of the killed run left in /tmp"
 
 
 @pytest.mark.slow
@@ -193,8 +226,6 @@ def test_same_submissions_grade_identically_three_times(toy_class, uninterrupted
     assert rows["solution"]["points"] == "3" and rows["student"]["points"] == "0"
 
 
-@pytest.mark.xfail(strict=True, reason="the grader does not yet remove .*.tmp left by a write cut short "
-                   "(proposed: sweep them in pipeline.grade before loading states)")
 def test_resume_sweeps_temp_files_of_a_write_cut_short(toy_class, uninterrupted, tmp_path):
     """``kill -9`` between ``mkstemp`` and ``os.replace`` leaves a ``.NAME.XXXX.tmp`` beside the record;
     the random kill above rarely lands there, so plant such leftovers and re-run the same command."""
