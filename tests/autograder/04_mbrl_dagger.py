@@ -255,7 +255,8 @@ def judge_q5_cem(got, ref, ctx):
 
 # ---------------------------------------------------------------- q6: the MBRL loop
 def probe_q6_mbrl_loop(ns, rng):
-    """A short run with a grader-supplied, model-free feedback 'planner', and the notebook's trained model."""
+    """A short run with a grader-supplied, model-free feedback 'planner' and trusted statistics and model
+    methods swapped in, and the predictions of the model the notebook's own run trained."""
     import numpy as np
     import torch
 
@@ -266,10 +267,29 @@ def probe_q6_mbrl_loop(ns, rng):
     def feedback(obs, model):
         return (-k1 * obs[:, 1:2] - k2 * obs[:, 2:3]).clamp(-2, 2)
 
+    def trusted_stats(obs, actions, next_obs, eps=1e-6):
+        x, d = torch.cat([obs, actions], -1), next_obs - obs
+        return {"input_mean": x.mean(0), "input_std": x.std(0) + eps, "delta_mean": d.mean(0), "delta_std": d.std(0) + eps}
+
+    class TrustedModel(ns["DynamicsModel"]):  # the given __init__, trusted methods: a broken q1/q2 costs q1/q2 only
+        def normalized_delta(self, obs, act):
+            return self.net((torch.cat([obs, act], -1) - self.input_mean) / self.input_std)
+
+        def forward(self, obs, act):
+            return obs + self.delta_mean + self.delta_std * self.normalized_delta(obs, act)
+
+        def loss(self, obs, act, next_obs):
+            return ((self.normalized_delta(obs, act) - (next_obs - obs - self.delta_mean) / self.delta_std) ** 2).mean()
+
     n_random, seed = int(rng.integers(15, 30)), int(rng.integers(0, 10_000))
     cfg = ns["MBRLConfig"](n_random=n_random, n_steps=n_random + 40, refit_every=10, fit_steps_first=300,
                            fit_steps=50, batch_size=64)
-    out = ns["mbrl_loop"](feedback, cfg, seed=seed, eval_at=(n_random, n_random + 40), n_eval=1)
+    saved = {k: ns.get(k) for k in ("normalization_stats", "DynamicsModel")}
+    ns.update(normalization_stats=trusted_stats, DynamicsModel=TrustedModel)
+    try:
+        out = ns["mbrl_loop"](feedback, cfg, seed=seed, eval_at=(n_random, n_random + 40), n_eval=1)
+    finally:
+        ns.update(saved)
     states = mbrl.pendulum_obs(rng.uniform(-np.pi, np.pi, 64), rng.uniform(-3, 3, 64))
     acts = rng.uniform(-2, 2, (64, 1)).astype(np.float32)
     with torch.no_grad():
