@@ -1,8 +1,9 @@
 """Lesson 04's figures: learning curves with error bars, model errors, compounding error, Dyna.
 
 Every function draws on ``ax`` (a new figure when None), titles it, and returns the figure, so a
-notebook cell is one call. Error bars are mean ± one standard deviation over seeds (the legend says
-how many), the convention of the CS285 homework plots.
+notebook cell is one call. On linear axes error bars are mean ± one standard deviation over seeds
+(the legend says how many), the convention of the CS285 homework plots; on log axes (model error,
+Dyna steps) they are the median and the 25–75 % range, which a log axis can show.
 """
 from __future__ import annotations
 
@@ -21,6 +22,13 @@ def _axes(ax, figsize=(6.4, 4.0)):
 def _mean_std(values) -> tuple[np.ndarray, np.ndarray, int]:
     arr = np.atleast_2d(np.asarray(values, dtype=np.float64))
     return arr.mean(axis=0), arr.std(axis=0), arr.shape[0]
+
+
+def _quartiles(values) -> tuple[np.ndarray, np.ndarray, int]:
+    """Median and the (lower, upper) distances to the 25th/75th percentiles: error bars for log axes."""
+    arr = np.atleast_2d(np.asarray(values, dtype=np.float64))
+    q25, q50, q75 = np.percentile(arr, [25, 50, 75], axis=0)
+    return q50, np.stack([q50 - q25, q75 - q50]), arr.shape[0]
 
 
 def plot_learning_curves(curves: Mapping[str, tuple[Sequence, Sequence]], target: float | None = None,
@@ -48,11 +56,15 @@ def plot_learning_curves(curves: Mapping[str, tuple[Sequence, Sequence]], target
 
 def plot_prediction_error(horizons: Sequence[int], errors: Mapping[str, Sequence], ax=None,
                           title: str = "Open-loop prediction error of the learned model"):
-    """Error vs prediction horizon, log scale: ``errors[name]`` is (k,) or (n_starts, k) (mean ± std)."""
+    """Error vs prediction horizon, log scale: ``errors[name]`` is (k,) or (n_starts, k).
+
+    Median over starts with 25–75 % bars (a log axis cannot show mean − std when std > mean).
+    """
     fig, ax = _axes(ax)
     for name, err in errors.items():
-        mean, std, n = _mean_std(err)
-        ax.errorbar(np.asarray(horizons), mean, yerr=std, marker="o", capsize=3, label=f"{name} ({n} starts)")
+        median, bars, n = _quartiles(err)
+        ax.errorbar(np.asarray(horizons), median, yerr=bars, marker="o", capsize=3,
+                    label=f"{name} (median, 25–75 % of {n} starts)")
     ax.set_yscale("log")
     ax.set(xlabel="steps predicted open loop", ylabel="RMSE against the simulator", title=title)
     ax.grid(alpha=0.3, which="both")
@@ -135,13 +147,13 @@ def plot_compounding_error(demos: np.ndarray, learner: np.ndarray, learner_name:
 
 def plot_dyna(steps_per_episode: Mapping[str, Sequence], optimum: int | None = None, ax=None,
               title: str = "Dyna-Q on the Dyna Maze"):
-    """Steps per episode vs episode: ``steps_per_episode[name]`` is (n_seeds, episodes) (mean ± std)."""
+    """Steps per episode vs episode: ``steps_per_episode[name]`` is (n_seeds, episodes); median, 25–75 % band."""
     fig, ax = _axes(ax)
     for name, steps in steps_per_episode.items():
-        mean, std, n = _mean_std(steps)
-        episodes = np.arange(1, len(mean) + 1)
-        ax.plot(episodes, mean, label=f"{name} ({n} seed{'s' * (n > 1)})")
-        ax.fill_between(episodes, mean - std, mean + std, alpha=0.2)
+        median, bars, n = _quartiles(steps)
+        episodes = np.arange(1, len(median) + 1)
+        ax.plot(episodes, median, label=f"{name} (median of {n} seed{'s' * (n > 1)})")
+        ax.fill_between(episodes, median - bars[0], median + bars[1], alpha=0.2)
     if optimum is not None:
         ax.axhline(optimum, color="k", linestyle="--", linewidth=1, label=f"shortest path ({optimum})")
     ax.set_yscale("log")
