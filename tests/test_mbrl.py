@@ -181,3 +181,23 @@ def test_plots_draw_titled_figures():
         assert any(titles)
     assert len(figs[0].axes[0].containers) == 1  # one errorbar container per method
     matplotlib.pyplot.close("all")
+
+
+def test_benchmark_loads_only_definition_cells_of_the_solution():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "mbrl.py"
+    spec = importlib.util.spec_from_file_location("benchmark_mbrl", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench._definitions_only("def f(x):\n    return x\nA = dict(h=15, n=2)\nB = (1, 2)")
+    assert not bench._definitions_only("A = 1\nprint(A)")
+    assert not bench._definitions_only("runs = train(model)")
+    if not bench.NOTEBOOK.exists():
+        pytest.skip("no solution notebook")
+    ns = bench.load_solution()
+    for name in ("normalization_stats", "DynamicsModel", "open_loop_rollout", "random_shooting", "cem",
+                 "mbrl_loop", "dyna_q", "dagger", "expert", "CEM_PLANNER", "MBRLConfig"):
+        assert name in ns, name
+    assert "runs" not in ns and "bc_curve" not in ns  # experiment cells are not run
