@@ -231,7 +231,8 @@ class MazeVectorEnv(VectorEnv):
     is in ``info["final_obs"]`` and its status in ``info["status"]`` ("win"/"lose", else
     "playing"). ``reset(options={"starts": cells})`` puts the rats on given cells (one per env),
     e.g. every free cell at once for a batched greedy rollout. ``info["action_mask"]`` holds the
-    moves that do not hit a wall from each rat's (new) cell.
+    moves that do not hit a wall from each rat's (new) cell; ``agent`` is the ``(num_envs, 2)`` array
+    of the rats' current cells (row, col).
     """
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
