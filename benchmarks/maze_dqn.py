@@ -141,9 +141,12 @@ def train_report_scheme(maze, seed, greedy_wins, cap_s, gamma=0.95, data_size=32
 
 
 def summary(runs, cap=None):
-    secs = [r["seconds"] if r["solved"] else (cap or float("inf")) for r in runs]
+    """Median and range of wall and CPU seconds; an unsolved run counts as its cap (a lower bound)."""
+    secs = [r["seconds"] if r["solved"] else max(r["seconds"], cap or float("inf")) for r in runs]
+    cpu = [r["cpu_seconds"] if r["solved"] else float("inf") for r in runs]
     return {"solved": sum(r["solved"] for r in runs), "runs": len(runs), "median_s": float(np.median(secs)),
-            "range_s": [float(min(secs)), float(max(secs))], "all_verified": all(r.get("verified") for r in runs)}
+            "range_s": [float(min(secs)), float(max(secs))], "median_cpu_s": float(np.median(cpu)),
+            "all_verified": all(r.get("verified") for r in runs)}
 
 
 def main(argv=None):
@@ -160,20 +163,20 @@ def main(argv=None):
     train_dqn(MAZES["7x7"], sol["DQNConfig"](max_updates=20), seed=0)      # warm-up: one-time imports
     train_report_scheme(MAZES["7x7"], 0, greedy_wins, cap_s=0.5)
 
-    results = {}
+    # The two schemes alternate seed by seed, so a change in the machine's load hits both alike.
+    results = {(name, scheme): [] for name in MAZES for scheme in ("lesson", "report")}
     for name, maze in MAZES.items():
-        for scheme in ("lesson", "report"):
-            runs = []
-            for seed in tqdm(range(args.seeds), desc=f"{name} {scheme}", leave=False):
-                t0 = time.perf_counter()
+        for seed in tqdm(range(args.seeds), desc=f"maze {name}", leave=False):
+            for scheme in ("lesson", "report"):
+                t0, c0 = time.perf_counter(), time.process_time()
                 if scheme == "lesson":
                     net, h = train_dqn(maze, config, seed=seed)
-                    run = {"solved": h["solved"], "seconds": time.perf_counter() - t0, "updates": h["updates"]}
+                    run = {"solved": h["solved"], "updates": h["updates"]}
                 else:
                     net, run = train_report_scheme(maze, seed, greedy_wins, args.report_cap)
+                run.update(seconds=time.perf_counter() - t0, cpu_seconds=time.process_time() - c0)
                 run["verified"] = run["solved"] and grader_style_wins(net, maze)
-                runs.append(run)
-            results[(name, scheme)] = runs
+                results[(name, scheme)].append(run)
 
     unseen = []
     shapes = [(5, 5), (6, 8), (8, 8), (7, 10), (10, 10), (9, 9), (10, 8)][:args.unseen]
@@ -187,11 +190,12 @@ def main(argv=None):
 
     print(f"\nLesson 03 benchmark — time to solve (greedy win from every free cell), {args.seeds} seeds, "
           f"{args.threads} torch thread(s), {os.cpu_count()} CPUs, load average {load_before[0]:.1f} -> {load_after[0]:.1f}")
-    print(f"{'maze':<7}{'scheme':<9}{'solved':>8}{'median s':>10}{'range s':>16}{'work (median)':>22}{'goal':>10}")
+    print(f"{'maze':<7}{'scheme':<9}{'solved':>8}{'median s':>10}{'range s':>16}{'cpu s':>8}{'work (median)':>22}{'goal':>10}")
     headline = {}
     for name in MAZES:
         lesson, report = summary(results[(name, "lesson")]), summary(results[(name, "report")], args.report_cap)
         speedup = report["median_s"] / lesson["median_s"]
+        cpu_speedup = report["median_cpu_s"] / lesson["median_cpu_s"]
         capped = report["solved"] < report["runs"]
         for scheme, s in (("lesson", lesson), ("report", report)):
             runs = results[(name, scheme)]
@@ -200,15 +204,18 @@ def main(argv=None):
             goal = f"<= {GOAL_SECONDS[name]:g} s" if scheme == "lesson" else ""
             lo, hi = s["range_s"]
             mark = ">" if scheme == "report" and capped else ""
+            cpu = f"{s['median_cpu_s']:.2f}" if np.isfinite(s["median_cpu_s"]) else "-"
             print(f"{name:<7}{scheme:<9}{s['solved']:>5}/{s['runs']:<2}{s['median_s']:>10.2f}"
-                  f"{f'{lo:.2f} - {mark}{hi:.2f}':>16}{work:>22}{goal:>10}")
-        print(f"{'':<7}speedup {'>=' if capped else ''}{speedup:.1f}x (median / median; goal >= {GOAL_SPEEDUP:g}x)")
+                  f"{f'{lo:.2f} - {mark}{hi:.2f}':>16}{cpu:>8}{work:>22}{goal:>10}")
+        print(f"{'':<7}speedup {'>=' if capped else ''}{speedup:.1f}x wall (median / median; goal >= {GOAL_SPEEDUP:g}x)"
+              + (f", {cpu_speedup:.1f}x CPU time" if np.isfinite(cpu_speedup) else ""))
         headline[f"maze_{name}"] = {
             "lesson_median_s": round(lesson["median_s"], 3), "lesson_range_s": [round(v, 3) for v in lesson["range_s"]],
             "lesson_solved": f"{lesson['solved']}/{lesson['runs']}",
             "report_median_s": round(report["median_s"], 3), "report_range_s": [round(v, 3) for v in report["range_s"]],
             "report_solved": f"{report['solved']}/{report['runs']}", "report_capped": capped,
-            "speedup": round(speedup, 1), "verified_like_grader": lesson["all_verified"],
+            "speedup": round(speedup, 1),
+            "cpu_speedup": round(cpu_speedup, 1) if np.isfinite(cpu_speedup) else None, "verified_like_grader": lesson["all_verified"],
             "goal_seconds_met": lesson["median_s"] <= GOAL_SECONDS[name], "goal_speedup_met": speedup >= GOAL_SPEEDUP}
     print("unseen random mazes, lesson scheme (same DQNConfig):")
     for u in unseen:
