@@ -81,11 +81,15 @@ def plain_run(root: Path, stem: str) -> dict:
         km = KernelManager(kernel_name="python3", transport="ipc", ip=str(Path(work) / "kernel"))  # as the grader
         client = NotebookClient(nb, km=km, timeout=900, allow_errors=True, resources={"metadata": {"path": work}})
         t0 = time.monotonic()
-        with client.setup_kernel(cwd=work, env=env):
-            t1 = time.monotonic()
-            for i, cell in enumerate(nb.cells):
-                if cell.cell_type == "code":
-                    client.execute_cell(cell, i)
+        try:
+            with client.setup_kernel(cwd=work, env=env):
+                t1 = time.monotonic()
+                for i, cell in enumerate(nb.cells):
+                    if cell.cell_type == "code":
+                        client.execute_cell(cell, i)
+        finally:
+            if km.has_kernel:  # nbclient leaves a kernel it was handed running
+                km.shutdown_kernel(now=True)
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
     if errors:
         raise RuntimeError(f"the solution of {stem} raised in a plain kernel: {errors[0].ename}: {errors[0].evalue}")
@@ -214,14 +218,19 @@ def main(argv=None) -> int:
     if unknown:
         p.error(f"unknown or unfinished lesson(s) {unknown}; available: {list(available)}")
     load_before = os.getloadavg()
-    results = {}
+    results, failed = {}, {}
     for name in names:
         root, stem = available[name]
-        print(f"{name}: overhead ({args.repeats} repeats)", file=sys.stderr)
-        results[name] = overhead(name, root, stem, args.repeats)
-        if not args.no_throughput and args.copies > 0:
-            print(f"{name}: throughput, {args.copies} copies with -j 2", file=sys.stderr)
-            results[name]["throughput"] = throughput(root, stem, args.copies)
+        try:  # a lesson whose solution is mid-edit must not cost the others' figures
+            print(f"{name}: overhead ({args.repeats} repeats)", file=sys.stderr)
+            results[name] = overhead(name, root, stem, args.repeats)
+            if not args.no_throughput and args.copies > 0:
+                print(f"{name}: throughput, {args.copies} copies with -j 2", file=sys.stderr)
+                results[name]["throughput"] = throughput(root, stem, args.copies)
+        except Exception as exc:
+            failed[name] = f"{type(exc).__name__}: {exc}"[:300]
+            results.pop(name, None)
+            print(f"{name}: FAILED {failed[name]}", file=sys.stderr)
     load_after = os.getloadavg()
     print_tables(results, load_before, load_after)
     print(json.dumps({"goal_overhead_s": GOAL_OVERHEAD_S, "load_avg_1m": [round(load_before[0], 2), round(load_after[0], 2)],
@@ -232,7 +241,7 @@ def main(argv=None) -> int:
                               "meets_goal": r["overhead"] <= GOAL_OVERHEAD_S,
                               **({"copies": r["throughput"]["copies"], "throughput_per_min": round(r["throughput"]["per minute"], 2),
                                   "wall_s": round(r["throughput"]["wall"], 1)} if "throughput" in r else {})}
-                          for n, r in results.items()}}))
+                          for n, r in results.items()}, "failed": failed}))
     return 0
 
 
