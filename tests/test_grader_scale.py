@@ -204,8 +204,6 @@ def test_kernels_of_a_killed_run_do_not_outlive_it(killed_and_resumed):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="a killed run's sandbox folders stay in /tmp (proposed: reclaim the "
-                   "folders of unlocked uid slots when a worker starts)")
 def test_sandbox_folders_of_a_killed_run_are_reclaimed(killed_and_resumed):
     in_flight = killed_and_resumed["in_flight"]
     assert in_flight, "no sandbox was in use at the kill (the poll loop is broken)"

@@ -91,8 +91,30 @@ def _init_worker(counter) -> None:
             f.close()
             continue
         _slot.update(n=n % 1000, lock=f)
+        _reclaim(n % 1000)
         break
     logging.basicConfig(level=logging.WARNING)
+
+
+def _reclaim(slot: int) -> None:
+    """The slot's lock is ours, so no live run uses its uid: kill what a killed run left running as
+    that uid and delete its sandbox folders."""
+    import os
+    import shutil
+    import tempfile
+
+    from labkit.grader.execute import Sandbox
+
+    uid = Limits().base_uid + slot
+    if os.geteuid() != 0:
+        return
+    Sandbox(Path("/nonexistent"), uid, uid, Limits()).kill_leftovers()
+    for d in Path(tempfile.gettempdir()).glob("labkit-run-*"):
+        try:
+            if d.stat().st_uid == uid:
+                shutil.rmtree(d, ignore_errors=True)
+        except OSError:
+            pass
 
 
 def _mask(root: Path, out: Path) -> list[str]:
