@@ -83,14 +83,17 @@ def _strip_magics(source: str) -> str:
     return "\n".join("" if l.lstrip().startswith(("%", "!")) else l for l in source.splitlines())
 
 
+def _points(m: dict) -> float:
+    pts = m.get("points", 0)
+    return float(pts) if isinstance(pts, (int, float)) and not isinstance(pts, bool) else 0.0
+
+
 def exercises(nb) -> list[Exercise]:
     out = []
     for i, cell in enumerate(nb.cells):
         m = meta(cell)
         if cell.cell_type == "code" and isinstance(m.get("exercise"), str):
-            pts = m.get("points", 0)
-            pts = float(pts) if isinstance(pts, (int, float)) and not isinstance(pts, bool) else 0.0
-            out.append(Exercise(m["exercise"], pts, i, defined_names(cell.source)))
+            out.append(Exercise(m["exercise"], _points(m), i, defined_names(cell.source)))
     return out
 
 
@@ -100,9 +103,7 @@ def questions(nb) -> list[Question]:
     for i, cell in enumerate(nb.cells):
         m = meta(cell)
         if cell.cell_type == "markdown" and isinstance(m.get("question"), str):
-            pts = m.get("points", 0)
-            pts = float(pts) if isinstance(pts, (int, float)) and not isinstance(pts, bool) else 0.0
-            out.append(Question(m["question"], pts, i, cell.source, answers.get(m["question"])))
+            out.append(Question(m["question"], _points(m), i, cell.source, answers.get(m["question"])))
     return out
 
 
