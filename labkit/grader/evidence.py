@@ -12,7 +12,7 @@ import nbformat
 from labkit.grader.execute import Sandbox, Session
 from labkit.grader.limits import Limits
 from labkit.grader.prepare import prepare
-from labkit.grader.probe import (Probe, batch_code, batches, new_nonce, probe_code, read_batch, read_channel,
+from labkit.grader.probe import (Probe, batch_code, batches, new_nonce, read_batch, read_channel,
                                  trusted_for)
 
 
@@ -47,9 +47,10 @@ def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mas
             fn = hidden.probe(ex)
             if fn is None:
                 messages[ex] = {"ok": False, "kind": "error", "type": "GraderError",
-                                "message": f"no hidden probe for {ex} (instructor: add probe_{ex})"}
+                                "message": f"no hidden probe for {ex} (instructor: declare one with @probe({ex!r}))"}
             else:
-                probes.append(Probe(ex, fn, new_nonce(), trusted_for(ex, hidden.uses(ex), lesson.trusted)))
+                probes.append(Probe(ex, fn, new_nonce(), trusted_for(ex, hidden.uses(ex), lesson.trusted),
+                                    hidden.probe_source(ex)))
         rest = []
         for batch in batches(probes, hidden.uses):
             if rest:  # a batch stopped: what is left goes one probe at a time, as below
@@ -65,8 +66,7 @@ def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mas
                 _, bad = session.run_notebook(bad)
             tp = time.monotonic()
             state, detail, outputs = session.run_code(
-                probe_code(probe.fn, probe.exercise, seed, probe.nonce, limits.evidence_bytes, guard, probe.trusted,
-                           helpers), limits.probe_timeout, limits.evidence_bytes + 100_000)
+                batch_code([probe], seed, limits.evidence_bytes, guard, helpers, None), limits.probe_timeout, limits.evidence_bytes + 100_000)
             if state == "ok":
                 m = read_channel(outputs, probe.nonce, limits.evidence_bytes) or {"ok": False, "kind": "no-evidence"}
             else:

@@ -26,8 +26,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
+from labkit.grader.authoring import declare
+
 _LOADED: dict = {}  # (stem, digest) -> HiddenTests, per process
 _PRIVATE: list = []  # this process's folder for hidden tests that came as text only
+
+
+KIT_KERNEL = (Path(__file__).with_name("authoring") / "spies.py").read_text(encoding="utf-8")
 
 
 @dataclass
@@ -35,15 +40,33 @@ class HiddenTests:
     lesson: str
     module: ModuleType
 
+    def _tagged(self, tag: str, exercise: str):
+        return next((v for v in vars(self.module).values() if callable(v) and getattr(v, tag, None) == exercise), None)
+
     def probe(self, exercise: str):
-        return getattr(self.module, f"probe_{exercise}", None)
+        """The function declared ``@probe(exercise)`` (a legacy module: ``probe_<exercise>``)."""
+        return self._tagged(declare.PROBE, exercise) or getattr(self.module, f"probe_{exercise}", None)
 
     def judge(self, exercise: str):
-        return getattr(self.module, f"judge_{exercise}", None)
+        """The function declared ``@judge(exercise)`` (a legacy module: ``judge_<exercise>``)."""
+        return self._tagged(declare.JUDGE, exercise) or getattr(self.module, f"judge_{exercise}", None)
+
+    def probe_source(self, exercise: str) -> str:
+        """The probe's source as it is sent into the kernel: its own text, decorator lines dropped."""
+        fn = self.probe(exercise)
+        src = self._sources.get(getattr(fn, "__name__", ""))
+        return src if src is not None else textwrap.dedent(inspect.getsource(fn))
+
+    def declared_uses(self) -> dict:
+        declared = {k: list(v) for k, v in getattr(self.module, "USES", {}).items()}
+        for v in vars(self.module).values():
+            if callable(v) and getattr(v, declare.PROBE, None):
+                declared.setdefault(getattr(v, declare.PROBE), []).extend(getattr(v, declare.USES, ()))
+        return declared
 
     def uses(self, exercise: str) -> list[str]:
-        """The exercises ``exercise`` depends on, transitively (declared in ``USES``)."""
-        declared = getattr(self.module, "USES", {})
+        """The exercises ``exercise`` depends on, transitively (``@probe(..., uses=...)`` or ``USES``)."""
+        declared = self.declared_uses()
         seen, todo = [], list(declared.get(exercise, []))
         while todo:
             e = todo.pop(0)
@@ -53,11 +76,24 @@ class HiddenTests:
         return seen
 
     @property
+    def _sources(self) -> dict:
+        if "_src" not in self.__dict__:
+            try:
+                text = Path(self.module.__file__).read_text(encoding="utf-8")
+                self.__dict__["_src"] = declare.top_level_sources(text)
+            except (OSError, SyntaxError, TypeError):
+                self.__dict__["_src"] = {}
+        return self.__dict__["_src"]
+
+    @property
     def kernel_helpers(self) -> str:
-        """Source of the module's ``kernel_*`` functions and classes, sent with every probe."""
-        objs = [v for k, v in vars(self.module).items() if k.startswith("kernel_") and
+        """What is sent with every probe: the kit's kernel library, then the module's ``@kernel``
+        functions and classes (legacy modules: those named ``kernel_*``), decorator lines dropped."""
+        objs = [(k, v) for k, v in vars(self.module).items()
+                if (getattr(v, declare.KERNEL, False) or k.startswith("kernel_")) and
                 (inspect.isfunction(v) or inspect.isclass(v)) and getattr(v, "__module__", "") == self.module.__name__]
-        return "\n\n".join(textwrap.dedent(inspect.getsource(o)) for o in objs)
+        own = [self._sources.get(k) or textwrap.dedent(inspect.getsource(v)) for k, v in objs]
+        return "\n\n".join([KIT_KERNEL, *own])
 
 
 def load_module(stem: str, path: Path) -> ModuleType:

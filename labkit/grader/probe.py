@@ -58,9 +58,10 @@ class Probe:
     fn: object
     nonce: str
     trusted: list
+    source: str = ""   # the probe's text as sent (decorators dropped); default: inspect's
 
     def call(self, seed: int, cap: int, guard: str, helpers: str, timeout: float | None = None) -> str:
-        src = textwrap.dedent(inspect.getsource(self.fn))
+        src = self.source or textwrap.dedent(inspect.getsource(self.fn))
         return (f"__labkit_probe({src!r}, {self.fn.__name__!r}, {probe_seed(seed, self.exercise)}, {self.nonce!r}, "
                 f"{cap}, {guard!r}, {list(self.trusted)!r}, {helpers!r}, {timeout!r})")
 

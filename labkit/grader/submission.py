@@ -135,13 +135,11 @@ _SENT: dict = {}
 
 def _sent_code(lesson, hidden) -> frozenset:
     """The windows of everything the grader sends into this lesson's kernels (cached per lesson digest)."""
-    import inspect
-
     from labkit.grader.probe import KERNEL_SIDE, secret_windows
 
     key = (lesson.stem, getattr(lesson, "digest", None))
     if key not in _SENT:
-        probes = [inspect.getsource(f) for ex in lesson.exercises if (f := hidden.probe(ex)) is not None]
+        probes = [hidden.probe_source(ex) for ex in lesson.exercises if hidden.probe(ex) is not None]
         sent = {d for ex in lesson.exercises for d in hidden.uses(ex)}  # reference cells that go in
         trusted = [src for ex, (_names, src) in (lesson.trusted or {}).items() if ex in sent]
         _SENT[key] = secret_windows(KERNEL_SIDE, hidden.kernel_helpers, *probes, *trusted)

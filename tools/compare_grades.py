@@ -1,0 +1,98 @@
+"""Prove that a grader change moves no score: grade the same notebooks with two versions of the course
+and compare their ``grades.csv`` byte for byte.
+
+    python tools/compare_grades.py BEFORE AFTER [-o DIR] [--seed S] [--lessons 01,03] [-j N] [--reuse-before]
+
+AFTER ``-`` grades BEFORE only (a baseline to compare later runs with ``--reuse-before``).
+
+BEFORE and AFTER are git refs (a commit, a branch) or folders holding a checkout. The notebooks graded
+are the BEFORE tree's ``solutions/``, ``lessons/`` and every variant of its ``tests/mistakes/`` (built
+from its solutions), so both versions grade exactly the same bytes; each version grades them with its
+own grader and hidden checks (``python -m labkit grade`` run inside that tree, one ``-j N`` run each).
+Exit 0 when the two CSVs are identical; otherwise the differing rows are printed and the exit is 1.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def checkout(ref: str, where: Path) -> Path:
+    """A folder holding the course at ``ref`` (used as it is when ``ref`` is a folder)."""
+    if Path(ref).is_dir():
+        return Path(ref).resolve()
+    if where.exists():
+        subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(where)], check=False)
+        shutil.rmtree(where, ignore_errors=True)
+    subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", "--force", str(where), ref],
+                   check=True, stdout=subprocess.DEVNULL)
+    return where
+
+
+def notebooks(tree: Path, into: Path, lessons: list[str]) -> None:
+    """Copy the tree's solutions and lessons and write its mistake variants under ``into``."""
+    keep = (lambda stem: not lessons or stem[:2] in lessons)
+    for folder in ("solutions", "lessons"):
+        for nb in sorted((tree / folder).glob("*.ipynb")):
+            if keep(nb.stem):
+                (into / folder).mkdir(parents=True, exist_ok=True)
+                shutil.copy(nb, into / folder / nb.name)
+    env = {**os.environ, "PYTHONPATH": str(tree), "LABKIT_MISTAKES": ",".join(lessons)}
+    subprocess.run([sys.executable, str(tree / "tests" / "mistakes" / "make.py"), str(into / "mistakes")],
+                   check=True, cwd=tree, env=env)
+
+
+def grade(tree: Path, subs: Path, out: Path, seed: int, jobs: int) -> bytes:
+    shutil.rmtree(out, ignore_errors=True)
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    cmd = [sys.executable, "-m", "labkit", "grade", str(subs / "solutions"), str(subs / "lessons"),
+           str(subs / "mistakes"), "-o", str(out), "-j", str(jobs), "--seed", str(seed), "--root", str(tree)]
+    print("+", " ".join(cmd), f"(in {tree})", flush=True)
+    subprocess.run(cmd, check=True, cwd=tree, env=env)
+    return (out / "grades.csv").read_bytes()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("before")
+    ap.add_argument("after")
+    ap.add_argument("-o", "--output", default="/tmp/compare-grades")
+    ap.add_argument("--seed", type=int, default=2024)
+    ap.add_argument("--lessons", default="", help="comma-separated lesson numbers (default: all)")
+    ap.add_argument("-j", "--jobs", type=int, default=2)
+    ap.add_argument("--reuse-before", action="store_true",
+                    help="keep DIR's notebooks and BEFORE grades from an earlier run (grade only AFTER)")
+    args = ap.parse_args(argv)
+    work = Path(args.output)
+    work.mkdir(parents=True, exist_ok=True)
+    lessons = [s.strip() for s in args.lessons.split(",") if s.strip()]
+    before = checkout(args.before, work / "tree-before")
+    after = checkout(args.after, work / "tree-after") if args.after != "-" else None
+    subs = work / "notebooks"
+    if args.reuse_before and (work / "out-before" / "grades.csv").exists():
+        a = (work / "out-before" / "grades.csv").read_bytes()
+    else:
+        shutil.rmtree(subs, ignore_errors=True)
+        notebooks(before, subs, lessons)
+        a = grade(before, subs, work / "out-before", args.seed, args.jobs)
+    if args.after == "-":
+        return 0
+    b = grade(after, subs, work / "out-after", args.seed, args.jobs)
+    if a == b:
+        print(f"identical: {len(a.splitlines()) - 1} grades.csv rows, {len(a)} bytes (seed {args.seed})")
+        return 0
+    ra, rb = a.decode().splitlines(), b.decode().splitlines()
+    print(f"DIFFERENT: {len(ra) - 1} rows before, {len(rb) - 1} after")
+    for line in sorted(set(ra) ^ set(rb)):
+        print(("- " if line in ra else "+ ") + line)
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
