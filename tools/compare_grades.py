@@ -48,11 +48,15 @@ def notebooks(tree: Path, into: Path, lessons: list[str]) -> None:
                    check=True, cwd=tree, env=env)
 
 
-def grade(tree: Path, subs: Path, out: Path, seed: int, jobs: int) -> bytes:
+def grade(tree: Path, subs: Path, out: Path, seed: int, jobs: int, lessons=()) -> bytes:
     shutil.rmtree(out, ignore_errors=True)
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    cmd = [sys.executable, "-m", "labkit", "grade", str(subs / "solutions"), str(subs / "lessons"),
-           str(subs / "mistakes"), "-o", str(out), "-j", str(jobs), "--seed", str(seed), "--root", str(tree)]
+    paths = [subs / "solutions", subs / "lessons", subs / "mistakes"]
+    if lessons:  # only these lessons' notebooks (of a baseline graded whole)
+        paths = [p for p in sorted(subs.glob("*/*/*.ipynb")) + sorted(subs.glob("*/*.ipynb"))
+                 if p.stem[:2] in lessons]
+    cmd = [sys.executable, "-m", "labkit", "grade", *map(str, paths), "-o", str(out), "-j", str(jobs),
+           "--seed", str(seed), "--root", str(tree)]
     print("+", " ".join(cmd), f"(in {tree})", flush=True)
     subprocess.run(cmd, check=True, cwd=tree, env=env)
     return (out / "grades.csv").read_bytes()
@@ -72,10 +76,11 @@ def main(argv=None) -> int:
     work = Path(args.output)
     work.mkdir(parents=True, exist_ok=True)
     lessons = [s.strip() for s in args.lessons.split(",") if s.strip()]
-    before = checkout(args.before, work / "tree-before")
+    reuse = args.reuse_before and (work / "out-before" / "grades.csv").exists()
+    before = None if reuse else checkout(args.before, work / "tree-before")
     after = checkout(args.after, work / "tree-after") if args.after != "-" else None
     subs = work / "notebooks"
-    if args.reuse_before and (work / "out-before" / "grades.csv").exists():
+    if reuse:
         a = (work / "out-before" / "grades.csv").read_bytes()
     else:
         shutil.rmtree(subs, ignore_errors=True)
@@ -83,7 +88,11 @@ def main(argv=None) -> int:
         a = grade(before, subs, work / "out-before", args.seed, args.jobs)
     if args.after == "-":
         return 0
-    b = grade(after, subs, work / "out-after", args.seed, args.jobs)
+    subset = lessons if args.reuse_before else []
+    b = grade(after, subs, work / ("out-after" + ("-" + "-".join(subset) if subset else "")), args.seed, args.jobs,
+              subset)
+    if subset:  # a lesson's rows of a whole baseline: compare its fields, not the whole file's bytes
+        return _compare_rows(a, b, subset)
     if a == b:
         print(f"identical: {len(a.splitlines()) - 1} grades.csv rows, {len(a)} bytes (seed {args.seed})")
         return 0
@@ -92,6 +101,27 @@ def main(argv=None) -> int:
     for line in sorted(set(ra) ^ set(rb)):
         print(("- " if line in ra else "+ ") + line)
     return 1
+
+
+def _compare_rows(a: bytes, b: bytes, lessons) -> int:
+    import csv
+    import io
+
+    def rows(data):
+        out = {}
+        for r in csv.DictReader(io.StringIO(data.decode())):
+            if (r.get("lesson") or "")[:2] in lessons or not r.get("lesson"):
+                out[(r["student"], r["lesson"])] = {k: v for k, v in r.items() if v != ""}
+        return out
+
+    ra, rb = rows(a), rows(b)
+    ra = {k: v for k, v in ra.items() if k in rb or (k[1] or "")[:2] in lessons}
+    bad = sorted(k for k in set(ra) | set(rb) if ra.get(k) != rb.get(k))
+    for k in bad:
+        print(f"- {k}: {ra.get(k)}\n+ {k}: {rb.get(k)}")
+    print(("identical" if not bad else f"DIFFERENT ({len(bad)} rows)") +
+          f": {len(rb)} rows of lesson(s) {','.join(lessons)} compared field by field with the baseline")
+    return 1 if bad else 0
 
 
 if __name__ == "__main__":
