@@ -68,7 +68,7 @@ def cmd_gradescope(args) -> int:
     except (LookupError, FileNotFoundError, RuntimeError) as exc:  # no such lesson; a broken solution
         print(f"labkit gradescope: {exc}", file=sys.stderr)
         return 2
-    print(f"wrote {args.output}: {', '.join(config['lessons'])}, seed {config['seed']} (README, 'Gradescope')")
+    print(f"wrote {args.output}: {', '.join(config['lessons'])}, seed {config['seed']} (docs/gradescope.md)")
     return 0
 
 
@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
                    "machine itself is the sandbox, e.g. a one-submission container); recorded in grader.log and "
                    "on every feedback page")
     g.add_argument("--dask", metavar="ADDRESS", help="run the jobs on a Dask scheduler (tcp://host:8786), or on "
-                   "local:N, a LocalCluster of N processes here (README, 'Grading on a cluster')")
+                   "local:N, a LocalCluster of N processes here (docs/cluster.md)")
     g.add_argument("--hide-names", action="store_true", help="the written-answer pages (OUT/answers/) show "
                    "'answer 7', not the student id, to score without names")
     g.set_defaults(fn=cmd_grade)

@@ -110,7 +110,7 @@ def _write_zip(stage: Path, out: Path) -> None:
 def _readme(config: dict) -> str:
     return (f"# labkit autograder\n\nLessons: {', '.join(config['lessons'])}. Seed: {config['seed']}. "
             f"labkit {config['labkit']}.\n\nBuilt by `labkit gradescope`; upload this zip as the assignment's "
-            "autograder (the course README, section \"Gradescope\", says how, and how a regrade works).\n")
+            "autograder (the course's docs/gradescope.md says how, and how a regrade works).\n")
 
 
 # ------------------------------------------------------------------------------ run (in the container)

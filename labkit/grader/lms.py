@@ -140,7 +140,7 @@ def rows_by_layout(results: list[dict]) -> dict[str, dict]:
 
 def lms_csv(layout: str, rows: dict, lessons: list[str], when: str = "") -> str:
     """One LMS's grade import: identity columns, then one column per lesson (points, manual ones
-    included once entered). See the README, "LMS downloads in, grades out", for why these columns.
+    included once entered). See docs/instructor.md, "LMS downloads in, grades out", for why these columns.
     ``when``: Moodle's "Last modified (grade)" (its worksheet upload skips a row whose grade changed
     in Moodle after that time)."""
     buf = io.StringIO()

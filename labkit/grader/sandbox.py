@@ -39,7 +39,7 @@ import sys
 
 HERE = os.path.abspath(__file__)
 HOW_TO_GET_IT = ("install bubblewrap (Debian/Ubuntu: apt-get install bubblewrap; Fedora: dnf install bubblewrap), "
-                 "or grade inside a container that allows it (README, 'What is isolated'); or pass --no-sandbox "
+                 "or grade inside a container that allows it (docs/isolation.md); or pass --no-sandbox "
                  "to grade without isolation (recorded in grader.log and on every feedback page)")
 SYSTEM_PREFIXES = {"/", "/usr", "/usr/local"}   # never bound whole: only their Python parts are
 BINARIES = ["sh", "dash", "bash", "env", "ls", "cat", "uname"]   # what `!ls`, os.system, platform use
@@ -80,7 +80,7 @@ def _is_course(path: str) -> bool:
 @functools.lru_cache(maxsize=1)
 def allowlist() -> tuple[str, ...]:
     """The host paths bound read-only into every kernel's sandbox, at the same place (sorted, no
-    path inside another). See the module docstring and README, 'What is isolated'."""
+    path inside another). See the module docstring and docs/isolation.md."""
     facts = _python_facts()
     want = set()
     for p in facts["prefixes"]:
