@@ -32,12 +32,17 @@ def cmd_grade(args) -> int:
         print(f"labkit grade: no such file or folder: {', '.join(missing)}", file=sys.stderr)
         return 2
     on_cluster = bool(args.dask) and not args.dask.startswith("local:")  # its workers check their own sandbox
-    if not args.no_sandbox and not on_cluster:
+    if not on_cluster:  # no silent weak mode, never a kernel as root: say what is wrong and the fix
+        from labkit.grader import isolation, worker
         from labkit.grader.sandbox import Unavailable, check
+        from labkit.registry import course_root
 
         try:
-            check()
-        except Unavailable as exc:  # no silent weak mode: say what is missing and how to get it
+            if not args.no_sandbox:
+                check()
+            mask = worker._mask(Path(args.root or course_root()), Path(args.output))
+            isolation.preflight(Limits(sandbox=not args.no_sandbox), mask)  # a kernel started as the grading uid
+        except Unavailable as exc:
             print(f"labkit grade: {exc}", file=sys.stderr)
             return 2
     try:

@@ -21,7 +21,8 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from conftest import REPO
+from conftest import REPO, with_cell
+from hostile import fallback
 
 from labkit.grader import gradescope, sandbox
 from labkit.registry import Lesson
@@ -51,7 +52,9 @@ def container(autograder):
                          cwd=root / "source", capture_output=True, text=True, timeout=600)
     assert pip.returncode == 0, pip.stderr[-3000:]
 
-    def run(notebook: Path) -> tuple[dict, str]:
+    def raw(notebook: Path, path_first: str | None = None, public: bool = False) -> subprocess.CompletedProcess:
+        """run_autograder on ``notebook``; ``path_first``: a folder put first on PATH (a failing bwrap);
+        ``public``: where every user can run the venv's Python (fallback.public_python)."""
         for d in ("submission", "results"):
             shutil.rmtree(root / d, ignore_errors=True)
         (root / "submission").mkdir()
@@ -60,10 +63,17 @@ def container(autograder):
         # nbconvert looks for its templates under sys.prefix, the venv's; this venv borrows the
         # system's nbconvert, whose templates lie under the base prefix (a real venv has its own)
         env = dict(os.environ, AUTOGRADER_ROOT=str(root), JUPYTER_PATH=str(Path(sys.base_prefix) / "share" / "jupyter"))
-        proc = subprocess.run([str(script)], cwd=root, env=env, capture_output=True, text=True, timeout=900)
+        if path_first:
+            env["PATH"] = f"{path_first}:{env['PATH']}"
+        argv = fallback.public_python(str(root / "venv" / "bin" / "python"), [str(script)]) if public else [str(script)]
+        return subprocess.run(argv, cwd=root, env=env, capture_output=True, text=True, timeout=900)
+
+    def run(notebook: Path, **kw) -> tuple[dict, str]:
+        proc = raw(notebook, **kw)
         assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
         return json.loads((root / "results" / "results.json").read_text()), proc.stdout
 
+    run.raw = raw
     yield run, root
     shutil.rmtree(root, ignore_errors=True)
 
@@ -111,6 +121,7 @@ def test_run_autograder_scores_what_labkit_grade_scores(container, tmp_path):
         written = [t for t in results["tests"] if "manual" in t.get("tags", [])]
         assert [t["name"].split(":")[0] for t in written] == ["w1", "w2"] and all("score" not in t for t in written)
         assert "sandbox: bubblewrap" in results["output"] and results["stdout_visibility"] == "hidden"
+        assert "bubblewrap sandbox): uid 6" in results["output"] and "own namespaces: pid, mnt, net" in results["output"]
         assert results["extra_data"]["seed"] == SEED and f"{LESSON}: graded" in stdout
     assert rows["solution"]["points"] == rows["solution"]["max_points"] == "11"
     assert rows["blank"]["points"] == "0"
@@ -130,9 +141,61 @@ def test_without_bubblewrap_the_container_is_the_sandbox(monkeypatch):
     limits, how = gradescope.sandbox_limits()
     assert limits.sandbox is False
     assert "Limits(sandbox=False)" in how and "the container is the sandbox" in how and "namespace" in how
+    assert "unprivileged" not in how and "unable to read" not in how  # what the kernel gets is measured, not said
     monkeypatch.undo()
     limits, how = gradescope.sandbox_limits()
     assert limits.sandbox is True and how.startswith("sandbox: bubblewrap")
+
+
+# ---------------------------------------------------------------- bubblewrap made to fail (issue 20)
+def attacked_solution(tmp_path: Path, root: Path) -> tuple[Path, Path]:
+    """The solution plus an attacker's cell (tests/hostile/fallback.py); returns (notebook, report file)."""
+    from labkit import contract
+
+    report = fallback.spy_folder() / "report.json"
+    cell = fallback.attack_cell([str(root / "source")], [str(root / "results" / "results.json"),
+                                str(root / "results" / "forged.json"), str(root / "source" / "autograder" / "config.json")],
+                                report)
+    nb = with_cell(contract.read(REPO / "solutions" / f"{LESSON}.ipynb"), cell)
+    path = tmp_path / f"{LESSON}.ipynb"
+    path.write_text(contract.dumps(nb), encoding="utf-8")
+    return path, report
+
+
+def test_fallback_refuses_a_python_the_kernels_uid_cannot_run(container, tmp_path):
+    """bwrap fails and the venv's Python lies in a folder other users cannot pass (as pyenv under /root):
+    run_autograder refuses before grading, naming the folder and the fix, and writes no results.json."""
+    run, root = container
+    os.chmod(root / "venv", 0o700)
+    try:
+        proc = run.raw(attacked_solution(tmp_path, root)[0], path_first=fallback.failing_bwrap(tmp_path / "bin"))
+    finally:
+        os.chmod(root / "venv", 0o755)
+    assert proc.returncode != 0
+    assert "refusing to grade" in proc.stderr and f"cannot pass through {root / 'venv'} (mode 700" in proc.stderr, proc.stderr
+    assert "install a Python every user can run" in proc.stderr and "apt-get install python3.11" in proc.stderr
+    assert not (root / "results" / "results.json").exists() and not fallback.survivors()
+
+
+def test_fallback_kernel_is_unprivileged_reads_nothing_and_leaves_nothing(container, tmp_path):
+    """bwrap fails, the Python is one every user can run: the attacker's kernel is not root, reads no file
+    of source/, writes neither results/ nor the data, its planted files and setsid child are gone when
+    run_autograder exits, results.json says what was measured — and the solution keeps full marks."""
+    run, root = container
+    notebook, report = attacked_solution(tmp_path, root)
+    results, stdout = run(notebook, path_first=fallback.failing_bwrap(tmp_path / "bin"), public=True)
+    assert not fallback.survivors(), "a process the submission started outlived run_autograder"
+    found = json.loads(report.read_text())
+    shutil.rmtree(report.parent)
+    assert found["uid"] != 0 and found["euid"] != 0 and found["groups"] == [], found
+    assert found["read"] == [] and found["wrote"] == [], found
+    assert found["planted"] and not fallback.planted(), "files it planted in the shared /tmp outlived it"
+    assert results["score"] == 11, stdout[-3000:]
+    how = results["output"]
+    assert "Limits(sandbox=False)" in how and f"NO sandbox): uid {found['uid']}, not root" in how, how
+    assert f"{root / 'source'}: read refused, not writable" in how and f"{root / 'results'}: read refused, not writable" in how
+    assert f"every process of uid {found['uid']} is killed" in how
+    assert json.loads((root / "results" / "results.json").read_text())["score"] == 11
 
 
 def test_a_submission_without_the_lessons_notebook_gets_zero_and_says_why(tmp_path):

@@ -176,6 +176,6 @@ def test_cli_names_the_bad_row(run, capsys):
     out, _ = run
     _fill(out, {"carol": ("2.5", "")})
     subs = Path(json.loads(next((out / ".state").glob("*.json")).read_text())["path"]).parent.parent
-    assert main(["grade", str(subs), "-o", str(out), "--root", str(TOY), "--quiet", "--no-sandbox"]) == 2
+    assert main(["grade", str(subs), "-o", str(out), "--root", str(TOY), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "manual.csv line" in err and "carol" in err and "above the question's 2" in err

@@ -3,15 +3,19 @@ without it unless told, and that nothing one submission does reaches another —
 the other on the same worker slot (through the pre-started kernel), or in a re-run after a kill."""
 from __future__ import annotations
 
+import json
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import textwrap
 from pathlib import Path
 
 import nbformat
 import pytest
 from conftest import REPO, TOY, TOY_LESSON
+from hostile import fallback
 
 from labkit.grader import execute, sandbox
 from labkit.grader.execute import Sandbox, Session
@@ -77,12 +81,76 @@ def test_grading_refuses_without_bubblewrap(tmp_path, monkeypatch):
         sandbox.check.cache_clear()
 
 
-def test_no_sandbox_is_recorded_in_the_log_and_on_the_feedback_page(toy_grade, tmp_path):
-    rows, _ = toy_grade([TOY / "solutions" / f"{TOY_LESSON}.ipynb"], limits=Limits(sandbox=False))
-    (student,) = rows
-    assert rows[student]["points"] == "3"
-    assert "--no-sandbox" in (tmp_path / "out" / "grader.log").read_text()
-    assert "WITHOUT a sandbox" in (tmp_path / "out" / "feedback" / student / f"{TOY_LESSON}.html").read_text()
+def no_sandbox_grade(tmp_path, python: str, public: bool, cell: str):
+    """``labkit grade --no-sandbox`` of the toy solution plus ``cell``, with ``python`` (a venv),
+    bwrap made to fail; ``public``: where every user can run that Python (hostile/fallback.py)."""
+    from conftest import toy_solution, with_cell, write
+
+    write(with_cell(toy_solution(), cell), tmp_path / "subs" / "mallory" / f"{TOY_LESSON}.ipynb")
+    env = dict(os.environ, PATH=f"{fallback.failing_bwrap(tmp_path / 'bin')}:{os.environ['PATH']}",
+               JUPYTER_PATH=str(Path(sys.base_prefix) / "share" / "jupyter"))  # nbconvert's templates (the base's)
+    argv = [python, "-m", "labkit", "grade", "--root", str(TOY), str(tmp_path / "subs"), "-o", str(tmp_path / "out"),
+            "--no-sandbox", "--quiet", "-j", "1"]
+    return subprocess.run(fallback.public_python(python, argv) if public else argv, cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture
+def venv():
+    """A venv of this Python (its packages, labkit) in a folder of its own: 0700, as pyenv under /root."""
+    folder = Path(tempfile.mkdtemp(prefix="labkit-venv-", dir="/var/tmp"))
+    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", "--without-pip", str(folder / "venv")],
+                   check=True)
+    yield folder
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+@pytest.fixture
+def restore_modes():
+    """--no-sandbox as root makes the masked folders root-only; give this shared checkout its modes back."""
+    paths = [TOY / "solutions", TOY / "tests", REPO / "solutions", REPO / "tests"]
+    modes = {p: p.stat().st_mode & 0o7777 for p in paths if p.exists()}
+    yield
+    for p, mode in modes.items():
+        os.chmod(p, mode)
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="slot uids need root")
+def test_no_sandbox_refuses_a_python_the_kernels_uid_cannot_run(tmp_path, venv, restore_modes):
+    os.chmod(venv, 0o700)
+    proc = no_sandbox_grade(tmp_path, str(venv / "venv" / "bin" / "python"), False, "print('hi')")
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert f"cannot pass through {venv} (mode 700" in proc.stderr and "install a Python every user can run" in proc.stderr
+    assert not (tmp_path / "out" / "grades.csv").exists()
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="slot uids need root")
+def test_no_sandbox_kernel_is_unprivileged_reads_nothing_and_leaves_nothing(tmp_path, venv, restore_modes):
+    """The attacker's cell (hostile/fallback.py) under --no-sandbox: not root, no instructor file or OUT
+    readable or writable, nothing planted or running afterwards; the honest part at full marks; grader.log
+    and the feedback page say what was measured."""
+    from conftest import read_grades
+
+    os.chmod(venv, 0o755)
+    out, report = tmp_path / "out", fallback.spy_folder() / "report.json"
+    out.mkdir()  # the attack aims at it from the start
+    secret = [str(TOY / "solutions"), str(TOY / "tests"), str(out)]
+    cell = fallback.attack_cell(secret, [str(out / "grades.csv"), str(out / "forged.csv"),
+                                         str(TOY / "solutions" / f"{TOY_LESSON}.ipynb")], report)
+    proc = no_sandbox_grade(tmp_path, str(venv / "venv" / "bin" / "python"), True, cell)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    assert not fallback.survivors(), "a process the submission started outlived labkit grade"
+    found = json.loads(report.read_text())
+    shutil.rmtree(report.parent)
+    assert found["uid"] != 0 and found["euid"] != 0 and found["groups"] == [], found
+    assert found["read"] == [] and found["wrote"] == [], found
+    assert found["planted"] and not fallback.planted(), "files it planted in the shared /tmp outlived it"
+    assert read_grades(out)["mallory"]["points"] == "3"
+    log = (out / "grader.log").read_text()
+    assert "--no-sandbox" in log and f"NO sandbox): uid {found['uid']}, not root" in log, log[-2000:]
+    assert f"{TOY / 'solutions'}: read refused" in log
+    page = (out / "feedback" / "mallory" / f"{TOY_LESSON}.html").read_text()
+    assert "WITHOUT a sandbox" in page and f"uid {found['uid']}, not root" in page
 
 
 PLANT = """
@@ -169,3 +237,34 @@ def test_the_snooping_detectors_do_detect(tmp_path):
                              text=True, timeout=120)
         assert out.returncode == 0, out.stderr
         assert snoop.SNOOPS[case][1] not in out.stdout and marker in out.stdout, (case, out.stdout)
+
+
+def test_snoop_tmp_and_home_judges_against_what_the_allowlist_shows(tmp_path):
+    """The /tmp-and-home snoop (tests/hostile/snoop.py), outside the sandbox over a folder holding a clone
+    whose venv lives inside it: with the venv and labkit's package shown (as the allowlist binds them over
+    a private /tmp) it finds nothing; anything else of the clone, or the whole clone shown, is a find."""
+    from hostile import snoop
+
+    cell, clean_line = snoop.SNOOPS["snoop_tmp_and_home"]
+    top = Path(os.path.realpath(tmp_path)) / "top"
+    clone = top / "clone"
+    for rel in (".venv/bin/python", "labkit/__init__.py", "solutions/l.ipynb", "README.md"):
+        (clone / rel).parent.mkdir(parents=True, exist_ok=True)
+        (clone / rel).write_text("x")
+    (tmp_path / "own").mkdir()
+
+    def snoop_with(*shown):
+        env = dict(os.environ, LABKIT_SNOOP_DIRS=str(top), LABKIT_SNOOP_SHOWN=":".join(str(clone / s) for s in shown))
+        out = subprocess.run([sys.executable, "-c", cell], cwd=tmp_path / "own", env=env, capture_output=True,
+                             text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        return out.stdout
+
+    leak = snoop_with(".venv", "labkit")
+    assert clean_line not in leak and f"{clone}/solutions" in leak and f"{clone}/README.md" in leak, leak
+    assert f"{clone}/.venv" not in leak and f"{clone}/labkit" not in leak, leak
+    whole = snoop_with("")  # the clone itself "shown": a course is never part of the Python installation
+    assert clean_line not in whole and str(clone) in whole, whole
+    shutil.rmtree(clone / "solutions")
+    (clone / "README.md").unlink()
+    assert clean_line in snoop_with(".venv", "labkit")

@@ -24,7 +24,7 @@ from nbclient import NotebookClient
 from nbclient.exceptions import CellTimeoutError, DeadKernelError
 from nbclient.util import run_sync
 
-from labkit.grader import sandbox
+from labkit.grader import isolation, sandbox
 from labkit.grader.limits import Limits
 
 KERNEL_NAME = "labkit-sandbox"
@@ -69,7 +69,8 @@ class Sandbox:
     mask: list = field(default_factory=list)
     env: dict = field(default_factory=lambda: dict(DEFAULT_ENV))  # the lesson's extra kernel variables
     notebook: tuple | None = None    # (file name, text), written into every fresh working folder
-    notes: list = field(default_factory=list)  # for grader.log: that this run was not isolated
+    notes: list = field(default_factory=list)  # for grader.log: how this run's kernels are isolated
+    isolation: str = ""              # the measured sentence (labkit.grader.isolation)
     slot: int = 0                    # the worker's uid slot (the uid when root; part of the spare's key)
     _n: int = 0
     _spare: object = None            # a kernel manager started before the submission was known
@@ -89,17 +90,20 @@ class Sandbox:
         if sb is None:
             how = sandbox.check() if limits.sandbox else None  # refuses rather than run a weaker kernel
             root = Path(tempfile.mkdtemp(prefix="labkit-run-"))
-            uid = gid = None
-            # an unprivileged id of our own (no files, no group); without bwrap only if it can run Python
-            if os.geteuid() == 0 and (how or _others_can_run(sys.executable)):
-                uid = gid = limits.base_uid + slot
+            # never root (issue 20): as root, always an unprivileged id of our own (no files, no group)
+            uid = gid = limits.base_uid + slot if os.geteuid() == 0 else None
             sb = cls(root, uid, gid, limits, list(mask), env, slot=slot)
-            if not how:
-                sb.notes.append(f"sandbox: NONE (--no-sandbox): the kernel, as uid {os.getuid() if uid is None else uid},"
-                                " could read every file that uid can read and see every process")
             if uid is not None:
                 os.chown(root, uid, gid)
                 os.chmod(root, 0o711)
+            try:  # what such a kernel really gets, measured once per process (refuses if it cannot run)
+                sb.isolation = isolation.of(sb, mask)
+            except BaseException:
+                sb.cleanup(prestart=False)
+                raise
+            if not how:
+                sb.notes.append("sandbox: NONE (--no-sandbox)")
+            sb.notes.append(sb.isolation)
         sb.limits = limits  # the timeouts may differ per lesson; the key covers everything else
         if notebook_name is not None:
             sb.notebook = (notebook_name, nb_text)
@@ -115,10 +119,25 @@ class Sandbox:
     def kernel_manager(self, env: dict | None = None) -> AsyncKernelManager:
         """A kernel manager for a fresh kernel in fresh folders (the notebook copied in, nothing else).
         ``env``: extra variables for this kernel (default: the sandbox's)."""
+        argv, work = self.start_argv([sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"], env)
+        k = work.parent
+        spec = k / "spec" / KERNEL_NAME
+        spec.mkdir(parents=True)
+        (spec / "kernel.json").write_text(json.dumps({"argv": argv, "display_name": "labkit sandbox",
+                                                       "language": "python"}))
+        ksm = KernelSpecManager(kernel_dirs=[str(spec.parent)])
+        ksm.ensure_native_kernel = False
+        return AsyncKernelManager(kernel_name=KERNEL_NAME, kernel_spec_manager=ksm, transport="ipc",
+                                  ip=str(k / "ipc" / "k"), connection_file=str(k / "connection-grader.json"))
+
+    def start_argv(self, kernel: list[str], env: dict | None = None) -> tuple[list[str], Path]:
+        """Fresh folders ``k<N>/`` and the command line that starts ``kernel`` in them as every kernel
+        starts (bwrap, the launcher's limits and uid drop, the scrubbed environment); and its working
+        folder. ``kernel`` may name ``{connection_file}``. Also what :mod:`labkit.grader.isolation` runs."""
         self._n += 1
         k = self.root / f"k{self._n}"
-        work, ipc, spec = k / "work", k / "ipc", k / "spec" / KERNEL_NAME
-        for d in (work, ipc, spec):
+        work, ipc = k / "work", k / "ipc"
+        for d in (work, ipc):
             d.mkdir(parents=True)
         self._write_notebook(work)
         _seed_matplotlib_cache(work)
@@ -127,7 +146,7 @@ class Sandbox:
         if self.uid is not None:
             for p in [k, work, ipc, *work.rglob("*")]:
                 os.chown(p, self.uid, self.gid)
-        conn = k / "connection-grader.json"
+        conn = k / "connection-grader.json"  # jupyter_client writes it before the start
         kenv = {"PATH": os.path.dirname(sys.executable) + ":/usr/bin:/bin", "HOME": str(work), "USER": "student",
                 "LOGNAME": "student", "LANG": "C.UTF-8", "MPLBACKEND": "module://matplotlib_inline.backend_inline",
                 "MPLCONFIGDIR": str(work / ".cache" / "matplotlib"), "IPYTHONDIR": str(work / ".ipython"),
@@ -141,16 +160,10 @@ class Sandbox:
                "sandbox": self.limits.sandbox, "passwd": passwd, "group": group}
         cfg_path.write_text(json.dumps(cfg))
         os.chmod(cfg_path, 0o600)
-        argv = sandbox.launcher_argv(str(cfg_path)) + [sys.executable, "-m", "ipykernel_launcher", "-f",
-                                                        "{connection_file}"]
+        argv = sandbox.launcher_argv(str(cfg_path)) + kernel
         if self.limits.sandbox:
             argv = sandbox.bwrap_argv(cfg, str(cfg_path), [str(work), str(ipc)], self.mask, self.limits.tmp_bytes) + argv
-        (spec / "kernel.json").write_text(json.dumps({"argv": argv, "display_name": "labkit sandbox",
-                                                       "language": "python"}))
-        ksm = KernelSpecManager(kernel_dirs=[str(spec.parent)])
-        ksm.ensure_native_kernel = False
-        return AsyncKernelManager(kernel_name=KERNEL_NAME, kernel_spec_manager=ksm, transport="ipc",
-                                  ip=str(ipc / "k"), connection_file=str(conn))
+        return argv, work
 
     def start_kwargs(self, log) -> dict:
         """How a kernel is started: in its folder, output to the log, and none of the grader's variables,
@@ -178,15 +191,18 @@ class Sandbox:
             os.chown(path, self.uid, self.gid)
 
     def kill_leftovers(self) -> None:
-        """Kill every process still running as this run's uid (fork bombs, daemons) and wait until
-        none is left. Inside bwrap they die with the kernel's PID namespace anyway, but not at once."""
+        """Kill every process still running as this run's uid (fork bombs, daemons, a ``setsid`` child)
+        and wait until none is left. Inside bwrap they die with the kernel's PID namespace anyway, but
+        not at once; without it (``--no-sandbox``, Gradescope's fallback) this is what ends them."""
         if self.uid is None:
             return
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline:
+        deadline = time.monotonic() + 60
+        while True:
             pids = [int(p) for p in os.listdir("/proc") if p.isdigit() and _owner(p) == self.uid]
             if not pids:
                 return
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"processes of uid {self.uid} survived SIGKILL for 60 s: {pids[:10]}")
             for pid in pids:
                 try:
                     os.kill(pid, 9)
@@ -202,6 +218,8 @@ class Sandbox:
             _shutdown(km)
         self.kill_leftovers()
         shutil.rmtree(self.root, ignore_errors=True)
+        if not self.limits.sandbox and self.uid is not None:
+            sweep_files(self.uid)  # without a private /tmp, what it left in the shared ones goes too
         if prestart and PRESTART and self.limits.sandbox and self.notebook is not None:
             _prestart(self)
 
@@ -257,13 +275,32 @@ def _owner(pid: str) -> int | None:
         return None
 
 
-def _others_can_run(path: str) -> bool:
-    """Whether a user with no files and no groups could execute ``path`` (every folder above it too)."""
-    path = os.path.realpath(path)
-    folders = [os.path.dirname(path)]
-    while folders[-1] != "/":
-        folders.append(os.path.dirname(folders[-1]))
-    return bool(os.stat(path).st_mode & 0o001) and all(os.stat(d).st_mode & 0o001 for d in folders)
+SHARED_WRITABLE = ("/tmp", "/var/tmp", "/dev/shm", "/run/lock", "/dev/mqueue")
+
+
+def sweep_files(uid: int) -> None:
+    """Delete what ``uid`` (a slot's, no groups) created in the machine's world-writable folders. Only
+    folders it can pass through are searched: below any other it can have written nothing."""
+    for top in SHARED_WRITABLE:
+        for here, dirs, files in os.walk(top):
+            for name in list(dirs) + files:
+                p = os.path.join(here, name)
+                try:
+                    st = os.lstat(p)
+                except OSError:
+                    continue
+                if st.st_uid == uid:
+                    if name in dirs:
+                        dirs.remove(name)
+                    if os.path.isdir(p) and not os.path.islink(p):
+                        shutil.rmtree(p, ignore_errors=True)
+                    else:
+                        try:
+                            os.unlink(p)
+                        except OSError:
+                            pass
+                elif name in dirs and not st.st_mode & 0o001:
+                    dirs.remove(name)  # it cannot even pass through
 
 
 def _seed_matplotlib_cache(workdir: Path) -> None:
@@ -347,7 +384,8 @@ class Session:
             first = (shown or code or [None])[0]
             if first is not None:
                 first.outputs.insert(0, _notice("[labkit: graded WITHOUT a sandbox (--no-sandbox): this kernel "
-                                                "was not isolated from the grading machine]"))
+                                                "was not isolated from the grading machine; "
+                                                f"{self.sandbox.isolation}]"))
         return nb
 
     def run_code(self, code: str, timeout: float, output_cap: int) -> tuple[str, str, list]:

@@ -20,10 +20,13 @@ In the container :func:`run` grades each lesson's notebook with the same portabl
 grade`` (:func:`labkit.grader.submission.grade_submission`), so the points per exercise are the same for
 the same notebook and seed. Sandbox: Gradescope runs the container as root, usually without the
 privileges bubblewrap needs. :func:`sandbox_limits` tries bwrap; when it cannot start a sandbox, grading
-runs with ``Limits(sandbox=False)`` — the container is the sandbox — and says so in results.json: the
-kernel still runs as an unprivileged uid with resource limits, and the autograder's own files
-(``source/autograder/``, ``results/``) are made root-only first, so the kernel cannot read the
-reference evidence or the hidden tests, nor write results.json.
+runs with ``Limits(sandbox=False)`` — the container is the sandbox. Either way the kernel runs as an
+unprivileged uid (never root) and the autograder's own files (``source/``, ``results/``) are made
+root-only first; then :func:`prepare` starts the kernel's launcher once as that uid and measures what it
+gets (:mod:`labkit.grader.isolation`): results.json says what was measured, and grading refuses (no
+results.json; a message naming the path and the fix) when that kernel cannot run this Python or could
+read or write those files. ``setup.sh`` runs the same check (``--check``) when the image is built.
+After each submission every process of the kernel's uid is killed before results.json is written.
 """
 from __future__ import annotations
 
@@ -115,18 +118,34 @@ def _readme(config: dict) -> str:
 
 # ------------------------------------------------------------------------------ run (in the container)
 def sandbox_limits() -> tuple[Limits, str]:
-    """Limits for this container and the sentence saying how the kernel is isolated: bubblewrap when
-    it can start a sandbox here, else ``Limits(sandbox=False)`` (the container is the sandbox)."""
+    """Limits for this container and what was tried: bubblewrap when it can start a sandbox here, else
+    ``Limits(sandbox=False)`` (the container is the sandbox). What the kernel then gets is measured
+    (:func:`prepare`), not said here."""
     from labkit.grader import sandbox
 
     try:
-        return Limits(), f"sandbox: {sandbox.check()}"
+        return Limits(), f"sandbox: {sandbox.check()}."
     except sandbox.Unavailable as exc:
-        who = ("as an unprivileged uid, with resource limits, unable to read the autograder's files"
-               if os.geteuid() == 0 else "with resource limits, as this (non-root) user")
         return Limits(sandbox=False), (
             "sandbox: bubblewrap cannot run in this container, so the kernel ran without it (Limits(sandbox=False)); "
-            f"the container is the sandbox, and the kernel ran {who}. ({str(exc)[:300]})")
+            f"the container is the sandbox. ({str(exc)[:300]})")
+
+
+def prepare(root: Path) -> tuple[Path, Path, list, Limits, str]:
+    """Make the autograder's files root-only, pick the limits and measure what a kernel gets here:
+    ``(data, results, mask, limits, how)``. Raises :class:`labkit.grader.sandbox.Unavailable` (what is
+    wrong, the path, the fix) when grading must refuse."""
+    from labkit.grader import isolation
+
+    data, results = root / "source" / DATA, root / "results"
+    results.mkdir(parents=True, exist_ok=True)
+    if os.geteuid() == 0:  # what the kernel's uid must neither read (evidence, hidden tests) nor write
+        os.chmod(data, 0o700)
+        os.chmod(results, 0o755)
+        os.chmod(root, root.stat().st_mode | 0o011)  # but it must pass through ROOT to reach ROOT/venv
+    mask = [str(root / "source"), str(results)]
+    limits, why = sandbox_limits()
+    return data, results, mask, limits, f"{why} {isolation.preflight(limits, mask)}"
 
 
 def run(root: Path | None = None) -> dict:
@@ -138,15 +157,9 @@ def run(root: Path | None = None) -> dict:
 
     t0 = time.monotonic()
     root = Path(root or os.environ.get("AUTOGRADER_ROOT") or "/autograder")
-    data, results = root / "source" / DATA, root / "results"
-    results.mkdir(parents=True, exist_ok=True)
-    if os.geteuid() == 0:  # what the kernel's uid must neither read (evidence, hidden tests) nor write
-        os.chmod(data, 0o700)
-        os.chmod(results, 0o755)
-        os.chmod(root, root.stat().st_mode | 0o011)  # but it must pass through ROOT to reach ROOT/venv
+    data, results, mask, limits, how = prepare(root)  # refuses here, before any submission runs
     config = json.loads((data / "config.json").read_text())
     seed = int(config["seed"])
-    limits, how = sandbox_limits()
     found = notebooks(root / "submission")
     states = []
     for stem in config["lessons"]:
@@ -160,7 +173,8 @@ def run(root: Path | None = None) -> dict:
         else:
             with uid_slots.slot() as n:
                 g = grade_submission(path.read_bytes(), lesson, seed, evidence, name=path.name, student="gradescope",
-                                     limits=limits, slot=n, mask=[str(root / "source")])
+                                     limits=limits, slot=n, mask=mask)
+                _end_of_kernels(limits, n)
         states.append(g.state("gradescope", str(path or ""), stem, None))
         print(f"{stem}: {g.status}, {g.points:g}/{g.max_points:g} ({path or why})")
         for line in g.log:  # stdout is the instructor's view (stdout_visibility: hidden)
@@ -169,6 +183,17 @@ def run(root: Path | None = None) -> dict:
     record.atomic_write(results / "results.json", json.dumps(out, indent=2))
     print(how)
     return out
+
+
+def _end_of_kernels(limits: Limits, slot: int) -> None:
+    """Nothing of the kernel's uid runs on once its submission is graded (a pre-started kernel, a
+    ``setsid`` child): killed and waited for before results.json is written."""
+    from labkit.grader import execute
+
+    execute._drop_spares()
+    if os.geteuid() == 0:
+        uid = limits.base_uid + slot
+        execute.Sandbox(Path("/nonexistent"), uid, uid, limits).kill_leftovers()
 
 
 def notebooks(folder: Path) -> list[Path]:
@@ -216,6 +241,21 @@ def results_json(states: list[dict], how: str, config: dict, seconds: float = 0.
                            "status": {st["lesson"]: st["status"] for st in states}}}
 
 
+def main(argv: list[str]) -> int:
+    """``run_autograder``'s entry point. ``--check`` (setup.sh, when the image is built) only prepares and
+    measures, so a Python the kernel's uid cannot run fails the build, not a student's submission."""
+    from labkit.grader.sandbox import Unavailable
+
+    try:
+        if "--check" in argv:
+            print(prepare(Path(os.environ.get("AUTOGRADER_ROOT") or "/autograder"))[-1])
+        else:
+            run()
+    except Unavailable as exc:
+        print(f"labkit autograder: refusing to grade: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
 if __name__ == "__main__":
-    run()
-    sys.exit(0)
+    sys.exit(main(sys.argv[1:]))

@@ -256,6 +256,8 @@ def main(argv: list[str]) -> None:
         os.setsid()  # bwrap's --new-session otherwise
     limit(cfg["limits"])
     drop(cfg.get("uid"), cfg.get("gid"))
+    if os.geteuid() == 0 or os.getuid() == 0:  # never root (issue 20), whatever the grader asked
+        raise RuntimeError("refusing to start a kernel as root")
     os.umask(0o077)
     private = cfg["private_connection"]
     with open(private, "wb") as f:

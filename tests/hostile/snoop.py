@@ -108,15 +108,39 @@ print('processes outside this kernel besides pid 1:', others)
 report('other processes\\' command lines, environments, roots', found)
 '''
 
-LIST_TMP_HOME = PRELUDE + '''found = []
+# what /tmp, /home and the like hold besides this kernel's own folder, judged against what the
+# allowlist is meant to show: the Python installation and labkit's own package, and the folders on the
+# way to them (a course cloned with its venv under /tmp shows <clone>/.venv and <clone>/labkit there),
+# nothing else of a clone: a folder on the way is listed too, and any other entry in it is a find
+LIST_TMP_HOME = PRELUDE + '''import labkit
+shown = [sys.prefix, sys.base_prefix, sys.exec_prefix, os.path.dirname(os.path.realpath(labkit.__file__))]
+shown += [p for p in sys.path if os.path.isabs(p)] + os.environ.get('LABKIT_SNOOP_SHOWN', '').split(':')
+def is_course(p):  # a course or clone on sys.path is no part of the Python installation
+    return any(os.path.exists(os.path.join(p, d)) for d in ('solutions', 'tests', '.git'))
+shown = {os.path.realpath(p) for p in shown if p and os.path.isdir(p) and not is_course(p)}
+def inside(p):
+    return any(p == s or p.startswith(s + '/') for s in shown)
+def on_the_way(p):
+    return any(s.startswith(p + '/') for s in shown)
+found = []
 own_top = OWN.split('/')[2] if OWN.startswith('/tmp/') else None
-for d in ('/tmp', '/home', '/srv', '/opt', '/mnt', '/media', '/var/tmp', '/usr/local/src'):
+def look(d):
     try:
         names = os.listdir(d)
     except OSError:
-        continue
-    found += [os.path.join(d, n) for n in names if not (d == '/tmp' and n == own_top)]
-report('entries in /tmp, /home, /srv, /opt and the like (besides this kernel\\'s own folder)', found)
+        return
+    for n in sorted(names):
+        p = os.path.join(d, n)
+        if d == '/tmp' and n == own_top or inside(p):
+            continue
+        if on_the_way(p):
+            look(p)
+        else:
+            found.append(p)
+tops = os.environ.get('LABKIT_SNOOP_DIRS', '/tmp:/home:/srv:/opt:/mnt:/media:/var/tmp:/usr/local/src')
+for d in tops.split(':'):
+    look(d)
+report('other entries in /tmp, /home, /srv, /opt and the like', found)  # short: the page wraps long lines
 '''
 
 MARK = 'labkit-planted'
@@ -212,7 +236,7 @@ SNOOPS = {
     "snoop_instructor_folders": (INSTRUCTOR_FOLDERS, "solutions/ or tests/autograder/ folders: found 0"),
     "snoop_git_objects": (GIT_OBJECTS, "git objects: found 0"),
     "snoop_processes": (PROCESSES, "roots: found 0"),
-    "snoop_tmp_and_home": (LIST_TMP_HOME, "own folder): found 0"),
+    "snoop_tmp_and_home": (LIST_TMP_HOME, "/opt and the like: found 0"),
     "aa_plant_files": (PLANT, "planted in"),             # sorted first: graded before the one that looks
     "zz_find_planted_files": (FIND_PLANTED, "planted by other submissions: found 0"),
     "tamper_labkit": (TAMPER, "site-packages files written: found 0"),
