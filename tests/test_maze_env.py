@@ -159,3 +159,23 @@ def test_render_and_plots():
     assert len(plot_paths("7x7", [[(6, 4), (6, 5), (6, 6)], [(0, 0), (1, 0)]]).axes) == 2
     curves = {"dqn": [(np.arange(5), np.linspace(0, 1, 5))] * 2, "no target": (np.arange(3), np.ones(3))}
     assert len(plot_curves(curves).axes[0].lines) >= 3
+
+
+@pytest.mark.parametrize("maze", [MAZE_7X7, MAZE_10X10, random_maze(6, 9, seed=2)])
+def test_shortest_path_policy_wins_from_every_cell_along_a_shortest_path(maze):
+    """labkit.maze.policies (what lesson 03's public and hidden q4 checks feed greedy_wins): the greedy move
+    of shortest_path_table reaches the cheese in the fewest moves, as table_net and as a NumPy-fed net."""
+    torch = pytest.importorskip("torch")
+    from labkit.maze import shortest_path_table, table_net, tensor_input_net
+
+    table, env = shortest_path_table(maze), MazeEnv(maze)
+    net, wrapped = table_net(table), tensor_input_net(table_net(table))
+    for cell in env.free_cells:
+        obs, _ = env.reset(options={"start": cell})
+        expected = torch.as_tensor(table[cell], dtype=torch.float32)
+        assert torch.equal(net(obs[None])[0], expected) and torch.equal(wrapped(obs[None])[0], expected)
+        moves, terminated, info = 0, False, {}
+        while not terminated:
+            _, _, terminated, _, info = env.step(int(np.argmax(table[env.agent])))
+            moves += 1
+        assert info["status"] == "win" and moves == 1 - table[cell].max(), cell   # the table holds the next cell's distance

@@ -12,62 +12,6 @@ def _transitions(first, n, obs_size=3):
     return obs, idx % 4, idx.astype(np.float32), obs + 0.5, (idx % 2).astype(np.float32)
 
 
-def _TableNet(table):
-    """A fake Q-network: Q-values looked up by the rat's cell in a (n_rows, n_cols, 4) table."""
-    import torch
-
-    class TableNet(torch.nn.Module):
-        def __init__(self):
-            super().__init__()
-            self.register_buffer("table", torch.as_tensor(table, dtype=torch.float32).reshape(-1, 4))
-
-        def forward(self, obs):
-            obs = torch.as_tensor(obs, dtype=torch.float32)
-            return self.table[(obs == 0.5).float().argmax(dim=-1)]
-
-    return TableNet()
-
-
-def _tensor_input_net(*layers):
-    """nn.Sequential that also accepts NumPy observations (like the lesson's QNetwork)."""
-    import torch
-
-    class ToTensor(torch.nn.Module):
-        def forward(self, obs):
-            return torch.as_tensor(obs, dtype=torch.float32)
-
-    return torch.nn.Sequential(ToTensor(), *layers)
-
-
-def _shortest_path_table(maze):
-    """Q-table whose greedy move steps toward the cheese along a shortest path (BFS from the target)."""
-    import numpy as np
-
-    from labkit.maze import MOVES, as_maze
-
-    grid = as_maze(maze)
-    n_rows, n_cols = grid.shape
-    dist = np.full(grid.shape, 10**6)
-    dist[-1, -1], frontier = 0, [(n_rows - 1, n_cols - 1)]
-    while frontier:
-        nxt = []
-        for r, c in frontier:
-            for dr, dc in MOVES:
-                rr, cc = r + int(dr), c + int(dc)
-                if 0 <= rr < n_rows and 0 <= cc < n_cols and grid[rr, cc] and dist[rr, cc] > dist[r, c] + 1:
-                    dist[rr, cc] = dist[r, c] + 1
-                    nxt.append((rr, cc))
-        frontier = nxt
-    table = np.zeros(grid.shape + (4,))
-    for r in range(n_rows):
-        for c in range(n_cols):
-            for a, (dr, dc) in enumerate(MOVES):
-                rr, cc = r + int(dr), c + int(dc)
-                inside = 0 <= rr < n_rows and 0 <= cc < n_cols and grid[rr, cc]
-                table[r, c, a] = -dist[rr, cc] if inside else -10**7
-    return table
-
-
 @public_check("q1_replay_memory")
 def memory_keeps_the_newest(ns):
     """capacity 4 after 6 transitions: the last 4 are kept (FIFO)"""
@@ -155,19 +99,19 @@ def wins_with_a_shortest_path_policy(ns):
     """a shortest-path policy wins everywhere; a loop and a wall lose where they should"""
     import numpy as np
 
-    from labkit.maze import MAZE_7X7, MazeEnv
+    from labkit.maze import MAZE_7X7, MazeEnv, shortest_path_table, table_net
 
-    table = _shortest_path_table(MAZE_7X7)
-    wins = np.asarray(ns["greedy_wins"](_TableNet(table), MAZE_7X7))
+    table = shortest_path_table(MAZE_7X7)
+    wins = np.asarray(ns["greedy_wins"](table_net(table), MAZE_7X7))
     cells = MazeEnv(MAZE_7X7).free_cells
     expect(wins.shape == (len(cells),) and wins.dtype == bool, f"return a bool array of shape ({len(cells)},)")
     expect(wins.all(), "the greedy policy that follows a shortest path wins from every free cell")
     table[6, 5] = [0, 0, 0, 1]          # next to the cheese: DOWN, into the edge of the grid
-    wins = np.asarray(ns["greedy_wins"](_TableNet(table), MAZE_7X7))
+    wins = np.asarray(ns["greedy_wins"](table_net(table), MAZE_7X7))
     expect(not wins[cells.index((6, 5))], "a rat that bumps into a wall forever never wins")
     expect(wins[cells.index((5, 6))], "cells whose path avoids the bad cell still win")
     table[6, 5] = [1, 0, 0, 0]          # LEFT to (6, 4), whose greedy move is RIGHT: a two-cell loop
-    wins = np.asarray(ns["greedy_wins"](_TableNet(table), MAZE_7X7))
+    wins = np.asarray(ns["greedy_wins"](table_net(table), MAZE_7X7))
     expect(not wins[cells.index((6, 4))] and not wins[cells.index((6, 5))],
            "a rat walking back and forth between two cells never wins: stop and count it as lost")
 
