@@ -13,7 +13,8 @@ matplotlib.use("Agg")
 from labkit import mbrl
 from labkit.mbrl import plots as mbrl_plots  # noqa: E402
 from labkit.mbrl.dyna import DynaMazeEnv, greedy_path_length, shortest_path_length  # noqa: E402
-from labkit.mbrl.experts import LQRExpert, discrete_lqr, state_from_obs  # noqa: E402
+from labkit.mbrl.experts import LQRExpert, discrete_lqr, state_from_obs, step_errors  # noqa: E402
+from labkit.mbrl.policy_grid import GRID, grid_obs, grid_policy  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -116,6 +117,25 @@ def test_state_from_obs_recovers_the_mujoco_state():
                                np.concatenate([data.qpos, data.qvel]), atol=1e-9)
     with pytest.raises(ValueError):
         state_from_obs("Hopper-v5", obs[None])
+
+
+def test_step_errors_tell_which_steps_a_policy_drove():
+    expert = LQRExpert(mbrl.MUJOCO_TASK)
+    traj = mbrl.rollout(expert, mbrl.MUJOCO_TASK, 1, seed=3, max_steps=20)
+    obs = traj.obs[traj.alive]
+    assert step_errors(mbrl.MUJOCO_TASK, expert, obs).max() < 1e-6  # MuJoCo replays the expert's steps exactly
+    assert step_errors(mbrl.MUJOCO_TASK, lambda o: np.ones((len(o), 1), np.float32), obs).min() > 1e-3
+    assert step_errors(mbrl.MUJOCO_TASK, expert, obs[:1]).shape == (0,)
+
+
+def test_policy_grid_interpolates_a_table_of_actions():
+    obs = grid_obs()
+    assert obs.shape == (GRID[0] * GRID[1], 3) and obs.dtype == np.float32
+    states = mbrl.pendulum_obs(np.linspace(-4, 4, 50), np.linspace(-10, 10, 50))
+    speed = grid_policy(obs[:, 2])  # linear in θ̇: bilinear interpolation is exact, θ̇ clipped to the grid's ±8
+    np.testing.assert_allclose(speed(states)[:, 0], np.clip(states[:, 2], -8, 8), atol=1e-4)
+    assert speed(states).shape == (50, 1) and speed(states).dtype == np.float32
+    np.testing.assert_allclose(grid_policy(obs[:, 0])(obs)[:, 0], obs[:, 0], atol=1e-4)  # cos θ at the grid's nodes
 
 
 def test_normalized_return():

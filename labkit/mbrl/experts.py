@@ -91,3 +91,18 @@ class LQRExpert:
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         x = state_from_obs(self.env_id, np.atleast_2d(obs)) - self.equilibrium
         return np.clip(-x @ self.K.T, self.low, self.high).astype(np.float32)
+
+
+def step_errors(env_id: str, policy, obs: np.ndarray) -> np.ndarray:
+    """Did ``policy`` drive this run? For consecutive observations ``obs[t] → obs[t + 1]`` of one episode, the
+    env is set to ``obs[t]``'s state and stepped with ``policy(obs[t])``: the max abs difference to ``obs[t + 1]``
+    per step, shape (len(obs) − 1,). MuJoCo is deterministic, so it is ~0 exactly where ``policy`` acted."""
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    nq, errors = env.unwrapped.model.nq, []
+    for t in range(len(obs) - 1):
+        x = state_from_obs(env_id, obs[t:t + 1])[0]
+        env.unwrapped.set_state(x[:nq], x[nq:])
+        errors.append(float(np.abs(env.step(policy(obs[t:t + 1])[0])[0] - obs[t + 1]).max()))
+    env.close()
+    return np.asarray(errors)
