@@ -85,6 +85,40 @@ def cmd_report(args) -> int:
     return report.main(argv) or 0
 
 
+# The optional extras (pyproject.toml) a command needs, with the modules that show each is installed:
+# a missing one is named with its pip command and the command exits 2, never with a traceback.
+EXTRAS = {"grader": ("nbclient", "jupyter_client"), "reports": ("nbconvert", "latex2mathml"),
+          "dask": ("dask", "distributed"), "atari": ("ale_py",)}
+NEEDS = {"grade": ("grader", "reports"),  # reports: the feedback pages
+         "mutants": ("grader", "reports"), "gradescope": ("grader",), "report": ("reports",)}
+
+
+def _importable(name: str) -> bool:
+    if name in sys.modules:
+        return sys.modules[name] is not None  # None: its import is blocked
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def missing_extras(args) -> list[str]:
+    """The extras the command of ``args`` needs and this installation lacks."""
+    needs = list(NEEDS.get(args.cmd, ()))
+    if getattr(args, "dask", None):
+        needs.append("dask")
+    return [extra for extra in needs if not all(_importable(m) for m in EXTRAS[extra])]
+
+
+def _install_hint(cmd: str, extras: list[str], module: str | None = None) -> str:
+    what = f"the Python package {module!r}" if module else "optional packages"
+    return (f"labkit {cmd}: this command needs {what}, which this installation lacks. Install them with\n"
+            f"  pip install \"labkit[{','.join(extras)}]\"\n"
+            "(in a course folder: pip install -r environment.txt installs everything)")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="labkit", description=__doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -122,7 +156,19 @@ def main(argv: list[str] | None = None) -> int:
     rep.add_argument("--no-code", action="store_true", help="fold all code cells")
     rep.set_defaults(fn=cmd_report)
     args = p.parse_args(argv)
-    return args.fn(args)
+    lacking = missing_extras(args)
+    if lacking:
+        print(_install_hint(args.cmd, lacking), file=sys.stderr)
+        return 2
+    try:
+        return args.fn(args)
+    except ModuleNotFoundError as exc:  # an optional package found missing only now: still no traceback
+        top = (exc.name or "").split(".")[0]
+        if top in ("", "labkit"):
+            raise  # labkit's own module: a bug, not an installation to fix
+        extras = [e for e, modules in EXTRAS.items() if top in modules] or ["dev"]
+        print(_install_hint(args.cmd, extras, exc.name), file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

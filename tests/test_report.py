@@ -189,14 +189,16 @@ def check_pdf(pdf_path, tmp_path, *, n_figures: int) -> list:
     """Reusable PDF check (also for real lessons): every page rendered by pdftoppm has ink; the
     PDF embeds ``n_figures`` figure images, none blank, on pages that render with ink; its text
     holds no TeX source; each video of the HTML next to it (``write_report`` puts it there)
-    prints as colour frames on its page. Returns the page PNGs, in order."""
+    prints as colour frames on its page; every code and output line it prints appears whole in
+    the PDF's text (nothing clipped at the page's edge). Returns the page PNGs, in order."""
     from PIL import Image
-    from test_report_print import check_no_tex, check_video_pages, video_frames_in_html
+    from test_report_print import check_lines_whole, check_no_tex, check_video_pages, video_frames_in_html
 
     html_path = Path(pdf_path).with_suffix(".html")
     page_html = html_path.read_text(encoding="utf-8") if html_path.exists() else ""
     check_no_tex(pdf_path, page_html)
     check_video_pages(pdf_path, page_html, tmp_path)
+    check_lines_whole(pdf_path, page_html)
 
     info = subprocess.run(["pdfinfo", str(pdf_path)], capture_output=True, text=True, check=True).stdout
     pages = int(re.search(r"^Pages:\s+(\d+)", info, re.M).group(1))

@@ -20,6 +20,7 @@ from traitlets.config import Config
 
 from labkit import contract
 from labkit.report import annotate
+from labkit.report.wrap import wrap_pre_blocks
 from labkit.report.mathml import MathMLRenderer, caption_html
 
 TEMPLATES = Path(__file__).parent / "templates"
@@ -147,4 +148,4 @@ def render(nb, *, verdicts=None, show_code=True, title=None, resources=None) -> 
     res.setdefault("metadata", {}).setdefault("name", context["lesson"] or "report")
     res["labkit"] = context
     body, _ = make_exporter().from_notebook_node(nb, resources=res)
-    return body
+    return wrap_pre_blocks(body)  # long code and output lines break with a mark instead of clipping
