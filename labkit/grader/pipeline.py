@@ -140,6 +140,8 @@ def _written_answers(out: Path, results: dict, registry: Registry, seed: int, en
     lines = manual_scores.write(out, rows, lessons, entries, seed)
     answers.write_pages(out, rows, lessons, seed, lines, hide_names)
     lms.write(out, rows, [lesson.stem for lesson in lessons])
+    from labkit.grader import class_page  # OUT/summary.html: the instructor's class page (issue 24)
+    class_page.write(out, rows)
 
 
 def _read(path: Path) -> bytes | None:
