@@ -1,0 +1,114 @@
+"""The data and the trusted judge of lesson 05.
+
+* :func:`digits` — scikit-learn's bundled 8×8 handwritten digits (1 797 images, pixel values 0–16),
+  shipped inside the scikit-learn wheel: nothing is downloaded.
+* :func:`trusted_classifier` — a small digit classifier (64 → 64 → 32 → 10) trained deterministically on
+  the first 1 500 images at first use (float64, one thread, a fixed seed: a second or two, then cached in
+  the process). Its 32-unit penultimate layer is the feature space of the lesson's Fréchet distance, its
+  predictions the class coverage. It is the lesson's stand-in for the Inception network of the FID:
+  small, but it knows digits, and it is the same network in the student's kernel and in the grader.
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+SIDE = 8             # images are SIDE × SIDE
+PIXEL_MAX = 16.0     # the dataset's pixel scale: 0 (background) … 16 (ink)
+N_CLASSIFIER_TRAIN = 1500
+
+
+@dataclass(frozen=True)
+class GANConfig:
+    """The GAN's sizes and optimiser settings (the lesson's defaults; the parameters cell overrides)."""
+
+    z_dim: int = 16
+    hidden: int = 128
+    batch_size: int = 64
+    lr_g: float = 2e-3
+    lr_d: float = 2e-3
+    betas: tuple = (0.5, 0.999)
+    steps: int = 4000
+
+
+def digits() -> tuple[np.ndarray, np.ndarray]:
+    """All 1 797 digits: images (N, 8, 8) float32 in [0, 16] and labels (N,) int64, in the file's order."""
+    from sklearn.datasets import load_digits
+
+    d = load_digits()
+    return d.images.astype(np.float32), d.target.astype(np.int64)
+
+
+def to_unit(images) -> torch.Tensor:
+    """Pixels [0, 16] (any shape ending in 8 × 8, or 64) → flat vectors in [−1, 1] (N, 64), float32: the
+    range of the generator's tanh output."""
+    x = torch.as_tensor(np.asarray(images, dtype=np.float32))
+    return (x.reshape(len(x), SIDE * SIDE) / (PIXEL_MAX / 2) - 1.0).float()
+
+
+def to_pixels(x) -> np.ndarray:
+    """The inverse of :func:`to_unit`: vectors in [−1, 1] (N, 64) → images (N, 8, 8) float32 in [0, 16]."""
+    x = torch.as_tensor(x).detach().float().reshape(-1, SIDE, SIDE)
+    return ((x.clamp(-1, 1) + 1.0) * (PIXEL_MAX / 2)).numpy()
+
+
+def split_digits(n_train: int = N_CLASSIFIER_TRAIN):
+    """(train images, train labels, held-out images, held-out labels): the first ``n_train`` and the rest."""
+    images, labels = digits()
+    return images[:n_train], labels[:n_train], images[n_train:], labels[n_train:]
+
+
+class DigitClassifier(nn.Module):
+    """64 → 64 → 32 → 10 with ReLUs, float64. Inputs: pixel images (N, 8, 8) or (N, 64) in [0, 16]."""
+
+    def __init__(self):
+        super().__init__()
+        self.body = nn.Sequential(nn.Linear(64, 64), nn.ReLU(), nn.Linear(64, 32), nn.ReLU())
+        self.head = nn.Linear(32, 10)
+        self.double()
+
+    def _inputs(self, images) -> torch.Tensor:
+        x = torch.as_tensor(np.asarray(images, dtype=np.float64)).reshape(-1, SIDE * SIDE)
+        return x / PIXEL_MAX
+
+    def forward(self, images) -> torch.Tensor:
+        return self.head(self.body(self._inputs(images)))
+
+    @torch.no_grad()
+    def features(self, images) -> np.ndarray:
+        """(N, 32) float64: the penultimate layer, the feature space of the Fréchet distance."""
+        return self.body(self._inputs(images)).numpy()
+
+    @torch.no_grad()
+    def predict(self, images) -> np.ndarray:
+        """(N,) int64: the predicted digit of each image."""
+        return self.forward(images).argmax(dim=1).numpy()
+
+
+@functools.lru_cache(maxsize=1)
+def trusted_classifier(epochs: int = 200) -> DigitClassifier:
+    """The lesson's classifier, trained at first use and cached (deterministic: float64, one thread,
+    full-batch Adam from a fixed seed, no global random state touched). Accuracy on the 297 held-out digits: 0.93."""
+    x, y, _, _ = split_digits()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(1234)
+            clf = DigitClassifier()
+        opt = torch.optim.Adam(clf.parameters(), lr=1e-2, weight_decay=1e-4)
+        xt, yt = torch.as_tensor(x, dtype=torch.float64), torch.as_tensor(y)
+        for _ in range(epochs):
+            opt.zero_grad()
+            nn.functional.cross_entropy(clf(xt), yt).backward()
+            opt.step()
+    finally:
+        torch.set_num_threads(threads)
+    clf.eval()
+    for p in clf.parameters():
+        p.requires_grad_(False)
+    return clf
