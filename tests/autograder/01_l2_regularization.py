@@ -1,443 +1,249 @@
-"""Hidden checks of lesson 01 (L2 regularization). Instructor-only: never shipped.
+"""Hidden checks of lesson 01 (L2 regularization), instructor-only. Judges redraw the probes' inputs from
+``ctx.rng``; spies watch train()'s optimizer, l2_penalty and minibatches, and run_experiment's train() calls."""
+from labkit.grader.authoring import (OptimizerSpy, Recorder, all_of, array, at, check, close, guard, judge, kernel,
+                                     probe, same_tensors, value)
 
-Probes run in the student's kernel on inputs drawn from the grader's ``rng`` and return plain data;
-judges run in the grader's process against the solution notebook's evidence for the same inputs, and
-re-evaluate trained weights with trusted code (``labkit.l2reg`` imported here, not in the kernel).
-
-Each exercise is judged alone: ``USES`` binds the reference versions of the exercises it calls while
-it is probed (train() gets the reference l2_penalty, run_experiment() the reference train()), and the
-loops are watched with ``kernel_*`` spies (the optimizer passed in, l2_penalty, minibatches) so the
-steps the card names are checked beside the outcome. Every judge reads the case it describes from the
-*reference* evidence (the solution kernel drew the same inputs), never from the student's.
-"""
 GRADING_PARAMETERS = {"EPOCHS": 30, "COMPARE_EPOCHS": 30, "GRID_SIDE": 40, "SWEEP_SEEDS": 0}
-CELL_TIMEOUT = 120
-NOTEBOOK_TIMEOUT = 600
-PROBE_TIMEOUT = 60
-
-# q2/q3 may be written with the earlier exercises (a student's decay_step calling l2_penalty_grad)
-USES = {"q2_l2_penalty_grad": ["q1_l2_penalty"], "q3_decay_step": ["q2_l2_penalty_grad"],
-        "q4_train": ["q1_l2_penalty"], "q5_run_experiment": ["q4_train"]}
-PARAM_NAMES = ("W1", "b1", "W2", "b2")
+CELL_TIMEOUT, NOTEBOOK_TIMEOUT, PROBE_TIMEOUT = 120, 600, 60
+TIGHT, NAMES = {"rtol": 1e-5, "atol": 1e-7}, ("W1", "b1", "W2", "b2")
 
 
-# ---------------------------------------------------------------- spies (defined in the probe's scope)
-def kernel_spy_optimizer(opt, model, keep=3):
-    """The optimizer handed to train(): counts zero_grad/step, notes steps taken on gradients that were
-    not zeroed since the previous step, and each model's gradient norm at the first ``keep`` steps.
-    (A factory, not a module-level class: kernel_* helpers travel as source, and inspect cannot find
-    the source of a class defined in a module loaded by file path.)"""
-
-    class SpyOptimizer:
-        def __init__(self):
-            self.opt, self.params, self.k = opt, list(model.parameters()), model.n_models
-            self.steps, self.zero_grads, self.unzeroed, self.grad_norms, self._zeroed = 0, 0, 0, [], True
-
-        def zero_grad(self, set_to_none=True):
-            self.zero_grads += 1
-            self._zeroed = True
-            self.opt.zero_grad(set_to_none=set_to_none)
-
-        def step(self, closure=None):
-            if not self._zeroed:
-                self.unzeroed += 1
-            if len(self.grad_norms) < keep:
-                sq = [0.0] * self.k
-                for p in self.params:
-                    if p.grad is not None:
-                        per = p.grad.detach().double().pow(2).flatten(1).sum(1)
-                        sq = [a + float(b) for a, b in zip(sq, per)]
-                self.grad_norms.append([v ** 0.5 for v in sq])
-            self.steps += 1
-            self._zeroed = False
-            return self.opt.step()
-
-        def __getattr__(self, name):  # param_groups, state_dict, ...: the wrapped optimizer's
-            return getattr(self.__dict__["opt"], name)
-
-        def evidence(self):
-            return {"steps": self.steps, "zero_grads": self.zero_grads, "unzeroed": self.unzeroed}
-
-    return SpyOptimizer()
-
-
-def kernel_watch(ns, model):
-    """Wrap ns's l2_penalty and minibatches with recorders. Returns restore(): it puts the originals
-    back and gives the log as plain data (the m of the penalty calls, the penalised tensors, each
-    epoch's generator)."""
-    log = {"pen_m": [], "pen_names": [], "gen_ids": [], "gen_seeds": [], "batch_sizes": []}
-    names = {id(p): n for n, p in model.named_parameters()}
-    saved = {k: ns.get(k) for k in ("l2_penalty", "minibatches")}
-    pen, mb = saved["l2_penalty"], saved["minibatches"]
-
-    def l2_penalty(params, lam, m):
-        log["pen_m"].append(m if isinstance(m, (int, float)) else -1)
-        log["pen_names"].append(",".join(names.get(id(p), "?") for p in params))
-        return pen(params, lam, m)
-
-    def minibatches(x, y, batch_size, generator, *args, **kwargs):
-        log["gen_ids"].append(id(generator))
-        log["gen_seeds"].append(int(generator.initial_seed()) if hasattr(generator, "initial_seed") else -1)
-        log["batch_sizes"].append(batch_size if isinstance(batch_size, int) else -1)
-        return mb(x, y, batch_size, generator, *args, **kwargs)
-
-    if callable(pen):
-        ns["l2_penalty"] = l2_penalty
-    if callable(mb):
-        ns["minibatches"] = minibatches
-
-    def restore():
-        ns.update(saved)
-        return {"pen_calls": len(log["pen_m"]), "pen_m": sorted(set(log["pen_m"])),
-                "pen_names": sorted(set(log["pen_names"])), "epochs_seen": len(log["gen_ids"]),
-                "generators": len(set(log["gen_ids"])), "gen_seeds": sorted(set(log["gen_seeds"])),
-                "batch_sizes": sorted(set(log["batch_sizes"]))}
-    return restore
-
-
-# ---------------------------------------------------------------- judge-side helpers (grader process)
-def _first_failure(checks) -> str:
-    return next((c.message for c in checks if not c.passed), "")
-
-
-def _at(index) -> str:
-    """An array index for a message: [2, 1] (not numpy's repr)."""
-    return "[" + ", ".join(str(int(i)) for i in index) + "]"
-
-
-def _model_names(kinds, lams) -> list[str]:
-    return [f"{kind}, λ = {lam:g}" for kind in kinds for lam in lams]
-
-
-def _params_check(got, ref, prefix, what, case, names, weight, central=True):
-    """One check over the four stacked parameter tensors; the message names the model and tensor."""
-    from labkit.grader.checks import check, close
-
-    cs = [close(got, ref, prefix + n, what, rtol=1e-3, atol=1e-4, case=case,
-                describe=lambda idx, n=n: f"model {int(idx[0])} ({names[idx[0]]}), {n}{_at(idx[1:])}")
-          for n in PARAM_NAMES]
-    return check(all(c.passed for c in cs), what, _first_failure(cs), weight=weight, central=central)
-
-
-# ---------------------------------------------------------------- q1: the penalty
-def probe_q1_l2_penalty(ns, rng):
-    """J_L2 on random stacked tensors (vector λ and scalar λ), and autograd's gradient through it."""
+@kernel
+def tensor_case(rng, q):
+    """q1–q3's inputs (q = 1, 2, 3): k models' stacked tensors, λ per model, m, a shared λ; q3: data grads, α."""
+    import types
     import torch
+    k, first = int(rng.integers(2, 5)), ((1, 5), (1, 7))  # a tensor's other dimensions: a number, or a range
+    dims = {1: [first, ((2, 7), 1), (1, (1, 5))], 2: [first, ((1, 4),)], 3: [first, ((1, 6), 1)]}[q]
+    shapes = [(k, *(int(rng.integers(*d)) if isinstance(d, tuple) else d for d in s)) for s in dims]
+    draw = lambda sd: [torch.tensor(rng.normal(0, sd, s), dtype=torch.float32, requires_grad=q == 1) for s in shapes]
+    c = types.SimpleNamespace(params=draw(1.5 if q == 1 else 2.0), m=None)
+    if q == 3:
+        c.grads, c.lr, c.m = draw(1.0), float(rng.uniform(0.01, 0.5)), int(rng.integers(5, 50))
+    c.lam, c.m, c.shared = (torch.tensor(rng.uniform(0.0, 5.0, size=k), dtype=torch.float32),
+                            c.m or int(rng.integers(5, 400)), float(rng.uniform(0.1, 3.0)))
+    return c
 
-    k = int(rng.integers(2, 5))
-    shapes = [(k, int(rng.integers(1, 5)), int(rng.integers(1, 7))), (k, int(rng.integers(2, 7)), 1),
-              (k, 1, int(rng.integers(1, 5)))]
-    params = [torch.tensor(rng.normal(0, 1.5, size=s), dtype=torch.float32, requires_grad=True) for s in shapes]
-    lam = torch.tensor(rng.uniform(0.0, 5.0, size=k), dtype=torch.float32)
-    m = int(rng.integers(5, 400))
-    scalar_lam = float(rng.uniform(0.1, 3.0))
-    f = ns["l2_penalty"]
-    value = f(params, lam, m)
-    out = {"value": value.detach() if isinstance(value, torch.Tensor) else value,
-           "case": {"k": k, "lam": lam.tolist(), "m": m, "scalar_lam": scalar_lam, "shapes": [list(s) for s in shapes]}}
+
+@kernel
+def small_problem(rng, experiment=False):
+    """L2Config fields of q4's small random training run, or of q5's experiment."""
+    r = lambda lo, hi=10_000: int(rng.integers(lo, hi))
+    f = {"n_train": r(30, 64), "hidden": r(3, 9), "epochs": r(5, 12) if experiment else r(4, 9), "batch_size": r(8, 24),
+         "lr": 0.02 if experiment else 0.01, "lams": (0.0, round(float(rng.uniform(2.0, 30.0)), 3))}
+    if experiment:
+        return {**f, "data_seed": r(0), "init_seed": r(0), "shuffle_seed": r(0), "grid_side": r(15, 30)}
+    return {**f, "include_biases": bool(r(0, 2)), "data_seed": r(0), "shuffle_seed": r(0)}
+
+
+@kernel
+def numbered(**lists):
+    """``numbered(vec=[a, b])`` → ``{"vec0": a, "vec1": b}``: one key per tensor, each judged alone."""
+    return {f"{name}{i}": t for name, ts in lists.items() for i, t in enumerate(ts)}
+
+
+@kernel
+def weights_of(model):
+    return {n: getattr(model, n).detach().clone() for n in ("W1", "b1", "W2", "b2")}  # NAMES: constants stay here
+
+
+@kernel
+class LoopRecorder(Recorder):
+    """train()'s calls: l2_penalty's m and tensors (by name), minibatches' generator (by position, as the card)."""
+    def __init__(self, ns, model):
+        names = {id(p): n for n, p in model.named_parameters()}
+        penalty = lambda a: (a.get("m") if isinstance(a.get("m"), (int, float)) else -1,
+                             ",".join(names.get(id(p), "?") for p in a.get("params", ())))
+        seed = lambda g: (id(g), int(g.initial_seed()) if hasattr(g, "initial_seed") else -1)
+        super().__init__(ns, {"l2_penalty": penalty, "minibatches": lambda a: seed((list(a.values()) + [None] * 4)[3])})
+
+    def summary(self):
+        pen, mb = self.calls["l2_penalty"], self.calls["minibatches"]
+        return {"pen_calls": len(pen), "pen_m": sorted({m for m, _ in pen}), "pen_names": sorted({n for _, n in pen}),
+                "epochs_seen": len(mb), "shuffling": [len({g for g, _ in mb}), sorted({s for _, s in mb})]}
+
+
+def in_model(lam=None):
+    """``describe`` for an element of a stacked tensor: its model (with that model's λ), then its entry."""
+    return lambda idx: (f"model {idx[0]}" + (f" (λ = {lam[idx[0]]:.3g})" if lam is not None else "") +
+                        (f", entry {at(idx[1:])}" if len(idx) > 1 else ""))
+
+
+def same_models(got, ref, key, what, case, names, weight, central=True):
+    """The four stacked tensors of every (dataset, λ) model; a failure names the model and the entry."""
+    return same_tensors(got, ref, key, what, case=case, rtol=1e-3, atol=1e-4, weight=weight, central=central,
+                        describe=lambda i, n, idx: f"model {int(idx[0])} ({names[idx[0]]}), {n}{at(idx[1:])}")
+
+
+def per_tensor(got, ref, c, what, returned, tol, shared=2, case=""):
+    """q2/q3: one result per tensor, each with one λ per model (central), the first ``shared`` with a shared λ."""
+    t = lambda i: f"tensor {i} of shape {tuple(c.params[i].shape)}, {case}m = {c.m}"
+    return [check(value(got, "n") == ref["n"], f"one {returned} per parameter tensor", f"params held {ref['n']} "
+                  f"tensors, you returned {value(got, 'n')}: return a list of one {returned} per tensor", weight=0.5),
+            *[close(got, ref, f"vec{i}", f"{what}, one λ per model", **tol, case=t(i),
+                    describe=in_model(c.lam.tolist()), weight=2, central=True) for i in range(len(c.params))],
+            *[close(got, ref, f"scalar{i}", f"{what}, one λ shared by all models", **tol, describe=in_model(),
+                    case=f"{t(i)}, λ = {c.shared:.3g} for all") for i in range(shared)]]
+
+
+@probe("q1_l2_penalty")
+def penalty_and_its_autograd(ns, rng):
+    import torch
+    c, f = tensor_case(rng, 1), ns["l2_penalty"]
+    detach = lambda v: v.detach() if isinstance(v, torch.Tensor) else v
+    out = {"value": detach(pen := f(c.params, c.lam, c.m))}
     try:
-        grads = torch.autograd.grad(value.sum(), params)
-        out.update({f"grad{i}": g for i, g in enumerate(grads)})
+        out["grads"] = list(torch.autograd.grad(pen.sum(), c.params))
     except Exception as exc:  # not differentiable: report it, keep the value checks
         out["grad_error"] = type(exc).__name__
-    scalar = f([p.detach() for p in params[:2]], scalar_lam, m)
-    out["scalar_lam"] = scalar.detach() if isinstance(scalar, torch.Tensor) else scalar
-    return out
+    return {**out, "shared": detach(f([p.detach() for p in c.params[:2]], c.shared, c.m))}
 
 
-def judge_q1_l2_penalty(got, ref, ctx):
-    from labkit.grader.checks import check, close
-
-    c = ref["case"]
-    lam = c["lam"]
-    case = f"{c['k']} models, tensors of shapes {', '.join('×'.join(map(str, s)) for s in c['shapes'])}, m = {c['m']}"
-    model = lambda idx: f"model {idx[0]} (λ = {lam[idx[0]]:.3g})"  # noqa: E731
-    checks = [close(got, ref, "value", "J_L2 with one λ per model", rtol=1e-5, atol=1e-7, case=case,
-                    describe=model, weight=3, central=True),
-              close(got, ref, "scalar_lam", "J_L2 with one λ shared by all models", rtol=1e-5, atol=1e-7,
-                    case=f"{c['k']} models, the first two tensors, λ = {c['scalar_lam']:.3g} for all, m = {c['m']}",
-                    describe=lambda idx: f"model {idx[0]}", weight=1, central=True)]
-    if isinstance(got, dict) and "grad_error" in got:
-        checks.append(check(False, "autograd through J_L2", f"{case}: autograd could not differentiate your "
-                            f"penalty ({got['grad_error']}): keep it a torch expression of params",
-                            weight=2, central=True))
-    else:
-        grads = [close(got, ref, f"grad{i}", "autograd through J_L2", rtol=1e-5, atol=1e-7,
-                       case=f"{case}, gradient of the summed penalty w.r.t. tensor {i}",
-                       describe=lambda idx: f"model {idx[0]}, entry {_at(idx[1:])}") for i in range(3)]
-        checks.append(check(all(g.passed for g in grads), "autograd through J_L2", _first_failure(grads),
-                            weight=2, central=True))
-    return checks
+@judge("q1_l2_penalty")
+def penalty_matches(got, ref, ctx):
+    c = tensor_case(ctx.rng("q1_l2_penalty"), 1)
+    k, what, lam = len(c.lam), "autograd through J_L2", in_model(c.lam.tolist())
+    case = f"{k} models, tensors of shapes {', '.join(str(tuple(p.shape)) for p in c.params)}, m = {c.m}"
+    return [close(got, ref, "value", "J_L2 (λ per model)", **TIGHT, case=case, describe=lam, weight=3, central=True),
+            close(got, ref, "shared", "J_L2 (one λ for all models)", **TIGHT, describe=in_model(),
+                  case=f"{k} models, the first two tensors, λ = {c.shared:.3g} for all, m = {c.m}", central=True),
+            check(False, what, f"{case}: autograd could not differentiate your penalty ({got['grad_error']}): keep "
+                  "it a torch expression of params", weight=2, central=True) if "grad_error" in got else
+            same_tensors(got, ref, "grads", what, case=f"{case}, gradient of the summed penalty", **TIGHT, weight=2,
+                         central=True, describe=lambda i, _, idx: f"w.r.t. tensor {i}, " + in_model()(idx))]
 
 
-# ---------------------------------------------------------------- q2: its gradient
-def probe_q2_l2_penalty_grad(ns, rng):
-    import torch
-
-    k = int(rng.integers(2, 5))
-    shapes = [(k, int(rng.integers(1, 5)), int(rng.integers(1, 7))), (k, int(rng.integers(1, 4)))]
-    params = [torch.tensor(rng.normal(0, 2.0, size=s), dtype=torch.float32) for s in shapes]
-    lam = torch.tensor(rng.uniform(0.0, 5.0, size=k), dtype=torch.float32)
-    m = int(rng.integers(5, 400))
-    scalar_lam = float(rng.uniform(0.1, 3.0))
-    vec = ns["l2_penalty_grad"](params, lam, m)
-    scal = ns["l2_penalty_grad"](params, scalar_lam, m)
-    return {"n": len(vec), **{f"vec{i}": g for i, g in enumerate(vec)}, **{f"scalar{i}": g for i, g in enumerate(scal)},
-            "case": {"k": k, "lam": lam.tolist(), "m": m, "scalar_lam": scalar_lam, "shapes": [list(s) for s in shapes]}}
+@probe("q2_l2_penalty_grad", uses=["q1_l2_penalty"])
+def gradient_of_random_tensors(ns, rng):
+    c = tensor_case(rng, 2)
+    vec, scal = (ns["l2_penalty_grad"](c.params, lam, c.m) for lam in (c.lam, c.shared))
+    return {"n": len(vec), **numbered(vec=vec, scalar=scal)}
 
 
-def judge_q2_l2_penalty_grad(got, ref, ctx):
-    from labkit.grader.checks import check, close
-
-    c = ref["case"]
-    lam = c["lam"]
-    checks = [check(isinstance(got, dict) and got.get("n") == ref["n"], "one gradient per parameter tensor",
-                    f"params held {ref['n']} tensors: return a list with exactly one gradient tensor per tensor",
-                    weight=0.5)]
-    for i, s in enumerate(c["shapes"]):
-        shape = "×".join(map(str, s))
-        checks.append(close(got, ref, f"vec{i}", "∂J_L2/∂θ with one λ per model", rtol=1e-5, atol=1e-7,
-                            case=f"tensor {i} of shape {shape}, m = {c['m']}", central=True, weight=2,
-                            describe=lambda idx: f"model {idx[0]} (λ = {lam[idx[0]]:.3g}), entry {_at(idx[1:])}"))
-        checks.append(close(got, ref, f"scalar{i}", "∂J_L2/∂θ with one λ shared by all models", rtol=1e-5, atol=1e-7,
-                            case=f"tensor {i} of shape {shape}, λ = {c['scalar_lam']:.3g} for all, m = {c['m']}",
-                            describe=lambda idx: f"model {idx[0]}, entry {_at(idx[1:])}", weight=1))
-    return checks
+@judge("q2_l2_penalty_grad")
+def gradient_matches(got, ref, ctx):
+    return per_tensor(got, ref, tensor_case(ctx.rng("q2_l2_penalty_grad"), 2), "∂J_L2/∂θ", "gradient", TIGHT)
 
 
-# ---------------------------------------------------------------- q3: one decay step
-def probe_q3_decay_step(ns, rng):
-    import torch
-
-    k = int(rng.integers(2, 5))
-    shapes = [(k, int(rng.integers(1, 5)), int(rng.integers(1, 7))), (k, int(rng.integers(1, 6)), 1)]
-    params = [torch.tensor(rng.normal(0, 2.0, size=s), dtype=torch.float32) for s in shapes]
-    grads = [torch.tensor(rng.normal(0, 1.0, size=s), dtype=torch.float32) for s in shapes]
-    lr, m = float(rng.uniform(0.01, 0.5)), int(rng.integers(5, 50))
-    lam = torch.tensor(rng.uniform(0.0, 5.0, size=k), dtype=torch.float32)
-    scalar_lam = float(rng.uniform(0.1, 3.0))
-    new = ns["decay_step"](params, grads, lr, lam, m)
-    scal = ns["decay_step"](params, grads, lr, scalar_lam, m)
-    return {"n": len(new), **{f"vec{i}": p for i, p in enumerate(new)}, **{f"scalar{i}": p for i, p in enumerate(scal)},
-            **{f"input{i}": p for i, p in enumerate(params)},
-            "case": {"k": k, "lam": lam.tolist(), "m": m, "lr": lr, "scalar_lam": scalar_lam}}
+@probe("q3_decay_step", uses=["q2_l2_penalty_grad"])
+def decay_of_random_tensors(ns, rng):
+    c = tensor_case(rng, 3)
+    new, scal = (ns["decay_step"](c.params, c.grads, c.lr, lam, c.m) for lam in (c.lam, c.shared))
+    return {"n": len(new), **numbered(vec=new, scalar=scal, input=c.params)}
 
 
-def judge_q3_decay_step(got, ref, ctx):
-    from labkit.grader.checks import check, close
-
-    c = ref["case"]
-    lam, case = c["lam"], f"α = {c['lr']:.3g}, m = {c['m']}"
-    per_model = lambda idx: f"model {idx[0]} (λ = {lam[idx[0]]:.3g}), entry {_at(idx[1:])}"  # noqa: E731
-    inputs = [close(got, ref, f"input{i}", "inputs left unchanged", rtol=0, atol=0,
-                    case=f"params tensor {i} after your two calls", describe=per_model) for i in range(2)]
-    return [check(isinstance(got, dict) and got.get("n") == ref["n"], "one new tensor per parameter",
-                  f"params held {ref['n']} tensors: return a list with exactly one new tensor per tensor", weight=0.5),
-            close(got, ref, "vec0", "decayed step, one λ per model", rtol=1e-5, atol=1e-6,
-                  case=f"first tensor, {case}", describe=per_model, weight=2, central=True),
-            close(got, ref, "vec1", "decayed step, one λ per model", rtol=1e-5, atol=1e-6,
-                  case=f"second tensor, {case}", describe=per_model, weight=2, central=True),
-            close(got, ref, "scalar0", "decayed step, shared λ", rtol=1e-5, atol=1e-6,
-                  case=f"first tensor, {case}, λ = {c['scalar_lam']:.3g} for all",
-                  describe=lambda idx: f"model {idx[0]}, entry {_at(idx[1:])}", weight=1),
-            check(all(i.passed for i in inputs), "inputs left unchanged",
-                  _first_failure(inputs) + " — do not modify params in place (no `p -= ...` or `p.mul_`): "
-                  "build new tensors", weight=1, central=True)]
+@judge("q3_decay_step")
+def decay_matches(got, ref, ctx):
+    c = tensor_case(ctx.rng("q3_decay_step"), 3)
+    inputs = [close(got, ref, f"input{i}", "inputs left unchanged", rtol=0, atol=0, describe=in_model(c.lam.tolist()),
+                    case=f"params tensor {i} after your two calls") for i in range(2)]
+    return [*per_tensor(got, ref, c, "decayed step", "new tensor", dict(rtol=1e-5, atol=1e-6), 1, f"α = {c.lr:.3g}, "),
+            all_of(inputs, "inputs left unchanged", central=True,
+                   suffix=" — do not modify params in place (no `p -= ...` or `p.mul_`): build new tensors")]
 
 
-# ---------------------------------------------------------------- q4: the training loop
-def probe_q4_train(ns, rng):
-    """Train on a small random problem with Adam (the default), then 2 epochs with a spied SGD passed in
-    and the other include_biases. l2_penalty is the reference here (USES); it and minibatches are
-    wrapped by recorders so the judge sees which m and tensors were penalised and each epoch's generator."""
+@probe("q4_train", uses=["q1_l2_penalty"])
+def trains_with_adam_then_a_given_sgd(ns, rng):
+    """Adam (the default) on a small random problem, then 2 epochs of a spied SGD passed in, other include_biases."""
     import numpy as np
     import torch
-
     from labkit import l2reg
-
-    fields = {"n_train": int(rng.integers(30, 64)), "hidden": int(rng.integers(3, 9)),
-              "epochs": int(rng.integers(4, 9)), "batch_size": int(rng.integers(8, 24)), "lr": 0.01,
-              "lams": (0.0, round(float(rng.uniform(2.0, 30.0)), 3)), "include_biases": bool(rng.integers(0, 2)),
-              "data_seed": int(rng.integers(0, 10_000)), "shuffle_seed": int(rng.integers(0, 10_000))}
-    cfg = l2reg.L2Config(**fields)
+    cfg = l2reg.L2Config(**(fields := small_problem(rng)))
     stack = l2reg.stack_models(l2reg.make_datasets(cfg), cfg.lams)
     seeds = [int(s) for s in rng.integers(0, 10_000, size=len(stack.kinds))]
     model = l2reg.StackedMLP(seeds=seeds, hidden=cfg.hidden)
-    restore = kernel_watch(ns, model)
-    try:
+    with LoopRecorder(ns, model) as rec:
         costs = ns["train"](model, stack, cfg, progress=False)
-    finally:
-        watched = restore()
-    out = {"costs": np.asarray(costs, dtype=np.float64), "watch": watched,
-           **{n: getattr(model, n).detach() for n in ("W1", "b1", "W2", "b2")},
-           "case": {**{k: list(v) if isinstance(v, tuple) else v for k, v in fields.items()}, "kinds": list(stack.kinds)}}
-    sgd_cfg = l2reg.L2Config(**{**fields, "epochs": 2, "include_biases": not fields["include_biases"]})
-    sgd_model = l2reg.StackedMLP(seeds=seeds, hidden=cfg.hidden)
-    spy = kernel_spy_optimizer(torch.optim.SGD(sgd_model.parameters(), lr=0.3), sgd_model)
-    restore = kernel_watch(ns, sgd_model)
-    try:
-        ns["train"](sgd_model, stack, sgd_cfg, progress=False, optimizer=spy)
-    finally:
-        out["sgd_watch"] = restore()
-    out.update({f"sgd_{n}": getattr(sgd_model, n).detach() for n in ("W1", "b1", "W2", "b2")})
-    out["sgd"] = spy.evidence()
-    out["sgd_grad_norms"] = np.asarray(spy.grad_norms, dtype=np.float64)
-    return out
+    out = {"costs": np.asarray(costs, dtype=np.float64), "watch": rec.summary(), "params": weights_of(model)}
+    model = l2reg.StackedMLP(seeds=seeds, hidden=cfg.hidden)
+    spy = OptimizerSpy(torch.optim.SGD(model.parameters(), lr=0.3), model.parameters(), split=model.n_models)
+    with LoopRecorder(ns, model) as rec:
+        ns["train"](model, stack, l2reg.L2Config(**{**fields, "epochs": 2, "include_biases": not cfg.include_biases}),
+                    progress=False, optimizer=spy)
+    return {**out, "sgd_watch": rec.summary(), "sgd_params": weights_of(model), **spy.evidence(),
+            "grad_norms": np.asarray(spy.grad_norms, dtype=np.float64)}
 
 
-def _process_checks(w, r, epochs, what_run):
-    """The card's steps, judged from the recorders: only what was observed is judged (a loop that calls
-    l2reg.minibatches directly is not watched, and its outcome checks decide)."""
-    from labkit.grader.checks import check
-
-    w = w if isinstance(w, dict) else {}
-    checks = []
-    if w.get("pen_calls"):
-        checks.append(check(w.get("pen_m") == r["pen_m"], f"the penalty's m ({what_run})",
-                            f"{what_run}: your train() called l2_penalty with m = {w.get('pen_m')}, expected "
-                            f"m = {r['pen_m'][0]} (the number of training examples, not the batch size)", weight=0.5))
-        checks.append(check(w.get("pen_names") == r["pen_names"], f"the penalised tensors ({what_run})",
-                            f"{what_run}: your train() penalised {w.get('pen_names')}, expected "
-                            f"{r['pen_names']} — model.penalised(cfg.include_biases)", weight=0.5))
-    if w.get("epochs_seen"):
-        checks.append(check(w.get("generators") == 1 and w.get("gen_seeds") == r["gen_seeds"],
-                            f"one shuffling generator seeded with cfg.shuffle_seed ({what_run})",
-                            f"{what_run}, {epochs} epochs: your epochs drew their batches from "
-                            f"{w.get('generators')} generator(s) seeded {w.get('gen_seeds')}; expected 1 generator "
-                            f"seeded {r['gen_seeds']}, created once before the epochs", weight=0.5))
-    return checks
-
-
-def judge_q4_train(got, ref, ctx):
-    from labkit.grader.checks import check, close
-
-    c = ref["case"]
-    names = _model_names(c["kinds"], c["lams"])
-    case = (f"{len(names)} models, {c['n_train']} points, {c['hidden']} hidden units, batch size {c['batch_size']}, "
-            "include_biases = {}").format
-    adam = f"Adam (the default), {c['epochs']} epochs, {case(c['include_biases'])}"
-    sgd = f"SGD(lr = 0.3) passed as optimizer, 2 epochs, {case(not c['include_biases'])}"
-    checks = [_params_check(got, ref, "", "trained parameters", adam, names, weight=3),
-              close(got, ref, "costs", "per-epoch costs (the mean of each epoch's penalised mini-batch costs)",
-                    rtol=1e-4, atol=1e-5, case=adam, describe=lambda idx: f"epoch {idx[0]}, model {idx[1]} "
-                    f"({names[idx[1]]})", weight=2, central=True),
-              _params_check(got, ref, "sgd_", "training with the optimizer passed in", sgd, names, weight=2)]
-    spy, rs = (got.get("sgd") if isinstance(got, dict) else None) or {}, ref["sgd"]
-    steps = spy.get("steps") if isinstance(spy, dict) else None
-    checks.append(check(steps == rs["steps"], "one step of the given optimizer per mini-batch",
-                        f"{sgd}: your train() took {steps} steps of the optimizer passed in, expected {rs['steps']} "
-                        "(use `optimizer` when it is given)", weight=1))
-    if steps:
-        checks.append(check(spy.get("unzeroed") == 0, "gradients zeroed before each step",
-                            f"{sgd}: {spy.get('unzeroed')} of your {steps} steps used gradients accumulated over "
-                            "earlier mini-batches (zero them before each backward)", weight=0.5))
-        checks.append(close(got, ref, "sgd_grad_norms", "gradient of the summed cost at the first steps",
-                            rtol=1e-3, atol=1e-6, case=sgd, weight=0.5,
-                            describe=lambda idx: f"step {idx[0] + 1}, model {idx[1]} ({names[idx[1]]}), gradient norm"))
-    checks += _process_checks(got.get("watch") if isinstance(got, dict) else None, ref["watch"], c["epochs"], adam)
-    checks += _process_checks(got.get("sgd_watch") if isinstance(got, dict) else None, ref["sgd_watch"], 2, sgd)
-    return checks
+@judge("q4_train")
+def trains_like_the_card(got, ref, ctx):
+    c, steps, stale = small_problem(ctx.rng("q4_train")), value(got, "steps"), value(got, "unzeroed")
+    names = [f"{kind}, λ = {lam:g}" for kind in ("gtz", "xor") for lam in c["lams"]]  # l2reg.stack_models' order
+    run = (f"{len(names)} models, {c['n_train']} points, {c['hidden']} hidden units, batch size {c['batch_size']}, "
+           "include_biases = {}").format
+    adam = f"Adam (the default), {c['epochs']} epochs, {run(c['include_biases'])}"
+    sgd = f"SGD(lr = 0.3) passed as optimizer, 2 epochs, {run(not c['include_biases'])}"
+    per_step = lambda i: f"step {i[0] + 1}, model {i[1]} ({names[i[1]]}), gradient norm"
+    steps_seen = [  # the card's steps, as recorded; judged when seen (a loop calling l2reg.minibatches isn't)
+        ("pen_m", "pen_calls", "the penalty's m", "called l2_penalty with m = {}, expected {} (the number of training "
+         "examples, not the batch size)"),
+        ("pen_names", "pen_calls", "penalised tensors", "penalised {}, expected {} (model.penalised(include_biases))"),
+        ("shuffling", "epochs_seen", "one shuffling generator seeded with cfg.shuffle_seed", "drew its batches from "
+         "{0[0]} generator(s) seeded {0[1]}; expected {1[0]} seeded {1[1]}, created once before the epochs")]
+    return [same_models(got, ref, "params", "trained parameters", adam, names, weight=3),
+            close(got, ref, "costs", "per-epoch costs (the mean of each epoch's penalised mini-batch costs)",
+                  rtol=1e-4, atol=1e-5, case=adam, describe=lambda i: f"epoch {i[0]}, model {i[1]} ({names[i[1]]})",
+                  weight=2, central=True),
+            same_models(got, ref, "sgd_params", "training with the optimizer passed in", sgd, names, weight=2),
+            check(steps == ref["steps"], "one step of the given optimizer per mini-batch", f"{sgd}: your train() "
+                  f"took {steps} steps of the optimizer passed in, expected {ref['steps']} (use `optimizer` if given)"),
+            *([check(stale == 0, "gradients zeroed before each step", f"{sgd}: {stale} of your {steps} steps used "
+                     "gradients accumulated over earlier mini-batches (zero them before each backward)", weight=0.5),
+               close(got, ref, "grad_norms", "gradient of the summed cost at the first steps", rtol=1e-3, atol=1e-6,
+                     case=sgd, weight=0.5, describe=per_step)] if steps else []),
+            *[check(value(w, k) == r[k], f"{what} ({case})", f"{case}: your train() " + hint.format(value(w, k), r[k]),
+                    weight=0.5) for w, r, case in ((value(got, "watch"), ref["watch"], adam),
+                                                   (value(got, "sgd_watch"), ref["sgd_watch"], sgd))
+              for k, seen, what, hint in steps_seen if value(w, seen)]]
 
 
-# ---------------------------------------------------------------- q5: the experiment
-def probe_q5_run_experiment(ns, rng):
-    """A small random experiment. train() and l2_penalty are the reference here (USES); train is wrapped
-    to record how often it was called and the weights the models started from."""
+@probe("q5_run_experiment", uses=["q4_train"])
+def runs_a_small_experiment(ns, rng):
     import numpy as np
-
     from labkit import l2reg
-
-    fields = {"n_train": int(rng.integers(30, 64)), "hidden": int(rng.integers(3, 9)),
-              "epochs": int(rng.integers(5, 12)), "batch_size": int(rng.integers(8, 24)), "lr": 0.02,
-              "lams": (0.0, round(float(rng.uniform(2.0, 30.0)), 3)),
-              "data_seed": int(rng.integers(0, 10_000)), "init_seed": int(rng.integers(0, 10_000)),
-              "shuffle_seed": int(rng.integers(0, 10_000)), "grid_side": int(rng.integers(15, 30))}
-    calls, train = [], ns.get("train")
-
-    def spy_train(model, *args, **kwargs):
-        calls.append({n: getattr(model, n).detach().clone() for n in ("W1", "b1", "W2", "b2")})
-        return train(model, *args, **kwargs)
-
-    ns["train"] = spy_train
-    try:
-        out = ns["run_experiment"](l2reg.L2Config(**fields), progress=False)
-    finally:
-        ns["train"] = train
-    model = out["model"]
-    return {"cfg": {k: list(v) if isinstance(v, tuple) else v for k, v in fields.items()},
-            **{k: np.asarray(out[k], dtype=np.float64) for k in ("heldout_accuracy", "train_accuracy", "weight_norm")},
-            **{n: getattr(model, n).detach() for n in ("W1", "b1", "W2", "b2")},
-            "train_calls": len(calls), **({f"init_{n}": v for n, v in calls[0].items()} if calls else {})}
+    with Recorder(ns, {"train": lambda a: weights_of(a["model"]) if "model" in a else {}}) as rec:
+        out = ns["run_experiment"](l2reg.L2Config(**small_problem(rng, experiment=True)), progress=False)
+    model, starts = out["model"], rec.calls["train"]
+    return {**{k: np.asarray(out[k], dtype=np.float64) for k in ("heldout_accuracy", "train_accuracy", "weight_norm")},
+            "params": weights_of(model), "train_calls": len(starts), "init": starts[0] if starts else {}}
 
 
-def _trusted_metrics(params: dict, cfg: dict):
-    """Held-out/train accuracy and weight norm of stacked weights, computed by the grader itself."""
+@judge("q5_run_experiment")
+def experiment_measures_its_models(got, ref, ctx):
     import torch
-
     from labkit import l2reg
+    cfg = l2reg.L2Config(**small_problem(ctx.rng("q5_run_experiment"), experiment=True))
+    names, side, remeasured = [f"{d}, λ = {lam:g}" for d in l2reg.LABELLINGS for lam in cfg.lams], cfg.grid_side, {}
+    shape = (len(l2reg.LABELLINGS), len(cfg.lams))
+    case = f"{cfg.n_train} points per dataset, λ = {', '.join(f'{v:g}' for v in cfg.lams)}, init seed {cfg.init_seed}"
+    trained = same_models(got, ref, "params", "the trained models", f"{case}, a {side}×{side} held-out grid", names, 3)
 
-    config = l2reg.L2Config(**{k: tuple(v) if isinstance(v, list) else v for k, v in cfg.items()})
-    stack = l2reg.stack_models(l2reg.make_datasets(config), config.lams)
-    grid = l2reg.heldout_grid(config.grid_side, config.box)
-    tensor = {n: torch.as_tensor(params[n], dtype=torch.float32) for n in PARAM_NAMES}
+    def measurements():  # accuracies and weight norm of your trained weights, measured here on l2reg's data
+        W1, b1, W2, b2 = (torch.as_tensor(array(value(got, "params"), n), dtype=torch.float32) for n in NAMES)
+        stack, grid = l2reg.stack_models(l2reg.make_datasets(cfg), cfg.lams), l2reg.heldout_grid(side, cfg.box)
 
-    def logits(x):
-        h = torch.sigmoid(torch.baddbmm(tensor["b1"], x.expand(len(stack.kinds), -1, -1) if x.dim() == 2 else x,
-                                        tensor["W1"]))
-        return torch.baddbmm(tensor["b2"], h, tensor["W2"]).squeeze(-1)
+        def accuracy(x, y):
+            h = torch.sigmoid(torch.baddbmm(b1, x.expand(len(stack.kinds), -1, -1) if x.dim() == 2 else x, W1))
+            return ((torch.baddbmm(b2, h, W2).squeeze(-1) > 0).float() == y).double().mean(1).reshape(shape).numpy()
+        heldout = accuracy(grid.x, torch.stack([torch.as_tensor(l2reg.label(kind, grid.x)) for kind in stack.kinds]))
+        norm = torch.sqrt(W1.double().pow(2).sum((1, 2)) + W2.double().pow(2).sum((1, 2))).reshape(shape).numpy()
+        return {"heldout_accuracy": heldout, "train_accuracy": accuracy(stack.x, stack.y), "weight_norm": norm}
 
-    truth = torch.stack([torch.as_tensor(l2reg.label(kind, grid.x)) for kind in stack.kinds])
-    shape = (len(l2reg.LABELLINGS), len(config.lams))
-    heldout = ((logits(grid.x) > 0).float() == truth).double().mean(1).reshape(shape).numpy()
-    train = ((logits(stack.x) > 0).float() == stack.y).double().mean(1).reshape(shape).numpy()
-    norm = torch.sqrt(tensor["W1"].double().pow(2).sum((1, 2)) + tensor["W2"].double().pow(2).sum((1, 2)))
-    return {"heldout_accuracy": heldout, "train_accuracy": train, "weight_norm": norm.reshape(shape).numpy(),
-            "grid_points": config.grid_side ** 2, "n_train": config.n_train}
+    def measured(key, what, where, tol, weight):  # what you report vs what your trained weights give
+        remeasured.update(remeasured or measurements())  # once, by the first of these checks to get here
+        return close(got, remeasured, key, what, rtol=0, atol=tol or 1e-4 * (1 + abs(remeasured[key]).max()),
+                     case=f"{case}; expected: your trained weights measured {where}", weight=weight, central=True,
+                     describe=lambda i: f"model {names[i[0] * len(cfg.lams) + i[1]]}")
 
-
-def judge_q5_run_experiment(got, ref, ctx):
-    import numpy as np
-
-    from labkit.grader.checks import array, check, close, fmt, guard
-
-    cfg = ref["cfg"]  # the solution kernel's copy of the drawn config, not the student's
-    shape = (2, len(cfg["lams"]))
-    names = _model_names(("gtz", "xor"), cfg["lams"])
-    case = (f"{cfg['n_train']} points per dataset, λ = {', '.join(f'{v:g}' for v in cfg['lams'])}, "
-            f"init seed {cfg['init_seed']}, a {cfg['grid_side']}×{cfg['grid_side']} held-out grid")
-    trained = _params_check(got, ref, "", "the trained models", case, names, weight=3)
-    metrics = {}
-
-    def measured(key, what, unit, tol_of):
-        def run():
-            if "trusted" not in metrics:
-                metrics["trusted"] = _trusted_metrics({n: array(got, n) for n in PARAM_NAMES}, cfg)
-            trusted, mine = metrics["trusted"], array(got, key, shape=shape)
-            err = np.abs(mine - trusted[key])
-            d, j = np.unravel_index(int(np.argmax(err)), shape)
-            return check(err.max() <= tol_of(trusted), what,
-                         f"{case}, model {names[d * shape[1] + j]}: you report {fmt(mine[d, j])}, your trained "
-                         f"weights give {fmt(trusted[key][d, j])} {unit} — measure the trained model on the data the "
-                         "card names", weight=2 if key == "heldout_accuracy" else 1, central=True)
-        return run
-
-    checks = [trained,
-              *guard("held-out accuracy on the clean grid", measured(
-                  "heldout_accuracy", "held-out accuracy on the clean grid", f"on the {cfg['grid_side'] ** 2} grid points",
-                  lambda t: 2.5 / t["grid_points"]), weight=2, central=True),
-              *guard("training accuracy on the noisy points", measured(
-                  "train_accuracy", "training accuracy on the noisy points", f"on its {cfg['n_train']} noisy points",
-                  lambda t: 1.5 / t["n_train"]), central=True),
-              *guard("weight norm (weights only)", measured(
-                  "weight_norm", "weight norm (weights only)", "(√ of the sum of squares of W1 and W2)",
-                  lambda t: 1e-4 * (1 + abs(t["weight_norm"]).max())), central=True)]
+    checks = [c for key, what, where, tol, weight in (
+        ("heldout_accuracy", "held-out accuracy on the clean grid", f"on the {side}×{side} grid", 2.5 / side ** 2, 2),
+        ("train_accuracy", "training accuracy on the noisy points", "on its training points", 1.5 / cfg.n_train, 1),
+        ("weight_norm", "weight norm (weights only)", "as √ of the sum of squares of W1 and W2", None, 1))
+        for c in guard(what, lambda: measured(key, what, where, tol, weight), weight=weight, central=True)]
     if not trained.passed:  # measurements of other models than the experiment's earn nothing (one line)
-        checks[1:] = [check(False, "the measurements", "not scored: your trained models are not the experiment's "
-                            "(see 'the trained models')", weight=sum(c.weight for c in checks[1:]))]
-    calls = got.get("train_calls") if isinstance(got, dict) else None
-    checks.append(check(calls == 1, "all models trained together by one train() call",
-                        f"{case}: your run_experiment called train() {calls} time(s), expected once", weight=0.5))
-    if calls:
-        checks.append(_params_check(got, ref, "init_", "the models' initial weights (one init seed per dataset)",
-                                    case + ", before training", names, weight=1, central=False))
-    return checks
+        checks = [check(False, "the measurements", "not scored: your trained models are not the experiment's (see "
+                        "'the trained models')", weight=sum(c.weight for c in checks))]
+    calls = value(got, "train_calls")
+    return [trained, *checks, check(calls == 1, "all models trained together by one train() call", f"{case}: your "
+                                    f"run_experiment called train() {calls} time(s), expected once", weight=0.5),
+            *([same_models(got, ref, "init", "the models' initial weights (one init seed per dataset)",
+                           f"{case}, before training", names, 1, central=False)] if calls else [])]
