@@ -111,6 +111,14 @@ def test_records_with_to_state_read_the_same():
     assert strip(plain) == strip(typed)
 
 
+def test_notes_come_after_checks_that_cost_points():
+    results = [state(f"s{k}", L1, q1=1.0, failed_q1="your value 1, expected 2") for k in range(2)]
+    for r in results:
+        r["outcomes"][0]["checks"].append({**check("a remark", False, "NOTE_MESSAGE"), "weight": 0.0})
+    one = section(class_page.render(results * 2), L1)
+    assert one.index("penalty of one model") < one.index("a remark") and "(a note: no points)" in one
+
+
 def test_many_students_are_counted_not_all_named():
     results = [state(f"s{k:03d}", L1, q1=1.0, failed_q1=f"case {k}: your value 1, expected 2") for k in range(40)]
     one = section(class_page.render(results), L1)

@@ -118,14 +118,17 @@ def _names(students) -> str:
 def failed_checks(graded: list[dict]) -> list[dict]:
     """The checks failed most often: per (exercise, check), how many of the submissions judged on it
     failed it, the share, one example message and who. Exercises that did not finish (error, timeout,
-    not implemented) have no checks: they are counted in the exercise outcomes."""
-    judged, failed, example = Counter(), defaultdict(list), {}
+    not implemented) have no checks: they are counted in the exercise outcomes. Notes (checks of weight 0)
+    come after the checks that cost points."""
+    judged, failed, example, notes = Counter(), defaultdict(list), {}, set()
     for g in sorted(graded, key=lambda g: g["student"]):
         seen, lost = set(), set()  # a check may run on several cases: a submission counts once
         for o in g["outcomes"]:
             for c in o["checks"]:
                 key = (o["exercise"], str(c.get("what", "")))
                 seen.add(key)
+                if float(c.get("weight", 1) or 0) == 0:
+                    notes.add(key)  # a note: shown to the student, costs nothing
                 if not c.get("passed", True):
                     lost.add(key)
                     example.setdefault(key, str(c.get("message") or ""))
@@ -133,9 +136,10 @@ def failed_checks(graded: list[dict]) -> list[dict]:
         for key in lost:
             failed[key].append(g["student"])
     rows = [{"exercise": e, "what": w, "failed": len(who), "judged": judged[(e, w)],
-             "share": len(who) / judged[(e, w)], "example": example[(e, w)], "students": who}
+             "share": len(who) / judged[(e, w)], "example": example[(e, w)], "students": who,
+             "note": (e, w) in notes}
             for (e, w), who in failed.items()]
-    return sorted(rows, key=lambda r: (-r["failed"], -r["share"], r["exercise"], r["what"]))[:TOP_CHECKS]
+    return sorted(rows, key=lambda r: (r["note"], -r["failed"], -r["share"], r["exercise"], r["what"]))[:TOP_CHECKS]
 
 
 def _seconds(g: dict) -> float | None:
@@ -203,7 +207,9 @@ def _lesson_section(lesson: str, subs: list[dict], everyone: set[str]) -> str:
     checks = failed_checks(graded)
     out.append("<h3>Checks failed most often</h3>")
     if checks:
-        rows = [[f"<code>{e(c['exercise'])}</code>", e(c["what"]), f"{c['failed']} / {c['judged']}",
+        rows = [[f"<code>{e(c['exercise'])}</code>",
+                 e(c["what"]) + (" <span class='muted'>(a note: no points)</span>" if c["note"] else ""),
+                 f"{c['failed']} / {c['judged']}",
                  f"{100 * c['share']:.0f}%", f"<span class='msg'>{e(c['example'])}</span>", _names(c["students"])]
                 for c in checks]
         out.append(_table(["exercise", "check", "failed", "share", "example message", "students"], rows, num={2, 3}))
