@@ -1,0 +1,62 @@
+"""The mutation operators of ``labkit mutants`` (issue 25): each makes the edit it names, only on the
+solution lines, and every mutant still parses."""
+from __future__ import annotations
+
+import ast
+
+from labkit.mutants.operators import mutants, solution_lines
+
+CELL = '''import torch
+
+def f(x, w, lr=0.1):
+    """card: not mutated"""
+    y = 3 * x + 1
+    ### BEGIN SOLUTION
+    z = (x - w).pow(2).mean(dim=1)
+    if z.sum() < 2.0 and lr > 0:
+        z = z[1:]
+    with torch.no_grad():
+        w -= lr * z.detach()
+    opt.zero_grad()
+    return torch.clamp(z, w)
+    ### END SOLUTION
+'''
+
+
+def _whats(op):
+    return [m.what for m in mutants("q1", CELL) if m.operator == op]
+
+
+def test_only_solution_lines_are_mutated():
+    lines = solution_lines(CELL)
+    assert lines == set(range(7, 14))
+    ms = mutants("q1", CELL)
+    assert ms and all(m.line in lines for m in ms)
+    assert all("y = 3 * x + 1" in m.source and "lr=0.1" in m.source for m in ms)  # outside the markers
+    for m in ms:
+        ast.parse(m.source)
+    assert len({m.source for m in ms}) == len(ms)
+
+
+def test_each_operator_makes_its_edit():
+    assert "`-` → `+`" in _whats("arith") and "`*` → `/`" in _whats("arith") and "`-=` → `+=`" in _whats("arith")
+    assert "`<` → `<=`" in _whats("compare") and "`>` → `>=`" in _whats("compare")
+    assert "`and` → `or`" in _whats("bool")
+    assert "`2.0` → `3.0`" in _whats("const") and "`1` → `2`" in _whats("const")
+    assert "`mean` → `sum`" in _whats("reduce") and "`sum` → `mean`" in _whats("reduce")
+    assert "`dim=1` → `dim=0`" in _whats("dim")
+    assert "slice bound `1` + 1" in _whats("slice")
+    assert {"`.detach()` removed", "`with torch.no_grad():` removed", "`.zero_grad()` dropped"} <= set(_whats("autograd"))
+    assert "arguments `z` and `w` swapped" in _whats("args")
+    assert "statement dropped" in _whats("drop")
+
+
+def test_a_mutant_changes_exactly_its_site():
+    m = next(m for m in mutants("q1", CELL) if m.what == "`mean` → `sum`")
+    assert m.source == CELL.replace(".pow(2).mean(dim=1)", ".pow(2).sum(dim=1)")
+    m = next(m for m in mutants("q1", CELL) if m.what == "`with torch.no_grad():` removed")
+    assert "    if True:\n        w -= lr * z.detach()" in m.source
+
+
+def test_no_markers_no_mutants():
+    assert mutants("q1", "def f(x):\n    return x + 1\n") == []
