@@ -1,10 +1,8 @@
 """Hidden checks of lesson 03 (maze DQN), on the authoring kit. Instructor-only: never shipped.
 
-Each exercise is judged alone (``uses``: q5 gets the reference td_target, q8 the reference dqn_update, q6 the
-reference q1–q5). Judges redraw the probes' inputs from ``ctx.rng`` to name the case. q6 trains the student's DQN
-under ``TrainSpy`` (the loop steps its card names) and the judge plays the exported Q-values greedily in the
-grader's own MazeEnv.
-"""
+Each exercise is judged alone (``uses``: q5 runs on the reference td_target, q8 on the reference dqn_update, q6 on the
+reference q1–q5); judges redraw the probes' inputs from ``ctx.rng`` to name the case. q6 trains the student's DQN
+under ``TrainSpy`` (the loop steps its card names); the judge plays the exported Q-values in its own MazeEnv."""
 import numpy as np
 
 from labkit.grader.authoring import (Unusable, all_of, array, check, close, fmt, guard, judge, kernel, listing, probe,
@@ -15,12 +13,15 @@ GRADING_PARAMETERS = {"MAX_UPDATES": 6000, "LOG_EVERY": 10, "ABLATION_SEEDS": 1,
                       "UNSEEN_MAZES": 1, "ATARI_STEPS": 0}   # about 20 s of notebook on an idle 2-core laptop
 CELL_TIMEOUT, NOTEBOOK_TIMEOUT, PROBE_TIMEOUT = 180, 600, 90
 TRANSITION = ("obs", "actions", "rewards", "next_obs", "dones")
+LAYERS = ["first layer's weight", "first layer's bias", "second layer's weight", "second layer's bias"]
+BN_LAYERS = ["first Linear's weight", "first Linear's bias", "BatchNorm's weight", "BatchNorm's bias",
+             "BatchNorm's running mean", "BatchNorm's running variance", "last Linear's weight", "last Linear's bias"]
 
 
-# ---------------------------------------------------------------- inputs: drawn in the kernel, redrawn by the judges
+# --- grader-drawn inputs: the probe (in the kernel) and the judge (here) draw them alike -------------------------
 @kernel
 def td_cases(rng):
-    """Three (network parameters, batch, γ) cases for td_target, as NumPy."""
+    """q2's three (network parameters, batch, γ) cases, as NumPy."""
     cases = []
     for _ in range(3):
         b, n_obs, n_actions = int(rng.integers(5, 40)), int(rng.integers(3, 12)), int(rng.integers(2, 6))
@@ -32,9 +33,8 @@ def td_cases(rng):
 
 @kernel
 def eps_inputs(rng):
-    """4000 rows of Q-values and masks (at least one valid move per row), and two generator seeds."""
+    """q3's 4000 rows of Q-values and masks (at least one valid move per row), and two generator seeds."""
     import numpy as np
-
     q, mask = rng.normal(size=(4000, 4)), (rng.random((4000, 4)) < 0.6).astype(np.int64)
     mask[np.arange(4000), rng.integers(0, 4, 4000)] = 1
     return q, mask, int(rng.integers(2**31)), int(rng.integers(2**31))
@@ -44,15 +44,14 @@ def eps_inputs(rng):
 def mazes(rng, n, low, high):
     """The report's 7x7 maze, then n random mazes of low … high - 1 rows and columns."""
     from labkit.maze import MAZE_7X7, random_maze
-
     return [MAZE_7X7] + [random_maze(int(rng.integers(low, high)), int(rng.integers(low, high)),
                                      seed=int(rng.integers(10**6))) for _ in range(n)]
 
 
 @kernel
 def q6_runs(rng):
-    """(maze, training seed, DQNConfig fields) of q6's runs: a random maze, then the report's 7x7 (every field
-    passed explicitly, so an edited default cannot change what is judged)."""
+    """q6's (maze, training seed, DQNConfig fields): a random maze, then the report's 7x7 (every field passed, so an
+    edited default cannot change what is judged)."""
     cfg = {"n_rats": 32, "hidden": 128, "lr": 5e-3, "gamma": 0.95, "epsilon": 0.1, "memory_factor": 32,
            "batch_size": 256, "updates_per_step": 2, "sync_every": 10, "check_every": 20, "max_updates": 8000}
     return [(maze, int(rng.integers(1000)), cfg) for maze in mazes(rng, 1, 5, 8)[::-1]]
@@ -60,9 +59,8 @@ def q6_runs(rng):
 
 @kernel
 def sequential(*layers, params):
-    """``nn.Sequential(*layers)`` with float32 parameters: ``params[i]``, or ``params(shape)`` drawn per parameter."""
+    """``nn.Sequential(*layers)`` with float32 parameters ``params[i]``, or ``params(shape)`` drawn per parameter."""
     import torch
-
     net = torch.nn.Sequential(*layers)
     with torch.no_grad():
         for i, p in enumerate(net.parameters()):
@@ -74,10 +72,16 @@ def sequential(*layers, params):
 def random_batch(rng, b, n_actions, draw_obs):
     """(obs, actions, rewards, next_obs, dones) of b random transitions; ``draw_obs()`` draws observations."""
     import torch
-
     f32 = lambda a: torch.tensor(a, dtype=torch.float32)  # noqa: E731
     return (f32(draw_obs()), torch.tensor(rng.integers(0, n_actions, b), dtype=torch.int64), f32(rng.normal(size=b)),
             f32(draw_obs()), f32(rng.random(b) < 0.3))
+
+
+@kernel
+def after_step(loss, q_net, target):
+    """What a DQN step leaves: its loss, and both networks' floating-point state (weights, running statistics)."""
+    floats = lambda n: [t.detach().double() for t in n.state_dict().values() if t.is_floating_point()]  # noqa: E731
+    return {"loss": loss, "q_net": floats(q_net), "target": floats(target)}
 
 
 def maze_name(maze, i):
@@ -85,14 +89,13 @@ def maze_name(maze, i):
     return "the report's 7x7 maze" if same else f"maze {i + 1} (a random {maze.shape[0]}x{maze.shape[1]} maze)"
 
 
-# ---------------------------------------------------------------- q1: the replay memory
+# --- q1: the replay memory -----------------------------------------------------------------------------------------
 @probe("q1_replay_memory")
 def memory_of_a_stream(ns, rng):
     """Transitions (reward = index) in random chunks, half as tensors; then a large sample, 300 small ones, the
     default one, and a memory that is not full yet."""
     import numpy as np
     import torch
-
     torch.manual_seed(int(rng.integers(2**31)))
     capacity, obs_size = int(rng.integers(6, 40)), int(rng.integers(2, 9))
     memory, lengths, first = ns["ReplayMemory"](capacity, obs_size), [], 0
@@ -128,35 +131,34 @@ def memory_keeps_the_newest(got, ref, ctx):
         ok = rewards.shape == want.shape and np.array_equal(rewards[order], want[ref_order])
         whole = ok and all(np.allclose(array(got, f"full_{k}")[order], array(ref, f"full_{k}")[ref_order], atol=1e-6)
                            for k in ("obs", "actions", "next_obs", "dones"))   # a row stays one transition
-        return [check(ok, "sample(capacity + 7) returns exactly the newest `capacity` transitions",
-                      f"{stream}, then sample({cap + 7}): your rewards (indices) {fmt(np.sort(rewards))}, expected the "
-                      f"newest {cap}: {fmt(np.sort(want))} — overwrite the oldest first, return each stored one once",
-                      weight=2, central=True)] + \
-            [check(whole, "each sampled row is one whole transition (s, a, r, s', done)", f"{stream}: a sampled row's "
-                   "obs / action / next_obs / done belong to another transition than its reward", central=True)][:ok]
+        return [check(ok, "sample(capacity + 7) returns exactly the newest `capacity` transitions", f"{stream}, "
+                      f"sample({cap + 7}): your rewards {fmt(np.sort(rewards))}, expected the newest {cap}: "
+                      f"{fmt(np.sort(want))} (overwrite the oldest first, each stored one once)", weight=2, central=True)
+                ] + ([check(whole, "each sampled row is one whole transition (s, a, r, s', done)", f"{stream}: a row's "
+                            "obs / action / next_obs / done belong to another transition than its reward",
+                            central=True)] if ok else [])
 
     def sampling():
         part, kept = array(got, "part"), np.sort(array(ref, "full_rewards"))
         repeats = sum(len(row) - len(set(row.tolist())) for row in part)
         counts = np.array([(part == r).sum() for r in kept], dtype=float)
-        (n_draws, k), case = part.shape, f"300 calls of sample({part.shape[-1]}) from a full memory of {cap}"
-        p = k / len(kept)
+        n_draws, k = part.shape
+        p, case = k / len(kept), f"300 calls of sample({k}) from a full memory of {cap}"
         expected, sd = n_draws * p, np.sqrt(n_draws * p * (1 - p)) + 1e-9
         inside = bool(np.isin(part, kept).all())
         uniform = inside and bool(np.all(np.abs(counts - expected) <= 5 * sd)) and k == max(2, len(kept) // 3)
         return [check(repeats == 0, "sample(k) draws k distinct transitions", f"{case}: {repeats} repeated "
-                      "transitions in them, expected 0 (draw without replacement)", central=True),
+                      "transitions, expected 0 (draw without replacement)", central=True),
                 check(uniform, "sample(k) is uniform over the stored transitions", f"{case}: each stored transition "
-                      f"should come up about {expected:.0f} times; yours came up between {int(counts.min())} and "
-                      f"{int(counts.max())} times" + ("" if inside else ", and some were not stored any more"),
-                      central=True)]
+                      f"came up {int(counts.min())} to {int(counts.max())} times, expected about {expected:.0f}" +
+                      ("" if inside else ", and some were not stored any more"), central=True)]
 
     def young():
         k, got_r = int(ref["young_k"]), np.sort(array(got, "young"))
-        return check(got_r.shape == (k,) and np.array_equal(got_r, 100.0 + np.arange(k)),
-                     "a memory that is not full samples only the transitions stored so far",
-                     f"a memory of capacity {cap} holding {k} transitions (rewards 100 … {100 + k - 1}), "
-                     f"sample({cap}): your rewards {fmt(got_r)}, expected the {k} stored ones", central=True)
+        return check(got_r.shape == (k,) and np.array_equal(got_r, 100.0 + np.arange(k)), "a memory that is not "
+                     "full samples only the transitions stored so far", f"a memory of capacity {cap} holding {k} "
+                     f"transitions (rewards 100 … {100 + k - 1}), sample({cap}): your rewards {fmt(got_r)}, expected "
+                     f"the {k} stored ones", central=True)
 
     dtypes = {k: value(got, f"dtype_{k}") for k in TRANSITION}
     want = {k: "torch.int64" if k == "actions" else "torch.float32" for k in TRANSITION}
@@ -165,17 +167,16 @@ def memory_keeps_the_newest(got, ref, ctx):
             close(got, ref, "default_len", "sample() draws min(50, len(memory)) transitions", rtol=0, atol=0,
                   case=f"sample() with {cap} stored", weight=0.5),
             *guard("sample(capacity + 7) returns the newest transitions", newest, weight=2, central=True),
-            check(dtypes == want, "sample returns tensors of the documented dtypes",
-                  f"your dtypes {dtypes}, expected {want}", weight=0.5),
+            check(dtypes == want, "sample returns tensors of the documented dtypes", f"your dtypes {dtypes}, expected "
+                  f"{want}", weight=0.5),
             *guard("sample(k) is uniform over the stored transitions", sampling, weight=2, central=True),
             *guard("a memory that is not full", young, central=True)]
 
 
-# ---------------------------------------------------------------- q2: the TD target
+# --- q2: the TD target ---------------------------------------------------------------------------------------------
 @probe("q2_td_target")
 def targets_of_random_batches(ns, rng):
     import torch
-
     out, f32 = {}, lambda a: torch.tensor(a, dtype=torch.float32)  # noqa: E731
     for i, c in enumerate(td_cases(rng)):
         n_obs, n_actions = c["params"][0].shape[1], c["params"][3].shape[0]
@@ -187,19 +188,19 @@ def targets_of_random_batches(ns, rng):
 
 @judge("q2_td_target")
 def targets_match(got, ref, ctx):
-    return [close(got, ref, f"y{i}", f"targets of random batch #{i + 1}", rtol=1e-5, atol=1e-6, central=True,
-                  case=f"batch #{i + 1} ({len(d)} transitions, {int(d.sum())} with done = 1, γ = {c['gamma']:.3f})",
-                  describe=lambda idx, d=d: f"transition {idx[0]} (done = {int(d[idx[0]])})")
-            for i, c in enumerate(td_cases(ctx.rng("q2_td_target"))) for d in [c["dones"]]] + \
-        [check(not any(value(got, f"grad{i}", True) for i in range(3)), "the target carries no gradient", "batch #1: "
-               "your y has requires_grad = True, expected False (the target is a constant of the regression)", central=True)]
+    checks = [close(got, ref, f"y{i}", f"targets of random batch #{i + 1}", rtol=1e-5, atol=1e-6, central=True,
+                    case=f"batch #{i + 1} ({len(d)} transitions, {int(d.sum())} with done = 1, γ = {c['gamma']:.3f})",
+                    describe=lambda idx, d=d: f"transition {idx[0]} (done = {int(d[idx[0]])})")
+              for i, c in enumerate(td_cases(ctx.rng("q2_td_target"))) for d in [c["dones"]]]
+    return checks + [check(not any(value(got, f"grad{i}", True) for i in range(3)), "the target carries no gradient",
+                           "batch #1: your y has requires_grad = True, expected False (the target is a constant of the "
+                           "regression)", central=True)]
 
 
-# ---------------------------------------------------------------- q3: ε-greedy
+# --- q3: ε-greedy --------------------------------------------------------------------------------------------------
 @probe("q3_epsilon_greedy")
 def actions_at_three_epsilons(ns, rng):
     import numpy as np
-
     q, mask, seed_a, seed_b = eps_inputs(rng)
     runs = {"eps0": (0.0, seed_a), "eps1": (1.0, seed_a), "eps1_again": (1.0, seed_a), "eps03": (0.3, seed_b)}
     return {k: np.asarray(ns["epsilon_greedy"](q.copy(), eps, mask.copy(), np.random.default_rng(s))).astype(np.int64)
@@ -216,9 +217,9 @@ def actions_follow_epsilon(got, ref, ctx):
         a = actions("eps0")
         bad = np.flatnonzero(a != greedy)
         return check(bad.size == 0, "ε = 0: every action is the greedy one (argmax Q, walls included)",
-                     f"{case}, ε = 0: {bad.size} actions are not the argmax of their row" +
-                     (f" (row {bad[0]}: your action {int(a[bad[0]])}, expected {int(greedy[bad[0]])}, valid moves "
-                      f"{np.flatnonzero(mask[bad[0]]).tolist()})" if bad.size else ""), weight=2, central=True)
+                     f"{case}, ε = 0: {bad.size} actions are not the argmax of their row" + (
+                         f" (row {bad[0]}: your action {int(a[bad[0]])}, expected {int(greedy[bad[0]])})"
+                         if bad.size else ""), weight=2, central=True)
 
     def eps1():
         a = np.clip(actions("eps1").astype(np.int64), -1, 4)
@@ -226,42 +227,39 @@ def actions_follow_epsilon(got, ref, ctx):
         invalid = int((~on).sum() + (~mask[rows[on], a[on]].astype(bool)).sum())
         counts, share = np.bincount(np.clip(a, 0, 3), minlength=4).astype(float), mask / n_valid[:, None]
         expected, sd = share.sum(axis=0), np.sqrt((share * (1 - share)).sum(axis=0))
-        return [check(invalid == 0, "ε = 1: every random action is a valid move",
-                      f"{case}, ε = 1: {invalid} of your actions hit a wall (action_mask 0), expected 0", central=True),
-                check(invalid == 0 and bool(np.all(np.abs(counts - expected) <= 5 * sd + 1)),
-                      "ε = 1: uniform among the valid moves", f"{case}, ε = 1: your counts per action "
-                      f"{counts.astype(int).tolist()}, expected about {np.round(expected).astype(int).tolist()}",
-                      central=True)]
+        return [check(invalid == 0, "ε = 1: every random action is a valid move", f"{case}, ε = 1: {invalid} of your "
+                      "actions hit a wall (action_mask 0), expected 0", central=True),
+                check(invalid == 0 and bool(np.all(np.abs(counts - expected) <= 5 * sd + 1)), "ε = 1: uniform among "
+                      f"the valid moves", f"{case}, ε = 1: your counts per action {counts.astype(int).tolist()}, "
+                      f"expected about {np.round(expected).astype(int).tolist()}", central=True)]
 
     def eps03():
         a = actions("eps03").astype(np.int64)
         off, p_off = a != greedy, 0.3 * (1 - mask[rows, greedy] / n_valid)
         ok = abs(off.sum() - p_off.sum()) <= 5 * np.sqrt((p_off * (1 - p_off)).sum()) + 1 and \
             bool(mask[rows[off], np.clip(a[off], 0, 3)].all())
-        return check(ok, "ε = 0.3: a random valid move in about 30 % of the rows, greedy otherwise",
-                     f"{case}, ε = 0.3: {int(off.sum())} of your actions differ from the greedy one, expected about "
+        return check(ok, "ε = 0.3: a random valid move in about 30 % of the rows, greedy otherwise", f"{case}, ε = "
+                     f"0.3: {int(off.sum())} of your actions differ from the greedy one, expected about "
                      f"{p_off.sum():.0f} (one coin per row, then a uniform valid move)", weight=2, central=True)
 
     def same_rng():
         a, b = array(got, "eps1"), array(got, "eps1_again")
-        return check(np.array_equal(a, b), "randomness comes only from the rng argument",
-                     f"{case}, ε = 1, two calls with generators of the same seed: "
-                     f"{int((a != b).sum()) if a.shape == b.shape else 'all'} actions differ, expected 0", central=True)
+        return check(np.array_equal(a, b), "randomness comes only from the rng argument", f"{case}, ε = 1, two calls "
+                     f"with generators of the same seed: {int((a != b).sum()) if a.shape == b.shape else 'all'} "
+                     "actions differ, expected 0", central=True)
 
     parts = [(eps0, "ε = 0: greedy", 2), (eps1, "ε = 1: valid and uniform", 2), (eps03, "ε = 0.3", 2),
              (same_rng, "randomness from rng", 1)]
     return [c for fn, what, weight in parts for c in guard(what, fn, weight=weight, central=True)]
 
 
-# ---------------------------------------------------------------- q4: the completion check
+# --- q4: the completion check --------------------------------------------------------------------------------------
 @probe("q4_greedy_wins")
 def wins_of_known_policies(ns, rng):
     """Grader-drawn mazes, each with a shortest-path policy, three perturbed copies and a random network."""
     import numpy as np
     import torch
-
     from labkit.maze import shortest_path_table, table_net, tensor_input_net
-
     out = {}
     for m, maze in enumerate(mazes(rng, 2, 4, 9)):
         table, free = shortest_path_table(maze), np.argwhere(maze == 1)
@@ -282,75 +280,102 @@ def wins_match(got, ref, ctx):
     drawn = mazes(ctx.rng("q4_greedy_wins"), 2, 4, 9)
     names = {"shortest": "the shortest-path policy", "network": "the random network's policy"}
 
-    def problem(key):
+    def problem(key):       # '' when your won / lost of each cell is right, else where and how it differs
         m, policy = int(key.split("_")[0]), key.split("_", 1)[1]
-        where = f"{maze_name(drawn[m], m)}, {names.get(policy) or f'perturbed policy #{int(policy[9:]) + 1}'}"
+        label = names.get(policy) or f"perturbed policy #{int(policy.removeprefix('perturbed')) + 1}"
+        where = f"{maze_name(drawn[m], m)}, {label}"
         want = array(ref, key)
         try:
             wins = array(got, key, shape=want.shape).astype(bool)
         except Unusable as exc:
             return f"{where}: {exc}"
         bad = np.flatnonzero(wins != want.astype(bool))
-        return bad.size and f"{where}, cell {MazeEnv(drawn[m]).free_cells[bad[0]]}: your value " \
-            f"{'won' if wins[bad[0]] else 'lost'}, expected {'won' if want[bad[0]] else 'lost'} ({bad.size} of " \
-            f"{len(wins)} cells differ)"
+        word = lambda won: "won" if won else "lost"  # noqa: E731
+        return bad.size and f"{where}, cell {MazeEnv(drawn[m]).free_cells[bad[0]]}: your value {word(wins[bad[0]])}, " \
+            f"expected {word(want[bad[0]])} ({bad.size} of {len(wins)} cells differ)"
 
-    kinds = [("shortest", "a shortest-path policy", 1), ("network", "a random network's policy", 1),
-             ("perturbed", "shortest-path policies with a few random cells (loops, wall bumps)", 2)]
-    return [check(not bad, f"won / lost per free cell under {words}", "; ".join(bad[:2]), weight=weight, central=True)
-            for kind, words, weight in kinds
-            for bad in [[p for k in sorted(ref) if k.split("_", 1)[1].startswith(kind) for p in [problem(k)] if p]]]
-
-
-# ---------------------------------------------------------------- q5 and q8: one DQN step
-def step_checks(got, ref, case, loss_what, loss_weight, names, nets, describe=None):
-    """The step's loss(es) as Python floats close to the reference's, then each network's tensors after the step:
-    ``nets`` = [(key, property, weight, hint)]."""
-    v = value(got, "loss")
-    floats = isinstance(v, float) or isinstance(v, list) and all(isinstance(x, float) for x in v)
-    loss = close(got, ref, "loss", loss_what, rtol=1e-4, atol=1e-6, case=case, describe=describe, weight=loss_weight,
-                 central=describe is not None) if floats else \
-        check(False, loss_what, f"{case}: your loss {v!r}, expected Python float(s) (float(loss))", weight=loss_weight)
-    return [loss] + [all_of([same_tensors(got, ref, key, what, names=names, case=case)], what, weight=weight,
-                            central=True, suffix=hint) for key, what, weight, hint in nets]
+    checks = []
+    for kind, words, weight in [("shortest", "a shortest-path policy", 1), ("perturbed", "shortest-path policies with "
+                                "a few random cells (loops, wall bumps)", 2), ("network", "a random network's policy", 1)]:
+        bad = [p for p in map(problem, sorted(k for k in ref if k.split("_", 1)[1].startswith(kind))) if p]
+        checks.append(check(not bad, f"won / lost per free cell under {words}", "; ".join(bad[:2]), weight=weight,
+                            central=True))
+    return checks
 
 
-@kernel
-def step_evidence(loss, q_net, target):
-    """What a DQN step leaves: its loss (None unless a float) and both networks' floating-point state (weights,
-    running statistics) as float64 copies."""
-    floats = lambda n: [t.detach().double() for t in n.state_dict().values() if t.is_floating_point()]  # noqa: E731
-    return {"loss": loss, "q_net": floats(q_net), "target": floats(target)}
+# --- q5 and q8: one DQN step ---------------------------------------------------------------------------------------
+def step_checks(got, ref, case, loss, names, nets, describe=None):
+    """The step's loss (a Python float, or a list of them like the reference's) close to the reference's (``loss`` =
+    (property, weight, central)), then each network's tensors after the step (``nets`` = [(key, property, weight,
+    hint)])."""
+    (what, weight, central), v = loss, value(got, "loss")
+    like_ref = isinstance(v, list) and all(isinstance(x, float) for x in v) if isinstance(ref["loss"], list) \
+        else isinstance(v, float)
+    if like_ref:
+        first = close(got, ref, "loss", what, rtol=1e-4, atol=1e-6, case=case, describe=describe, weight=weight,
+                      central=central)
+    else:
+        first = check(False, what, f"{case}: your loss {v!r}, expected Python float(s) (float(loss))", weight=weight)
+    return [first] + [all_of([same_tensors(got, ref, key, what, names=names, case=case)], what, weight=weight,
+                             central=True, suffix=hint) for key, what, weight, hint in nets]
 
 
 @probe("q5_dqn_update", uses=["q2_td_target"])
 def two_update_steps(ns, rng):
     import torch
-
     n_obs, n_actions = int(rng.integers(3, 10)), int(rng.integers(2, 6))
     q_net, target = (sequential(torch.nn.Linear(n_obs, 12), torch.nn.ReLU(), torch.nn.Linear(12, n_actions),
                                 params=lambda s: rng.normal(0, 0.5, size=s)) for _ in range(2))
     optimizer = torch.optim.SGD(q_net.parameters(), lr=float(rng.uniform(0.01, 0.3)))
     gamma, losses, sizes = float(rng.uniform(0.5, 0.99)), [], []
     for _ in range(2):
-        sizes.append(int(rng.integers(4, 30)))
-        loss = ns["dqn_update"](q_net, target, optimizer,
-                                random_batch(rng, sizes[-1], n_actions, lambda: rng.normal(size=(sizes[-1], n_obs))), gamma)
+        b = int(rng.integers(4, 30))
+        loss = ns["dqn_update"](q_net, target, optimizer, random_batch(rng, b, n_actions,
+                                                                       lambda: rng.normal(size=(b, n_obs))), gamma)
         losses.append(loss if isinstance(loss, float) else None)
-    return {**step_evidence(losses, q_net, target), "sizes": sizes}
+        sizes.append(b)
+    return {**after_step(losses, q_net, target), "sizes": sizes}
 
 
 @judge("q5_dqn_update")
 def update_matches(got, ref, ctx):
-    return step_checks(got, ref, f"two calls with SGD on random batches of {' and '.join(map(str, ref['sizes']))} "
-                       "transitions", "the loss of each step (MSE before the step)", 1,
-                       ["first layer's weight", "first layer's bias", "second layer's weight", "second layer's bias"],
-                       [("q_net", "q_net after two update steps (one SGD step per call on the mean squared error "
-                         "between Q(s, a) and the TD target)", 2, ""),
-                        ("target", "the target network is untouched", 1, "")], describe=lambda i: f"call {i[0] + 1}")
+    case = f"two calls with SGD on random batches of {ref['sizes'][0]} and {ref['sizes'][1]} transitions"
+    return step_checks(got, ref, case, ("the loss of each step (MSE before the step)", 1, True), LAYERS, [
+        ("q_net", "q_net after two update steps (one SGD step per call on the mean squared error between Q(s, a) and "
+                  "the TD target)", 2, ""), ("target", "the target network is untouched", 1, "")],
+        describe=lambda i: f"call {i[0] + 1}")
 
 
-# ---------------------------------------------------------------- q6: the training loop, spied on, replayed here
+@probe("q8_atari_update", uses=["q5_dqn_update"])
+def one_batchnorm_step(ns, rng):
+    import torch
+    hidden, n_actions = int(rng.integers(4, 12)), int(rng.integers(2, 6))
+    q_net, target = (sequential(torch.nn.Linear(128, hidden), torch.nn.ReLU(), torch.nn.BatchNorm1d(hidden),
+                                torch.nn.Linear(hidden, n_actions), params=lambda s: rng.normal(0, 0.2, size=s))
+                     for _ in range(2))
+    q_net.eval()
+    target.train()        # the student's step must switch it to eval
+    b = int(rng.integers(8, 24))
+    batch = random_batch(rng, b, n_actions, lambda: rng.integers(0, 256, size=(b, 128)))
+    loss = ns["atari_update"](q_net, target, torch.optim.SGD(q_net.parameters(), lr=float(rng.uniform(0.001, 0.05))),
+                              batch, float(rng.uniform(0.9, 0.999)))
+    return {**after_step(loss if isinstance(loss, float) else None, q_net, target), "b": b,
+            "modes": [bool(q_net.training), bool(target.training)]}
+
+
+@judge("q8_atari_update")
+def atari_update_matches(got, ref, ctx):
+    case = f"a grader-built BatchNorm network (q_net given in eval mode, target in train mode), a batch of {ref['b']}"
+    return step_checks(got, ref, case, ("the loss of the step", 0.5, False), BN_LAYERS, [
+        ("q_net", "q_net's weights and BatchNorm running statistics after the step", 2,
+         " — q_net trains in train mode (batch statistics)"),
+        ("target", "the target network (weights and running statistics) untouched", 2,
+         " — the target network computes in eval mode, so its running statistics do not move")]) + \
+        [check(value(got, "modes") == [False, False], "both networks left in eval mode", f"{case}: after your step "
+               f"(q_net.training, target.training) = {value(got, 'modes')}, expected [False, False]", central=True)]
+
+
+# --- q6: the training loop, spied on, replayed here ----------------------------------------------------------------
 @kernel
 class TrainSpy(swapped):
     """While the student's train_dqn runs, wraps what it looks up in the notebook's globals (the reference
@@ -360,7 +385,6 @@ class TrainSpy(swapped):
     def __init__(self, ns):
         import numpy as np
         import torch
-
         f = self.f = dict.fromkeys(("updates", "n_syncs", "sync_equal", "same_object", "batch_max", "eps_calls",
                                     "eps_rows", "steps", "followed", "wins_stored", "wins_final"), 0)
         f.update(syncs=[], gammas=[], epsilons=[], capacities=[], checks=[], per_step=[], solved_at=None)
@@ -433,20 +457,18 @@ class TrainSpy(swapped):
 def train_on_two_mazes(ns, rng):
     import numpy as np
     import torch
-
     from labkit.maze import MazeEnv
-
     out = {}
     for i, (maze, seed, cfg) in enumerate(q6_runs(rng)):
         with TrainSpy(ns) as spy:
             q_net, history = ns["train_dqn"](maze, ns["DQNConfig"](**cfg), seed=seed)
         env, h = MazeEnv(maze), history if isinstance(history, dict) else {}
         with torch.no_grad():
-            out[f"q{i}"] = torch.as_tensor(q_net(torch.tensor(np.stack([env.observation_of(c) for c in env.free_cells]))))
+            q = q_net(torch.tensor(np.stack([env.observation_of(c) for c in env.free_cells])))
         rows = h.get("rows") if isinstance(h.get("rows"), list) else []
-        out[f"history{i}"] = {"solved": h.get("solved") is True, "updates": h.get("updates"),
-                              "rows": [r.get("update") if isinstance(r, dict) else None for r in rows[:400]]}
-        out[f"spy{i}"] = spy.f
+        out.update({f"q{i}": torch.as_tensor(q).double(), f"spy{i}": spy.f, f"history{i}": {
+            "solved": h.get("solved") is True, "updates": h.get("updates"),
+            "rows": [r.get("update") if isinstance(r, dict) else None for r in rows[:400]]}})
     return out
 
 
@@ -460,55 +482,50 @@ LOOP = {"sync": ("the target network is a copy of q_net, refreshed every sync_ev
 
 
 def loop_problems(f, h, cfg, n_cells):
-    """{step of LOOP: what went wrong} for the steps one run's spy facts ``f`` and history ``h`` contradict."""
+    """{step of LOOP: what went wrong} for the steps that one run's spy facts ``f`` and history ``h`` contradict."""
     num = lambda k: v if isinstance(v := value(f, k), (int, float)) and not isinstance(v, bool) else 0  # noqa: E731
     lst = lambda k: v if isinstance(v := value(f, k), list) else []  # noqa: E731
-    U, C, E, steps, syncs, eps, per_step = (num("updates"), cfg["sync_every"], cfg["check_every"], num("steps"),
-                                            lst("syncs"), lst("epsilons"), sorted(lst("per_step")))
-    checks, solved_at, rows = sorted(set(lst("checks")) - {0}), value(f, "solved_at"), value(h, "rows")
-    copies = f"expected a copy of the online network every {C} steps (after steps {listing(range(C, U, C))})"
-    found = [("sync", num("same_object"), f"q_net itself was passed as the target network in {num('same_object')} of "
-              f"{U} gradient steps; expected a separate copy (cfg.use_target is True)"),
-             ("sync", U > C and not syncs, f"your target network never changed in {U} gradient steps; {copies}"),
-             ("sync", U > C and syncs and (syncs[0] > C or any(b - a != C for a, b in zip(syncs, syncs[1:])) or
-                                           num("n_syncs") < (U - 1) // C - 1 or num("sync_equal") != num("n_syncs")),
-              f"your target network changed after gradient steps {listing(syncs)} ({num('n_syncs')} changes, "
-              f"{num('sync_equal')} of them a copy of the online network); {copies}"),
-             ("explore", steps and not num("eps_calls"), f"epsilon_greedy was called 0 times in {steps} environment "
-              f"steps; expected once per step with ε = {cfg['epsilon']}"),
-             ("explore", eps != [cfg["epsilon"]], f"epsilon_greedy was called with ε = {listing(eps)}; expected "
-              f"{cfg['epsilon']}"),
-             ("explore", num("followed") != steps or num("eps_rows") != steps * cfg["n_rats"], f"in {steps} "
-              f"environment steps, {num('followed')} sent epsilon_greedy's actions (for {num('eps_rows')} rats in "
-              f"all); expected all {steps} (for {steps * cfg['n_rats']})"),
-             ("final_obs", not num("wins_stored") or num("wins_final") != num("wins_stored"), f"of the "
-              f"{num('wins_stored')} winning transitions you remembered, {num('wins_final')} have the rat on the "
-              "cheese in s'; expected all (and at least one): remember info['final_obs'] for rats whose game ended"),
-             ("updates", per_step != [cfg["updates_per_step"]] or num("batch_max") != cfg["batch_size"] or
-              lst("gammas") != [cfg["gamma"]], f"{U} dqn_update calls in {steps} environment steps "
-              f"({listing(per_step)} between two steps), batches of at most {num('batch_max')}, γ = "
-              f"{listing(lst('gammas'))}; expected {cfg['updates_per_step']} per step on batches of "
-              f"{cfg['batch_size']}, γ = {cfg['gamma']}"),
-             ("stop", checks != list(range(E, U + 1, E)) or (solved_at is not None and U != solved_at), "completion "
-              f"checks after gradient steps {listing(checks)}, first solved at {solved_at}, training stopped after "
-              f"{U}; expected a check every {E} steps and the stop at the first check that wins everywhere"),
-             ("memory", lst("capacities") != [[cfg["memory_factor"] * n_cells, n_cells]], f"ReplayMemory built with "
-              f"(capacity, obs_size) {lst('capacities')}; expected [{cfg['memory_factor'] * n_cells}, {n_cells}] "
-              f"(memory_factor × n_cells)"),
-             ("history", not isinstance(h, dict) or value(h, "updates") != U or rows != checks or
-              value(h, "solved") is not (solved_at is not None), f"history says updates = {value(h, 'updates')}, "
-              f"solved = {value(h, 'solved')}, rows at {listing(rows or [])}; your loop made {U} updates, checks "
-              f"at {listing(checks)}")]
-    out = {}
-    for step, bad, message in found:
-        if bad:
-            out.setdefault(step, message)
-    return out
+    U, C, E, steps, syncs, per_step, gammas = (num("updates"), cfg["sync_every"], cfg["check_every"], num("steps"),
+                                               lst("syncs"), sorted(lst("per_step")), lst("gammas"))
+    checks = sorted(set(lst("checks")) - {0})     # a check before training is harmless
+    solved_at, n_syncs, copies = value(f, "solved_at"), num("n_syncs"), num("sync_equal")
+    rows = value(h, "rows") if isinstance(value(h, "rows"), list) else None
+    memory = [cfg["memory_factor"] * n_cells, n_cells]
+    found = {
+        "sync": (num("same_object") or U > C and (not syncs or syncs[0] > C or n_syncs < (U - 1) // C - 1 or copies !=
+                                                  n_syncs or any(b - a != C for a, b in zip(syncs, syncs[1:]))),
+                 f"in {U} gradient steps your target network was q_net itself in {num('same_object')}, and changed "
+                 f"{n_syncs} times ({copies} of them to a copy of q_net) after steps {listing(syncs)}; expected a "
+                 f"separate copy of q_net, refreshed every {C} steps (after steps {listing(range(C, U, C))})"),
+        "explore": ((steps and not num("eps_calls")) or lst("epsilons") != [cfg["epsilon"]] or num("followed") != steps
+                    or num("eps_rows") != steps * cfg["n_rats"],
+                    f"in {steps} environment steps epsilon_greedy was called {num('eps_calls')} times (ε = "
+                    f"{listing(lst('epsilons'))}, {num('eps_rows')} rats in all) and {num('followed')} steps sent its "
+                    f"actions; expected one call per step with ε = {cfg['epsilon']} for all {cfg['n_rats']} rats"),
+        "final_obs": (not num("wins_stored") or num("wins_final") != num("wins_stored"),
+                      f"of the {num('wins_stored')} winning transitions you remembered, {num('wins_final')} have the "
+                      "rat on the cheese in s'; expected all (at least one): remember info['final_obs'] for a rat "
+                      "whose game ended"),
+        "updates": (per_step != [cfg["updates_per_step"]] or num("batch_max") != cfg["batch_size"] or
+                    gammas != [cfg["gamma"]],
+                    f"{U} dqn_update calls in {steps} environment steps ({listing(per_step)} between two steps), "
+                    f"batches of at most {num('batch_max')}, γ = {listing(gammas)}; expected {cfg['updates_per_step']} "
+                    f"per step on batches of {cfg['batch_size']}, γ = {cfg['gamma']}"),
+        "stop": (checks != list(range(E, U + 1, E)) or (solved_at is not None and U != solved_at),
+                 f"completion checks after gradient steps {listing(checks)}, first solved at {solved_at}, stopped "
+                 f"after {U}; expected a check every {E} steps and the stop at the first one that wins everywhere"),
+        "memory": (lst("capacities") != [memory], f"ReplayMemory built with (capacity, obs_size) "
+                   f"{lst('capacities')}; expected {memory} (memory_factor × n_cells)"),
+        "history": (not isinstance(h, dict) or value(h, "updates") != U or rows != checks or
+                    value(h, "solved") is not (solved_at is not None),
+                    f"history says updates = {value(h, 'updates')}, solved = {value(h, 'solved')}, rows at "
+                    f"{listing(rows or [])}; your loop made {U} updates, checks at {listing(checks)}")}
+    return {step: message for step, (bad, message) in found.items() if bad}
 
 
 def greedy_rat_wins(got, key, maze, name):
     """The grader's own games: the full MazeEnv rules, greedy on the exported Q-values from each free cell."""
-    what, env = f"greedy rat wins from every free cell of {name}", MazeEnv(maze)
+    env, what = MazeEnv(maze), f"greedy rat wins from every free cell of {name}"
     cells = env.free_cells
     try:
         q = array(got, key, shape=(len(cells), 4))
@@ -538,11 +555,10 @@ def trained_rat_and_loop(got, ref, ctx):
                      for step, (what, weight, central) in LOOP.items()]
 
 
-# ---------------------------------------------------------------- q7 and q8: the Atari-RAM network and its step
+# --- q7: the Atari-RAM network -------------------------------------------------------------------------------------
 @probe("q7_atari_qnet")
 def atari_net_on_random_ram(ns, rng):
     import torch
-
     net = ns["AtariRamQNet"](int(rng.integers(3, 10)))
     out = {"shapes": sorted(list(p.shape) for p in net.parameters()),
            "n_bn": sum(isinstance(m, torch.nn.BatchNorm1d) for m in net.modules())}
@@ -570,36 +586,3 @@ def atari_net_matches(got, ref, ctx):
         [close(got, ref, mode, f"Q-values in {mode} mode ({stats} statistics) for grader-set weights", rtol=1e-4,
                atol=1e-5, case=f"{n} random RAM states in {mode} mode", describe=lambda i: f"state {i[0]}, action {i[1]}",
                weight=2, central=True) for mode, stats, n in (("eval", "running", 6), ("train", "batch", 9))]
-
-
-@probe("q8_atari_update", uses=["q5_dqn_update"])
-def one_batchnorm_step(ns, rng):
-    import torch
-
-    hidden, n_actions = int(rng.integers(4, 12)), int(rng.integers(2, 6))
-    q_net, target = (sequential(torch.nn.Linear(128, hidden), torch.nn.ReLU(), torch.nn.BatchNorm1d(hidden),
-                                torch.nn.Linear(hidden, n_actions), params=lambda s: rng.normal(0, 0.2, size=s))
-                     for _ in range(2))
-    q_net.eval()
-    target.train()        # the student's step must switch it to eval
-    b = int(rng.integers(8, 24))
-    batch = random_batch(rng, b, n_actions, lambda: rng.integers(0, 256, size=(b, 128)))
-    loss = ns["atari_update"](q_net, target, torch.optim.SGD(q_net.parameters(), lr=float(rng.uniform(0.001, 0.05))),
-                              batch, float(rng.uniform(0.9, 0.999)))
-    return {**step_evidence(loss if isinstance(loss, float) else None, q_net, target), "b": b,
-            "modes": [bool(q_net.training), bool(target.training)]}
-
-
-@judge("q8_atari_update")
-def atari_update_matches(got, ref, ctx):
-    case = f"a grader-built BatchNorm network (q_net given in eval mode, target in train mode), a batch of {ref['b']}"
-    modes = value(got, "modes")
-    names = [f"{layer}'s {t}" for layer, ts in (("first Linear", ("weight", "bias")), ("BatchNorm", ("weight", "bias",
-             "running mean", "running variance")), ("last Linear", ("weight", "bias"))) for t in ts]
-    return step_checks(got, ref, case, "the loss of the step", 0.5, names, [
-        ("q_net", "q_net's weights and BatchNorm running statistics after the step", 2,
-         " — q_net trains in train mode (batch statistics)"),
-        ("target", "the target network (weights and running statistics) untouched", 2,
-         " — the target network computes in eval mode, so its running statistics do not move")]) + \
-        [check(modes == [False, False], "both networks left in eval mode", f"{case}: after your step (q_net.training, "
-               f"target.training) = {modes}; expected [False, False]", central=True)]
