@@ -29,10 +29,9 @@ class GANConfig:
     z_dim: int = 16
     hidden: int = 128
     batch_size: int = 64
-    lr_g: float = 2e-3
-    lr_d: float = 2e-3
+    lr_g: float = 1e-3
+    lr_d: float = 1e-3
     betas: tuple = (0.5, 0.999)
-    steps: int = 4000
 
 
 def digits() -> tuple[np.ndarray, np.ndarray]:

@@ -4,13 +4,19 @@ from __future__ import annotations
 import numpy as np
 
 
-def plot_grid(grid, ax=None, title: str | None = None):
-    """One tiled image (e.g. ``sample_grid``'s grid, pixel values 0–16) in grey, ink dark."""
+def plot_grid(grid, ax=None, title: str | None = None, block: int = 8):
+    """One tiled image (e.g. ``sample_grid``'s grid, pixel values 0–16) in grey, ink dark, with thin lines
+    between the ``block`` × ``block`` images (the digits touch their top and bottom edges)."""
     import matplotlib.pyplot as plt
 
     if ax is None:
         _, ax = plt.subplots(figsize=(3.2, 3.2))
-    ax.imshow(np.asarray(grid), cmap="gray_r", vmin=0, vmax=16, interpolation="nearest")
+    grid = np.asarray(grid)
+    ax.imshow(grid, cmap="gray_r", vmin=0, vmax=16, interpolation="nearest")
+    for k in range(block, grid.shape[0], block):
+        ax.axhline(k - 0.5, color="tab:blue", lw=0.6, alpha=0.5)
+    for k in range(block, grid.shape[1], block):
+        ax.axvline(k - 0.5, color="tab:blue", lw=0.6, alpha=0.5)
     ax.set_xticks([])
     ax.set_yticks([])
     if title:
