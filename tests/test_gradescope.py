@@ -166,15 +166,35 @@ def test_fallback_refuses_a_python_the_kernels_uid_cannot_run(container, tmp_pat
     """bwrap fails and the venv's Python lies in a folder other users cannot pass (as pyenv under /root):
     run_autograder refuses before grading, naming the folder and the fix, and writes no results.json."""
     run, root = container
+    notebook, report = attacked_solution(tmp_path, root)
     os.chmod(root / "venv", 0o700)
     try:
-        proc = run.raw(attacked_solution(tmp_path, root)[0], path_first=fallback.failing_bwrap(tmp_path / "bin"))
+        proc = run.raw(notebook, path_first=fallback.failing_bwrap(tmp_path / "bin"))
     finally:
         os.chmod(root / "venv", 0o755)
+        shutil.rmtree(report.parent)
     assert proc.returncode != 0
     assert "refusing to grade" in proc.stderr and f"cannot pass through {root / 'venv'} (mode 700" in proc.stderr, proc.stderr
     assert "install a Python every user can run" in proc.stderr and "apt-get install python3.11" in proc.stderr
     assert not (root / "results" / "results.json").exists() and not fallback.survivors()
+
+
+def test_setup_checks_at_build_time_that_the_kernels_uid_can_run_python(container):
+    """setup.sh's last step (``python -m labkit.grader.gradescope --check``) fails the image's build when
+    the kernel's uid cannot run the venv's Python, and passes (measuring the fallback too) when it can."""
+    run, root = container
+    check = [str(root / "venv" / "bin" / "python"), "-m", "labkit.grader.gradescope", "--check"]
+    assert "gradescope --check" in gradescope.SCRIPTS["setup.sh"]
+    env = dict(os.environ, AUTOGRADER_ROOT=str(root))
+    os.chmod(root / "venv", 0o700)
+    try:
+        bad = subprocess.run(check, env=env, capture_output=True, text=True, timeout=300)
+    finally:
+        os.chmod(root / "venv", 0o755)
+    assert bad.returncode == 1 and f"cannot pass through {root / 'venv'}" in bad.stderr, bad.stderr
+    good = subprocess.run(fallback.public_python(check[0], check), env=env, capture_output=True, text=True, timeout=300)
+    assert good.returncode == 0, good.stderr[-3000:]
+    assert "bubblewrap sandbox): uid 6" in good.stdout and "without bubblewrap: isolation (measured as the kernel, NO sandbox): uid 6" in good.stdout
 
 
 def test_fallback_kernel_is_unprivileged_reads_nothing_and_leaves_nothing(container, tmp_path):

@@ -247,8 +247,13 @@ def main(argv: list[str]) -> int:
     from labkit.grader.sandbox import Unavailable
 
     try:
-        if "--check" in argv:
-            print(prepare(Path(os.environ.get("AUTOGRADER_ROOT") or "/autograder"))[-1])
+        if "--check" in argv:  # the fallback too: bwrap may start at build time and not in a submission's container
+            from labkit.grader import isolation
+
+            _, _, mask, limits, how = prepare(Path(os.environ.get("AUTOGRADER_ROOT") or "/autograder"))
+            print(how)
+            if limits.sandbox:
+                print(f"without bubblewrap: {isolation.preflight(Limits(sandbox=False), mask)}")
         else:
             run()
     except Unavailable as exc:

@@ -168,7 +168,8 @@ def statement(m: dict, sandboxed: bool, uid_is_slot: bool) -> str:
 def refusal(m: dict, sb) -> str | None:
     """Why grading must not go on with this kernel (None: it may)."""
     if "error" in m:
-        why = (blocked(sb.uid) if sb.uid is not None and not sb.limits.sandbox else None) or m["error"]
+        path = blocked(sb.uid) if sb.uid is not None else None  # bwrap binds the same paths with their modes
+        why = f"{path} ({m['error'][-300:]})" if path else m["error"]
         return f"no kernel can start as the grading uid: {why}; fix: {FIX}"
     if m["uid"] == 0 or m["euid"] == 0:
         return "the kernel would run as root; labkit never grades so"
