@@ -494,9 +494,10 @@ def loop_problems(f, h, cfg, n_cells):
     found = {
         "sync": (num("same_object") or U > C and (not syncs or syncs[0] > C or n_syncs < (U - 1) // C - 1 or copies !=
                                                   n_syncs or any(b - a != C for a, b in zip(syncs, syncs[1:]))),
-                 f"in {U} gradient steps your target network was q_net itself in {num('same_object')}, and changed "
-                 f"{n_syncs} times ({copies} of them to a copy of q_net) after steps {listing(syncs)}; expected a "
-                 f"separate copy of q_net, refreshed every {C} steps (after steps {listing(range(C, U, C))})"),
+                 f"in {U} gradient steps your target network " + (f"was q_net itself in {num('same_object')} and "
+                 if num("same_object") else "") + f"changed {n_syncs} times ({copies} of them to a copy of q_net) "
+                 f"after steps {listing(syncs)}; expected a separate copy of q_net, refreshed every {C} steps (after "
+                 f"steps {listing(range(C, U, C))})"),
         "explore": ((steps and not num("eps_calls")) or lst("epsilons") != [cfg["epsilon"]] or num("followed") != steps
                     or num("eps_rows") != steps * cfg["n_rats"],
                     f"in {steps} environment steps epsilon_greedy was called {num('eps_calls')} times (ε = "
