@@ -84,15 +84,19 @@ def losses_are_stable(ns):
     import torch
 
     big = torch.tensor([100.0, -100.0], requires_grad=True)
-    for name, f in (("discriminator_loss", lambda t: ns["discriminator_loss"](t, t)),
-                    ("generator_loss", lambda t: ns["generator_loss"](t)),
-                    ("generator_loss(saturating=True)", lambda t: ns["generator_loss"](t, saturating=True))):
+    # d/dℓ softplus(±ℓ) = σ(±ℓ): about 1 where D is confidently wrong, so the gradient must not vanish there
+    for name, f, want in (("discriminator_loss(ℓ, ℓ)", lambda t: ns["discriminator_loss"](t, t), [0.5, -0.5]),
+                          ("generator_loss", lambda t: ns["generator_loss"](t), [0.0, -0.5]),
+                          ("generator_loss(saturating=True)", lambda t: ns["generator_loss"](t, saturating=True), [-0.5, 0.0])):
         value = f(big)
         expect(isinstance(value, torch.Tensor) and value.dim() == 0, f"{name} returns a 0-dim tensor")
         grad, = torch.autograd.grad(value, big)
         expect(bool(torch.isfinite(value)) and bool(torch.isfinite(grad).all()),
                f"{name} at logits ±100 gives {float(value.detach())} (gradient {grad.tolist()}): compute it from the logits with "
                "softplus or F.binary_cross_entropy_with_logits, never log(sigmoid(·))")
+        expect(torch.allclose(grad, torch.tensor(want), atol=1e-4),
+               f"{name}: the gradient w.r.t. the logits [100, −100] is {grad.tolist()}, expected {want} — a sigmoid "
+               "followed by a log (or a clamped BCE on probabilities) loses the gradient where D is confidently wrong")
 
 
 @public_check("q3_optimizers")

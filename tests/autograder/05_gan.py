@@ -109,7 +109,7 @@ def losses_match(got, ref, ctx):
                        describe=which[1 if key != "d" else i]) for i in range(2 if key == "d" else 1)]
         checks += [close(got, ref, key, what, rtol=1e-4, atol=1e-6, case=case, weight=weight, central=True) if not err else
                    check(False, what, f"{case}: autograd could not use your loss ({err})", weight=weight, central=True),
-                   all_of(grads, f"gradient of {what} w.r.t. the logits", weight=weight / 2)]
+                   all_of(grads, f"gradient of {what} w.r.t. the logits", weight=weight / 2, central=True)]
     return checks
 
 
@@ -135,7 +135,7 @@ def optimizers_match(got, ref, ctx):
     for key, who, lr in (("g", "opt_g", lr_g), ("d", "opt_d", lr_d)):
         mine, want = value(got, key) or {}, ref[key]
         case = f"{who} for cfg lr_g = {lr_g:g}, lr_d = {lr_d:g}, betas = {tuple(betas)}"
-        checks += [check(mine.get("type") == "Adam", f"{who} is Adam", f"{case}: yours is a {mine.get('type')}"),
+        checks += [check(mine.get("type") == "Adam", f"{who} is Adam", f"{case}: yours is a {mine.get('type')}", central=True),
                    check(mine.get("params") == want["params"], f"{who} holds exactly its network's parameters",
                          f"{case}: yours holds {mine.get('params')}, expected {want['params']}", weight=2, central=True),
                    check(mine.get("lr") == want["lr"] and [list(b) for b in mine.get("betas", [])] == [list(b) for b in want["betas"]],
@@ -173,9 +173,9 @@ def step_matches(got, ref, ctx):
         s = value(got, key) or {}
         checks.append(check(s.get("steps") == 3 and s.get("unzeroed") == 0, f"{who} zeroed and stepped once per call",
                             f"{case}: {who} took {s.get('steps')} steps, {s.get('unzeroed')} of them on gradients not "
-                            "zeroed since the previous step (expected 3, 0)"))
+                            "zeroed since the previous step (expected 3, 0)", central=True))
     checks.append(close(got, ref, "returned", "the returned d_loss, g_loss, d_real, d_fake", rtol=1e-4, atol=1e-6, case=case,
-                        describe=lambda i: f"call {i[0] + 1}, {('d_loss', 'g_loss', 'd_real', 'd_fake')[i[1]]}"))
+                        describe=lambda i: f"call {i[0] + 1}, {('d_loss', 'g_loss', 'd_real', 'd_fake')[i[1]]}", central=True))
     checks += [check(len(g_at_d) == len(left) and not leaked, "D's loss puts no gradient into G (fake detached)",
                      f"{case}: at D's step in call(s) {leaked or '?'} G's .grad had changed — D's loss reached G",
                      central=True),
@@ -239,10 +239,10 @@ def scores_match(got, ref, ctx):
                     central=True, case=f"{d}-dimensional features, {na} and {nb} points",
                     describe=lambda i: ("d(a, b)", "d(b, a)", "d(a, a)")[i[0]]),
               close(got, ref, "fd_few", "Fréchet distance of a collapsed cloud (3 points repeated)", rtol=1e-3, atol=1e-3,
-                    case=f"{d}-dimensional features, 60 points near 3 centres against {na} points")]
+                    case=f"{d}-dimensional features, 60 points near 3 centres against {na} points", central=True)]
     for key, case, min_share in (("mix", mix, 0.05), ("noise", "50 images of uniform noise", 0.1)):
         cov, want = value(got, f"{key}_coverage"), ref[f"{key}_coverage"]
-        checks += [close(got, ref, f"{key}_fid", "fid of the images' features", rtol=1e-4, atol=1e-4, case=case),
+        checks += [close(got, ref, f"{key}_fid", "fid of the images' features", rtol=1e-4, atol=1e-4, case=case, central=True),
                    close(got, ref, f"{key}_shares", "class shares", rtol=1e-6, atol=1e-9, case=case, central=True,
                          describe=lambda i: f"digit {i[0]}"),
                    check(cov == want and not isinstance(cov, bool), f"coverage with min_share = {min_share}",
