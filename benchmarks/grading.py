@@ -7,7 +7,7 @@ recording it as the head does: load, hidden tests, sandbox, kernel start, the no
 probes, judging, feedback HTML, writing)
 minus the time the same notebook's cells take in a plain nbclient kernel without the sandbox (same
 grading parameters, same thread count; the plain kernel's start is *not* subtracted: starting a
-kernel is the grader's cost). Each phase of ``grade_job`` is timed exclusively (nested timed calls
+kernel is the grader's cost). Each phase of the job (:func:`labkit.grader.job.run`) is timed exclusively (nested timed calls
 subtracted) by wrapping the step functions; nothing about how they run is changed. Plain and graded
 runs are interleaved ``--repeats`` times; the overhead is the median over (graded, plain run just
 before it) pairs, which saw similar load, and "best" is fastest graded minus fastest plain; the
@@ -94,7 +94,7 @@ def plain_run(root: Path, stem: str) -> dict:
 
     from labkit import contract
     from labkit.grader.prepare import prepare
-    from labkit.registry import from_course
+    from labkit.grader.lessons import from_course
 
     nb = prepare(contract.read(root / "solutions" / f"{stem}.ipynb"), from_course(root, stem).parameters)
     clock = nbformat.v4.new_code_cell("import time as __t; __cpu0, __wall0 = __t.process_time(), __t.monotonic()")
@@ -155,7 +155,10 @@ class PhaseTimer:
 def graded_run(lesson, reference: dict, out: Path, n: int) -> dict:
     """One submission of the solution notebook graded and recorded, every step timed."""
     from labkit.grader import (evidence, execute, feedback_page, hidden_tests, judge, limits, load, pipeline,
-                               record, submission, worker)
+                               record, worker)
+    from labkit.grader import job as job_function
+    from labkit.grader.results import Job
+    from labkit.grader.lessons import Registry
 
     sol = Path(lesson.solution)
     timer = PhaseTimer()
@@ -168,9 +171,11 @@ def graded_run(lesson, reference: dict, out: Path, n: int) -> dict:
         timer.wrap(owner, name, phase)
     try:
         c0, t0 = cpu_now(), time.perf_counter()
-        g = submission.grade_submission(sol.read_bytes(), lesson, SEED, reference, name=sol.name,
-                                        student=f"bench{n}", limits=limits.Limits(), slot=worker._slot["n"])
-        result = pipeline._record(out, g, {"student": f"bench{n}", "path": str(sol), "key": f"bench-{n}"}, "bench")
+        job = Job(sol.read_bytes(), lesson, SEED, reference, limits.Limits(), (), sol.name, f"bench{n}")
+        g = job_function.run(job, worker._slot["n"])  # the one job function, as a pool worker runs it
+        run = pipeline.Run([], out, Registry.of([lesson]), limits.Limits())
+        found = pipeline.Found(f"bench{n}", sol, lesson.stem, f"bench-{n}", {}, lesson, "bench")
+        result = pipeline.record(run, found, g, "bench", {}).to_state()
         total, cpu = time.perf_counter() - t0, cpu_now() - c0
     finally:
         timer.restore()
@@ -181,7 +186,7 @@ def graded_run(lesson, reference: dict, out: Path, n: int) -> dict:
 
 def overhead(name: str, root: Path, stem: str, repeats: int) -> dict:
     from labkit.grader import limits, reference, worker
-    from labkit.registry import from_course
+    from labkit.grader.lessons import from_course
 
     if worker._slot["lock"] is None:  # claim a sandbox uid slot like a worker does (other graders may run)
         worker._init_worker(mp.Value("i", 0))

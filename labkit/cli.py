@@ -24,7 +24,7 @@ def cmd_release(args) -> int:
 
 def cmd_grade(args) -> int:
     from labkit.grader.limits import Limits
-    from labkit.grader.pipeline import grade
+    from labkit.grader.pipeline import grade_records
     from labkit.grader.summary import summary
 
     missing = [p for p in args.paths if not Path(p).exists()]
@@ -46,7 +46,7 @@ def cmd_grade(args) -> int:
             print(f"labkit grade: {exc}", file=sys.stderr)
             return 2
     try:
-        results = grade(args.paths, Path(args.output), jobs_n=args.jobs, seed=args.seed,
+        results = grade_records(args.paths, Path(args.output), jobs_n=args.jobs, seed=args.seed,
                         root=args.root, limits=Limits(sandbox=not args.no_sandbox), keep=args.keep,
                         progress=not args.quiet, dask=args.dask, hide_names=args.hide_names)
     except (FileNotFoundError, RuntimeError, ValueError) as exc:  # instructor-side: missing or broken solution,

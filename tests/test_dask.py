@@ -63,8 +63,7 @@ def test_dask_workers_claim_a_slot_per_running_job():
         assert len(first) == 2
         again = pool.client.gather([pool.client.submit(_hold_slot, 0.1, pure=False) for _ in range(4)])
         assert set(again) <= first
-        with pytest.raises(TypeError, match="no cluster version"):
-            pool.submit(print, "not a grading job")
+        assert not hasattr(pool, "submit")  # jobs go in as records through run(job): one job function, no dispatch
 
 
 def test_threads_of_one_process_hold_different_slots():

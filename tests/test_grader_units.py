@@ -91,11 +91,12 @@ def test_trusted_dependency_bug_costs_only_its_own_exercise(tmp_path):
 
 def test_registry_records_each_lesson_once_with_its_facts(tmp_path):
     from labkit import registry
+    from labkit.grader.lessons import Lesson, Registry
     from labkit.grader.limits import Limits
 
     assert registry.public_checks("03_maze_dqn") == "labkit.selfcheck.lesson03" and registry.short("03_maze_dqn") == "03"
     assert registry.COURSE["02_imitation_walking"]["MUJOCO_GL"] == "egl" and not registry.COURSE["01_l2_regularization"]
-    reg = registry.Registry(TOY)
+    reg = Registry(TOY)
     lesson = reg.get("01_l2_regularization")
     assert reg.get("01_l2_regularization") is lesson                     # loaded once per run
     assert lesson.exercises == {"q1_square": 2.0, "q2_add": 1.0} and lesson.questions == (("w1", 2.0),)
@@ -104,7 +105,7 @@ def test_registry_records_each_lesson_once_with_its_facts(tmp_path):
     timed = dataclasses.replace(lesson, timeouts={"probe_timeout": 7.0})
     assert timed.limits(Limits()).probe_timeout == 7.0
     lesson.write(tmp_path / "lesson.json")
-    back = registry.Lesson.read(tmp_path / "lesson.json")
+    back = Lesson.read(tmp_path / "lesson.json")
     assert back == dataclasses.replace(lesson, solution=None)
     assert reg.find("02_imitation_walking") is None and "no solution" in reg.missing["02_imitation_walking"]
 
@@ -114,10 +115,12 @@ def test_a_submission_grades_from_files_without_solution_or_hidden_file(tmp_path
     ships), the hidden tests' file gone; same points as ``labkit grade``; the head alone writes."""
     import multiprocessing
 
+    from labkit.grader import job as job_function
     from labkit.grader import reference, worker
+    from labkit.grader.limits import Limits
     from labkit.grader.pipeline import grade
-    from labkit.grader.submission import grade_submission
-    from labkit.registry import Lesson, from_course
+    from labkit.grader.results import Job, Result, Scored, SubmissionStatus
+    from labkit.grader.lessons import Lesson, from_course
 
     sol = toy_solution()
     idx = {e.name: e.index for e in contract.exercises(sol)}
@@ -133,20 +136,19 @@ def test_a_submission_grades_from_files_without_solution_or_hidden_file(tmp_path
     assert evidence is not None and reference.read(ref_file, shipped, 4) is None   # evidence of another seed
     if worker._slot["lock"] is None:
         worker._init_worker(multiprocessing.Value("i", 0))
-    g = grade_submission(sub.read_bytes(), shipped, 3, evidence, name=sub.name, student="ann",
-                         slot=worker._slot["n"])
-    assert g.status == "graded" and g.feedback_html and not (tmp_path / "ship" / "feedback").exists()
-    assert {o["exercise"]: f"{o['points']:g}" for o in g.outcomes} == {"q1_square": rows["ann"]["q1_square"],
-                                                                       "q2_add": rows["ann"]["q2_add"]}
-    state = g.state("ann", str(sub), "k", "h")
+    g = job_function.run(Job(sub.read_bytes(), shipped, 3, evidence, Limits(), (), sub.name, "ann"), worker._slot["n"])
+    assert g.status == SubmissionStatus.GRADED and g.feedback_html and not (tmp_path / "ship" / "feedback").exists()
+    assert {o.exercise: f"{o.points:g}" for o in g.outcomes} == {"q1_square": rows["ann"]["q1_square"],
+                                                                 "q2_add": rows["ann"]["q2_add"]}
+    state = Scored(Result.of(g, "ann", str(sub), "k", "h")).to_state()
     assert state["hash"] == "h" and state["questions"] == [{"name": "w1", "points": 2.0, "answered": True}]
-    wrong = grade_submission(b'{"cells": [', shipped, 3, evidence, name=sub.name)
-    assert wrong.status == "invalid-notebook" and wrong.state("ann", "p", "k", "h")["hash"] is None
+    wrong = job_function.run(Job(b'{"cells": [', shipped, 3, evidence, Limits(), (), sub.name), worker._slot["n"])
+    assert wrong.status == "invalid-notebook" and Result.of(wrong, "ann", "p", "k", "h").hash is None
 
 
 def test_the_lessons_kernel_environment_reaches_the_kernel(tmp_path):
     from labkit.grader.pipeline import grade
-    from labkit.registry import Registry, from_course
+    from labkit.grader.lessons import Registry, from_course
 
     lesson = dataclasses.replace(from_course(TOY, "01_l2_regularization"), env={"LABKIT_LESSON_ENV": "from-record"})
     nb = toy_solution()

@@ -25,7 +25,7 @@ from conftest import REPO, with_cell
 from hostile import fallback
 
 from labkit.grader import gradescope, sandbox
-from labkit.registry import Lesson
+from labkit.grader.lessons import Lesson
 
 LESSON = "01_l2_regularization"
 SEED = 2024

@@ -95,13 +95,19 @@ def test_answers_pages_and_manual_csv(graded):
     assert grades["alice"]["w1 (manual)"] == "" and grades["alice"]["max_points"] == "3"
 
 
+def _record(student: str):
+    from labkit.grader.results import Result, Scored, SubmissionStatus
+
+    return Scored(Result(student, "L", "", student, None, SubmissionStatus.GRADED))
+
+
 def test_order_is_seeded_and_stable():
-    fake = [{"student": f"s{i:02d}", "lesson": "L"} for i in range(12)]
-    first = [r["student"] for r in answers.order(7, "L", "w1", fake)]
-    assert first == [r["student"] for r in answers.order(7, "L", "w1", list(reversed(fake)))]
-    assert first != [r["student"] for r in answers.order(8, "L", "w1", fake)]
+    fake = [_record(f"s{i:02d}") for i in range(12)]
+    first = [s.result.student for s in answers.order(7, "L", "w1", fake)]
+    assert first == [s.result.student for s in answers.order(7, "L", "w1", list(reversed(fake)))]
+    assert first != [s.result.student for s in answers.order(8, "L", "w1", fake)]
     assert first != sorted(first)
-    grown = [r["student"] for r in answers.order(7, "L", "w1", fake + [{"student": "new", "lesson": "L"}])]
+    grown = [s.result.student for s in answers.order(7, "L", "w1", fake + [_record("new")])]
     assert [s for s in grown if s != "new"] == first  # a late submission does not reshuffle the others
 
 

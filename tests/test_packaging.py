@@ -133,6 +133,7 @@ for name in ("torch", "mujoco", "gymnasium"):
 from labkit import contract, release
 from labkit.cli import main
 from labkit.grader import load, record, score
+from labkit.grader.results import Result, Scored, SubmissionStatus
 from labkit.report import render_html
 lesson = "01_l2_regularization"
 path = root / "solutions" / f"{lesson}.ipynb"
@@ -143,12 +144,12 @@ assert exercises and len(contract.exercises(student)) == len(exercises)
 assert release.drift(root) == [], release.drift(root)
 assert main(["release", "--check", "--root", str(root)]) == 0
 loaded = load.load(path, path.read_bytes())
-assert loaded.status == "ok" and loaded.lesson == lesson, loaded.status
+assert loaded.ok and loaded.lesson == lesson, loaded.status
 outcomes = [score.zero(e.name, e.points, "not-implemented", "not written yet") for e in exercises]
 points, max_points = score.total(outcomes)
 assert points == 0 and max_points == sum(e.points for e in exercises)
-result = {"student": "s1", "lesson": lesson, "points": points, "max_points": max_points, "status": "graded",
-          "message": "", "outcomes": [o.to_dict() for o in outcomes], "questions": [], "cells": [], "key": "k1"}
+result = Scored(Result("s1", lesson, str(path), "k1", None, SubmissionStatus.GRADED, "", points, max_points,
+                       tuple(outcomes)))
 out = Path(tempfile.mkdtemp())
 record.write_outputs(out, result, "<html></html>")
 record.write_csv(out, [result], *record.columns([result]))

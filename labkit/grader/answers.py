@@ -38,11 +38,11 @@ def extract(data: dict | None) -> dict:
         return {}
 
 
-def order(seed: int, lesson: str, question: str, results: list[dict]) -> list[dict]:
-    """The results of ``lesson`` in this question's shuffled order: seeded by the run, each student's
-    place fixed by a hash (a new submission does not reshuffle the others)."""
-    mine = [r for r in results if r.get("lesson") == lesson]
-    return sorted(mine, key=lambda r: (sha(seed, lesson, question, r["student"]), r["student"]))
+def order(seed: int, lesson: str, question: str, results: list) -> list:
+    """The records (:class:`labkit.grader.results.Scored`) of ``lesson`` in this question's shuffled order:
+    seeded by the run, each student's place fixed by a hash (a new submission does not reshuffle the others)."""
+    mine = [s for s in results if s.result.lesson == lesson]
+    return sorted(mine, key=lambda s: (sha(seed, lesson, question, s.result.student), s.result.student))
 
 
 def model_answers(lesson) -> dict:
@@ -88,20 +88,21 @@ merge them.</p></header>
 """
 
 
-def page(lesson, question: str, points: float, ranked: list[dict], lines: dict, model: tuple | None,
+def page(lesson, question: str, points: float, ranked: list, lines: dict, model: tuple | None,
          hide_names: bool) -> str:
-    """The HTML page of one question. ``ranked``: the lesson's results in order; ``lines``: student
+    """The HTML page of one question. ``ranked``: the lesson's records in order; ``lines``: student
     -> line of manual.csv."""
     items, answered = [], 0
-    q_text = model[0] if model else next((r.get("answers", {}).get(question, {}).get("question") for r in ranked
-                                          if r.get("answers", {}).get(question)), "") or ""
-    for n, r in enumerate(ranked, 1):
-        got = (r.get("answers") or {}).get(question) or {}
-        who = f"answer {n}" if hide_names else f"answer {n} · <code>{html.escape(r['student'])}</code>"
-        where = f"manual.csv line {lines[r['student']]}" if r["student"] in lines else ""
-        scored = (r.get("manual") or {}).get(question)
-        score = (f" · scored {scored['points']:g}/{scored['max_points']:g}"
-                 + (f": {html.escape(scored['comment'])}" if scored.get("comment") else "")) if scored else ""
+    q_text = model[0] if model else next((s.result.answers[question].get("question") for s in ranked
+                                          if s.result.answers.get(question)), "") or ""
+    for n, s in enumerate(ranked, 1):
+        student = s.result.student
+        got = s.result.answers.get(question) or {}
+        who = f"answer {n}" if hide_names else f"answer {n} · <code>{html.escape(student)}</code>"
+        where = f"manual.csv line {lines[student]}" if student in lines else ""
+        scored = (s.manual or {}).get(question)
+        score = (f" · scored {scored.points:g}/{scored.max_points:g}"
+                 + (f": {html.escape(scored.comment)}" if scored.comment else "")) if scored else ""
         if got.get("answered"):
             answered += 1
             body = f'<div class="labkit-answer">{_render(got["text"], got.get("attachments"))}</div>'
@@ -116,7 +117,7 @@ def page(lesson, question: str, points: float, ranked: list[dict], lines: dict, 
                        question_html=_render(q_text), model_html=model_html, answers="\n".join(items))
 
 
-def write_pages(out: Path, results: list[dict], lessons: list, seed: int, lines: dict,
+def write_pages(out: Path, results: list, lessons: list, seed: int, lines: dict,
                 hide_names: bool = False) -> list[Path]:
     """Every lesson's question pages; ``lines``: (student, lesson, question) -> manual.csv line."""
     from labkit.grader.record import atomic_write

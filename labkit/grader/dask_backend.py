@@ -4,19 +4,18 @@ The head process (:mod:`labkit.grader.pipeline`) does what it does with ``-j``: 
 submissions, skips those already graded (resume), keeps the tqdm bar, and alone writes records,
 feedback and grades.csv, atomically. Only where the jobs run changes: :func:`pool` is a
 ``concurrent.futures`` executor over a ``distributed.Client``, so the pipeline submits the very
-functions it submits to its process pool and waits on the same kind of futures.
+jobs it gives its process pool and waits on the same kind of futures.
 
-On a worker, each job is the portable function of plain data
-(:func:`labkit.grader.submission.grade_submission`, :func:`labkit.grader.reference.compute`). What
-differs from a pool worker:
+On a worker, each job runs the one job function (:func:`labkit.grader.job.run`) of plain data, as on a
+pool worker. What differs:
 
 * a Dask worker runs as many jobs at once as it has threads, so each job claims its own sandbox uid
   slot while it runs (:mod:`labkit.grader.uid_slots`), not one per process;
-* a cluster node need not hold the course folder: the reference job carries the solution notebook's
-  text (the hidden tests travel inside the lesson record already), and the kernel is also kept from
-  the node's own course clone, if it has one;
 * no whole-submission SIGALRM (jobs run in worker threads); the per-cell, notebook and probe timeouts
   still bound every kernel.
+
+A cluster node need not hold the course folder: jobs carry the lesson record (hidden tests included)
+and a reference job the solution notebook's bytes.
 
 ``ADDRESS`` is a scheduler (``tcp://host:8786``) or ``local:N``: a ``LocalCluster`` of N worker
 processes, one thread each, on this machine. Workers need this labkit version installed (checked
@@ -25,16 +24,12 @@ when the run starts) and the course's environment.
 from __future__ import annotations
 
 import logging
-import tempfile
-from concurrent.futures import Executor
 from contextlib import contextmanager
-from dataclasses import replace
-from pathlib import Path
 
 from distributed import WorkerPlugin
 
 import labkit
-from labkit.grader import uid_slots, worker
+from labkit.grader import uid_slots
 from labkit.grader.worker import warm_up
 
 PLUGIN = "labkit-grader"
@@ -58,68 +53,48 @@ class WarmUp(WorkerPlugin):
 
 
 # ------------------------------------------------------------------------------ worker side
-def _mask(mask: list) -> list:
-    """The head's mask plus this node's own course folder (a clone labkit may be installed from)."""
-    from labkit.registry import course_root
-
-    root = course_root()
-    return sorted(set(mask) | {str(root / d) for d in ("solutions", "tests")})
-
-
-def grade_job(raw: bytes, lesson, seed: int, reference: dict, limits, mask: list, name: str, student: str,
-              keep: bool):
-    """:func:`labkit.grader.worker.grade_job` on a cluster worker: the same arguments, a slot per job."""
-    from labkit.grader.submission import grade_submission
+def run(job):
+    """The cluster's job: :func:`labkit.grader.job.run` in a uid slot claimed for this job only (a Dask
+    worker runs as many jobs at once as it has threads)."""
+    from labkit.grader import job as job_function
 
     with uid_slots.slot() as n:
-        return grade_submission(raw, lesson, seed, reference, name=name, student=student, limits=limits,
-                                slot=n, mask=_mask(mask), keep=keep)
-
-
-def reference_job(lesson, seed: int, limits, mask: list, solution: bytes) -> dict:
-    """:func:`labkit.grader.worker.reference_job` on a node that may lack the course: the solution
-    notebook arrives as ``solution`` and is read from a private temporary copy."""
-    from labkit.grader.reference import compute
-
-    with tempfile.TemporaryDirectory(prefix="labkit-solution-") as d, uid_slots.slot() as n:
-        path = Path(d) / f"{lesson.stem}.ipynb"
-        path.write_bytes(solution)
-        return compute(replace(lesson, solution=str(path)), seed, limits, n, _mask(mask + [d]))
+        return job_function.run(job, n)
 
 
 def _facts(sandboxed: bool) -> dict:
     """What the head checks of each worker before sending jobs: its labkit, and whether it can start the
     kernel's sandbox (the head's own bwrap says nothing about a cluster node's)."""
-    from labkit.grader import sandbox
+    from labkit.grader import isolation, sandbox
+    from labkit.grader.limits import Limits
 
     facts = {"labkit": labkit.__version__, "sandbox": None}
-    if sandboxed:
-        try:
+    try:
+        if sandboxed:
             sandbox.check()
-        except sandbox.Unavailable as exc:
-            facts["sandbox"] = str(exc)
+        isolation.preflight(Limits(sandbox=sandboxed), [])  # a kernel as this node's grading uid, never root
+    except sandbox.Unavailable as exc:
+        facts["sandbox"] = str(exc)
     return facts
 
 
 # ------------------------------------------------------------------------------ head side
-class DaskPool(Executor):
-    """What the pipeline's process pool offers (``submit``, ``shutdown``, a context manager), over a
-    Dask client. The pool's two jobs are sent as their cluster versions above."""
+class DaskPool:
+    """The pipeline's backend over a Dask client: ``run(job)`` -> a ``concurrent.futures`` future, as
+    :class:`labkit.grader.worker.ProcessPool`."""
 
     def __init__(self, client):
         self.client = client
         self._ex = client.get_executor(pure=False)  # two identical notebooks are still two jobs
 
-    def submit(self, fn, *args, **kwargs):
-        if fn is worker.grade_job:
-            return self._ex.submit(grade_job, *args, **kwargs)
-        if fn is worker.reference_job:
-            lesson = args[0]
-            return self._ex.submit(reference_job, *args, Path(lesson.solution).read_bytes(), **kwargs)
-        raise TypeError(f"no cluster version of {getattr(fn, '__name__', fn)}")
+    def run(self, job):
+        return self._ex.submit(run, job)
 
-    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
-        self._ex.shutdown(wait=wait and not cancel_futures)
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self._ex.shutdown(wait=True)
 
 
 @contextmanager

@@ -26,7 +26,7 @@ class Evidence:
 
 
 def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mask: list | tuple = ()) -> Evidence:
-    """Run ``nb`` (file name ``name``) for ``lesson`` (a :class:`labkit.registry.Lesson`) and probe each
+    """Run ``nb`` (file name ``name``) for ``lesson`` (a :class:`labkit.grader.lessons.Lesson`) and probe each
     of its exercises. While one is probed, the solution's cells of those it uses (``lesson.trusted``,
     ``USES`` of the hidden tests) are bound in the kernel."""
     hidden = lesson.hidden()

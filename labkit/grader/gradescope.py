@@ -8,7 +8,7 @@ and runs ``run_autograder``, which must write ``/autograder/results/results.json
     requirements.txt              environment.txt's pins, less test tooling and dask (as the student bundle)
     pyproject.toml, README.md, labkit/   the labkit package, installed by setup.sh
     autograder/config.json        the zip's seed, lessons and labkit version
-    autograder/<stem>.lesson.json the lesson record (:class:`labkit.registry.Lesson`): points, grading
+    autograder/<stem>.lesson.json the lesson record (:class:`labkit.grader.lessons.Lesson`): points, grading
                                   parameters, timeouts, the hidden tests' text, and the solution's
                                   exercise cells that other exercises USE (trusted while probing)
     autograder/<stem>.reference.json  the reference evidence, computed at build time for the seed
@@ -16,8 +16,8 @@ and runs ``run_autograder``, which must write ``/autograder/results/results.json
 No solution notebook and no ``solutions/`` folder: the evidence replaces the reference run, and only
 exercise cells some other exercise uses ship (the rest keep their names, not their code).
 
-In the container :func:`run` grades each lesson's notebook with the same portable job as ``labkit
-grade`` (:func:`labkit.grader.submission.grade_submission`), so the points per exercise are the same for
+In the container :func:`run` grades each lesson's notebook with the same job function as ``labkit
+grade`` (:func:`labkit.grader.job.run`), so the points per exercise are the same for
 the same notebook and seed. Sandbox: Gradescope runs the container as root, usually without the
 privileges bubblewrap needs. :func:`sandbox_limits` tries bwrap; when it cannot start a sandbox, grading
 runs with ``Limits(sandbox=False)`` — the container is the sandbox. Either way the kernel runs as an
@@ -44,7 +44,8 @@ import labkit
 from labkit.grader import reference, record, uid_slots
 from labkit.grader.gradescope_scripts import SCRIPTS
 from labkit.grader.limits import Limits
-from labkit.registry import Lesson, Registry, course_root
+from labkit.grader.lessons import Lesson, Registry
+from labkit.registry import course_root
 from labkit.release import student_requirements
 
 DATA = "autograder"                      # the zip's folder of lesson records and evidence
@@ -69,6 +70,7 @@ def _course_file(root: Path, name: str) -> Path:
 def build(stems: list[str], out: Path, seed: int | None = None, root: Path | None = None,
           limits: Limits | None = None) -> dict:
     """Write the autograder zip for ``stems`` to ``out``; returns its config (seed, lessons, labkit)."""
+    from labkit.grader import job as job_function
     from labkit.grader.worker import _mask
 
     root = Path(root or course_root())
@@ -79,8 +81,9 @@ def build(stems: list[str], out: Path, seed: int | None = None, root: Path | Non
     with tempfile.TemporaryDirectory(prefix="labkit-gradescope-") as d:
         stage = Path(d)
         for lesson in lessons:
+            job = reference.job(lesson, seed, limits or Limits(), _mask(root, Path(out).resolve().parent))
             with uid_slots.slot() as n:
-                evidence = reference.compute(lesson, seed, limits or Limits(), n, _mask(root, Path(out).resolve().parent))
+                evidence = job_function.run(job, n)
             shipped_record(lesson).write(stage / DATA / f"{lesson.stem}.lesson.json")
             reference.write(stage / DATA / f"{lesson.stem}.reference.json", lesson, seed, evidence)
         record.atomic_write(stage / DATA / "config.json", json.dumps(config, indent=1))
@@ -153,7 +156,9 @@ def run(root: Path | None = None) -> dict:
     (``ROOT``: ``$AUTOGRADER_ROOT`` or ``/autograder``); returns what it wrote."""
     import time
 
-    from labkit.grader.submission import grade_submission, ungraded
+    from labkit.grader import job as job_function
+    from labkit.grader.results import Job, Result, Scored, SubmissionStatus
+    from labkit.grader.submission import ungraded
 
     t0 = time.monotonic()
     root = Path(root or os.environ.get("AUTOGRADER_ROOT") or "/autograder")
@@ -169,13 +174,13 @@ def run(root: Path | None = None) -> dict:
             raise RuntimeError(f"the reference evidence of {stem} does not match this labkit: rebuild the zip")
         path, why = pick(found, stem, len(config["lessons"]))
         if path is None:
-            g = ungraded(lesson, "missing", why)
+            g = ungraded(lesson, SubmissionStatus.MISSING, why)
         else:
-            with uid_slots.slot() as n:
-                g = grade_submission(path.read_bytes(), lesson, seed, evidence, name=path.name, student="gradescope",
-                                     limits=limits, slot=n, mask=mask)
+            job = Job(path.read_bytes(), lesson, seed, evidence, limits, tuple(mask), path.name, "gradescope")
+            with uid_slots.slot() as n:  # the one job function, as on a pool or Dask worker
+                g = job_function.run(job, n)
                 _end_of_kernels(limits, n)
-        states.append(g.state("gradescope", str(path or ""), stem, None))
+        states.append(Scored(Result.of(g, "gradescope", str(path or ""), stem, None)))
         print(f"{stem}: {g.status}, {g.points:g}/{g.max_points:g} ({path or why})")
         for line in g.log:  # stdout is the instructor's view (stdout_visibility: hidden)
             print(f"  {line}")
@@ -217,19 +222,20 @@ def pick(found: list[Path], stem: str, n_lessons: int) -> tuple[Path | None, str
     return None, f"no notebook of lesson {stem} in your submission ({names}): upload {stem}.ipynb"
 
 
-def results_json(states: list[dict], how: str, config: dict, seconds: float = 0.0) -> dict:
-    """Gradescope's results.json for the lessons' state records: one test per exercise (the same
-    fields as ``OUT/results/``, :func:`labkit.grader.record.gradescope`) and one per written question,
-    which carries no score (it is graded by hand, in Gradescope's own manual grading)."""
+def results_json(states: list, how: str, config: dict, seconds: float = 0.0) -> dict:
+    """Gradescope's results.json for the lessons' records (:class:`labkit.grader.results.Scored`): one
+    test per exercise (the same fields as ``OUT/results/``, :func:`labkit.grader.record.gradescope`) and
+    one per written question, which carries no score (it is graded by hand, in Gradescope's own manual grading)."""
     tests, lines, total = [], [], 0.0
     for st in states:
-        prefix = f"{st['lesson']} " if len(states) > 1 else ""
+        r = st.result
+        prefix = f"{r.lesson} " if len(states) > 1 else ""
         gs = record.gradescope(st)
-        for t in gs["tests"][:len(st["outcomes"])]:
+        for t in gs["tests"][:len(r.outcomes)]:
             tests.append(dict(t, name=prefix + t["name"]))
-        for q in st["questions"]:
-            found = "an answer was found" if q["answered"] else "no answer was found under the question"
-            tests.append({"name": f"{prefix}{q['name']}: written answer, {q['points']:g} points, graded by hand",
+        for q in r.questions:
+            found = "an answer was found" if q.answered else "no answer was found under the question"
+            tests.append({"name": f"{prefix}{q.name}: written answer, {q.points:g} points, graded by hand",
                           "output": f"{found}; your instructor grades it by hand", "tags": ["manual"],
                           "visibility": "visible"})
         total += gs["score"]
@@ -238,7 +244,7 @@ def results_json(states: list[dict], how: str, config: dict, seconds: float = 0.
     return {"score": total, "execution_time": round(seconds), "output": "\n".join(lines + [how]),
             "visibility": "visible", "stdout_visibility": "hidden", "tests": tests,
             "extra_data": {"seed": config["seed"], "labkit": config["labkit"],
-                           "status": {st["lesson"]: st["status"] for st in states}}}
+                           "status": {st.result.lesson: st.result.status.value for st in states}}}
 
 
 def main(argv: list[str]) -> int:

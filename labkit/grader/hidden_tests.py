@@ -3,7 +3,7 @@
 Besides ``probe_<exercise>`` / ``judge_<exercise>`` pairs, a module declares:
 
 * ``GRADING_PARAMETERS``, and optionally ``CELL_TIMEOUT`` / ``NOTEBOOK_TIMEOUT`` / ``PROBE_TIMEOUT``
-  (read into the lesson's record, :class:`labkit.registry.Lesson`);
+  (read into the lesson's record, :class:`labkit.grader.lessons.Lesson`);
 * ``USES = {"q6_train_dqn": ["q1_replay_memory", "q2_td_target", ...]}``: the other exercises each
   exercise's code calls. While exercise E is probed, the grader binds the reference implementations
   of those (the solution notebook's own exercise cells) in the kernel, so a bug costs only its own
@@ -22,14 +22,17 @@ import sys
 import inspect
 import tempfile
 import textwrap
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
 from labkit.grader.authoring import declare
 
-_LOADED: dict = {}  # (stem, digest) -> HiddenTests, per process
+# Caches of this process, shared by the threads of a Dask worker: filled under _LOCK, never changed after.
+_LOADED: dict = {}  # (stem, digest) -> HiddenTests
 _PRIVATE: list = []  # this process's folder for hidden tests that came as text only
+_LOCK = threading.RLock()
 
 
 KIT_KERNEL = (Path(__file__).with_name("authoring") / "spies.py").read_text(encoding="utf-8")
@@ -106,21 +109,22 @@ def load_module(stem: str, path: Path) -> ModuleType:
 
 
 def hidden_tests(lesson, module: ModuleType | None = None) -> HiddenTests:
-    """The hidden tests of a :class:`labkit.registry.Lesson`, loaded once per process (``module``: the
+    """The hidden tests of a :class:`labkit.grader.lessons.Lesson`, loaded once per process (``module``: the
     one the registry just imported for this record)."""
     key = (lesson.stem, lesson.digest)
-    if key not in _LOADED and module is not None:
-        _LOADED[key] = HiddenTests(lesson.stem, module)
-    if key not in _LOADED:
-        path = Path(lesson.hidden_path) if lesson.hidden_path else None
-        try:
-            same = path is not None and path.read_text(encoding="utf-8") == lesson.hidden_source
-        except OSError:
-            same = False
-        if not same:  # 0700 folder: a sandboxed kernel (another uid) cannot read it
-            if not _PRIVATE:
-                _PRIVATE.append(Path(tempfile.mkdtemp(prefix="labkit-hidden-")))
-            path = _PRIVATE[0] / f"{lesson.stem}-{lesson.digest}.py"
-            path.write_text(lesson.hidden_source, encoding="utf-8")
-        _LOADED[key] = HiddenTests(lesson.stem, load_module(lesson.stem, path))
-    return _LOADED[key]
+    with _LOCK:
+        if key not in _LOADED and module is not None:
+            _LOADED[key] = HiddenTests(lesson.stem, module)
+        if key not in _LOADED:
+            path = Path(lesson.hidden_path) if lesson.hidden_path else None
+            try:
+                same = path is not None and path.read_text(encoding="utf-8") == lesson.hidden_source
+            except OSError:
+                same = False
+            if not same:  # 0700 folder: a sandboxed kernel (another uid) cannot read it
+                if not _PRIVATE:
+                    _PRIVATE.append(Path(tempfile.mkdtemp(prefix="labkit-hidden-")))
+                path = _PRIVATE[0] / f"{lesson.stem}-{lesson.digest}.py"
+                path.write_text(lesson.hidden_source, encoding="utf-8")
+            _LOADED[key] = HiddenTests(lesson.stem, load_module(lesson.stem, path))
+        return _LOADED[key]

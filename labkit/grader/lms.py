@@ -125,16 +125,17 @@ CANVAS_COLUMNS = ["Student", "ID", "SIS User ID", "SIS Login ID", "Section"]
 MOODLE_COLUMNS = ["Identifier", "Full name", "Grade", "Maximum Grade", "Last modified (grade)"]
 
 
-def rows_by_layout(results: list[dict]) -> dict[str, dict]:
-    """``{layout: {id: {"name", "lessons": {stem: (points, max_points)}}}}`` for every result whose
-    file came from an LMS download (others have no LMS id and stay out of lms.csv)."""
+def rows_by_layout(results: list) -> dict[str, dict]:
+    """``{layout: {id: {"name", "lessons": {stem: (points, max_points)}}}}`` for every record
+    (:class:`labkit.grader.results.Scored`: manual scores included) whose file came from an LMS download
+    (others have no LMS id and stay out of lms.csv)."""
     table: dict[str, dict] = {}
-    for r in sorted(results, key=lambda r: (r["student"], r["lesson"] or "")):
-        name = parse(Path(r.get("path") or ""))
-        if name is None or not r.get("lesson"):
+    for s in sorted(results, key=lambda s: (s.result.student, s.result.lesson or "")):
+        name = parse(Path(s.result.path or ""))
+        if name is None or not s.result.lesson:
             continue
         row = table.setdefault(name.layout, {}).setdefault(name.id, {"name": name.name, "lessons": {}})
-        row["lessons"][r["lesson"]] = (r["points"], r["max_points"])
+        row["lessons"][s.result.lesson] = (s.points, s.max_points)
     return table
 
 
@@ -157,7 +158,7 @@ def lms_csv(layout: str, rows: dict, lessons: list[str], when: str = "") -> str:
     return buf.getvalue()
 
 
-def write(out: Path, results: list[dict], lessons: list[str]) -> list[Path]:
+def write(out: Path, results: list, lessons: list[str]) -> list[Path]:
     """``OUT/lms.csv`` (and ``OUT/lms-moodle.csv`` when one run mixes Canvas and Moodle downloads);
     nothing when no submission came from an LMS. Returns the files written."""
     from labkit.grader.record import atomic_write

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from labkit import contract
+from labkit.grader.results import SubmissionStatus
 
 MAX_NOTEBOOK_BYTES = 100 * 2**20
 
@@ -19,17 +20,21 @@ MAX_NOTEBOOK_BYTES = 100 * 2**20
 class Loaded:
     nb: object | None
     lesson: str | None
-    status: str           # "ok" or the reason nothing can be graded
+    status: SubmissionStatus | None   # None: readable; else why nothing can be graded
     message: str          # for the student
     notes: list = field(default_factory=list)
     data: dict | None = None  # the parsed JSON (peek only)
 
+    @property
+    def ok(self) -> bool:
+        return self.status is None
+
 
 def peek(path: Path, raw: bytes) -> Loaded:
-    """Everything :func:`load` checks short of nbformat: ``status`` "ok" with the lesson (or
-    "unknown-lesson"), or "invalid-notebook" with the student's message. ``nb`` stays None."""
+    """Everything :func:`load` checks short of nbformat: ``ok`` with the lesson, else ``status``
+    unknown-lesson, or invalid-notebook with the student's message. ``nb`` stays None."""
     def bad(message: str) -> Loaded:
-        return Loaded(None, contract.lesson_of({}, path)[0], "invalid-notebook", message)
+        return Loaded(None, contract.lesson_of({}, path)[0], SubmissionStatus.INVALID_NOTEBOOK, message)
 
     if len(raw) > MAX_NOTEBOOK_BYTES:
         return bad(f"the file is {len(raw) / 2**20:.0f} MB, over the {MAX_NOTEBOOK_BYTES // 2**20} MB limit: "
@@ -54,13 +59,13 @@ def peek(path: Path, raw: bytes) -> Loaded:
     if how != "metadata":
         notes.append(f"lesson taken from {how}")
     if lesson is None:
-        return Loaded(None, None, "unknown-lesson", how, notes, data)
-    return Loaded(None, lesson, "ok", "", notes, data)
+        return Loaded(None, None, SubmissionStatus.UNKNOWN_LESSON, how, notes, data)
+    return Loaded(None, lesson, None, "", notes, data)
 
 
 def load(path: Path, raw: bytes) -> Loaded:
     first = peek(path, raw)
-    if first.status != "ok":
+    if not first.ok:
         return first
     import nbformat
     from nbformat.reader import get_version
@@ -70,7 +75,7 @@ def load(path: Path, raw: bytes) -> Loaded:
         nb = nbformat.convert(nbformat.versions[major].to_notebook_json(first.data, minor=minor), 4)
         nbformat.validate(nb)
     except Exception as exc:  # nbformat raises many types for malformed input
-        return Loaded(None, first.lesson, "invalid-notebook",
+        return Loaded(None, first.lesson, SubmissionStatus.INVALID_NOTEBOOK,
                       f"the notebook's structure is invalid ({type(exc).__name__}: {str(exc)[:200]}); "
                       "open it in Jupyter, save it again, and resubmit", first.notes)
-    return Loaded(nb, first.lesson, "ok", "", first.notes)
+    return Loaded(nb, first.lesson, None, "", first.notes)

@@ -6,13 +6,15 @@ one row per submission × written question, in the order of the answers pages
 command again. Then, before anything is written, every row is checked (:func:`read`): a known
 student with a submission of that lesson, a question of that lesson, points a number from 0 to the
 question's points. A bad row stops the run with an error naming its line (:class:`ManualError`).
-Good rows are merged into each state record as a layer (:func:`apply`):
+Good rows are a layer on top of each automatic result, never written into it (:func:`apply`
+computes the merged view, :class:`labkit.grader.results.Scored`):
 
-* ``r["manual"]``: ``{question: {"points", "max_points", "comment"}}`` of the entered rows;
-* ``r["points"]``/``r["max_points"]``: the automatic totals (kept in ``r["auto"]``) plus the entered
-  questions' points and maxima — a question counts towards ``max_points`` once it is scored.
+* ``manual``: ``{question: ManualScore(points, max_points, comment)}`` of the entered rows;
+* ``points``/``max_points``: the automatic totals plus the entered questions' points and maxima — a
+  question counts towards ``max_points`` once it is scored. (The state file keeps the automatic totals
+  under ``auto``.)
 
-Records whose layer changed get their results.json, feedback page and state rewritten
+Records whose merged view changed get their results.json, feedback page and state rewritten
 (:func:`refresh`); the feedback page is re-rendered from the executed notebook the head keeps in
 ``OUT/.executed/`` — no notebook is executed again. Rows left blank stay blank; a re-run rewrites
 ``manual.csv`` with every entered value kept and rows added for new submissions.
@@ -27,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from labkit.grader import answers, record
+from labkit.grader.results import ManualScore, Scored, SubmissionStatus, frozen_map
 
 COLUMNS = ["student", "lesson", "question", "points", "max_points", "comment"]
 
@@ -102,24 +105,26 @@ def submitted_lessons(found: dict, states: dict) -> dict:
     """student -> lessons submitted, from this run's submissions (``found``) and the state records."""
     out = {s: set(lessons) for s, lessons in found.items()}
     for st in states.values():
-        out.setdefault(st["student"], set()).update([st["lesson"]] if st.get("lesson") else [])
+        out.setdefault(st.result.student, set()).update([st.result.lesson] if st.result.lesson else [])
     return out
 
 
-def apply(r: dict, entries: dict) -> bool:
-    """Merge the entered scores of ``r``'s student and lesson into ``r`` (in place); whether it changed."""
-    auto = r.get("auto") or {"points": r["points"], "max_points": r["max_points"]}
+def apply(s: Scored, entries: dict) -> Scored:
+    """The merged view of ``s``'s automatic result and the scores entered for its student and lesson
+    (a new record; ``s`` is unchanged). A record once merged keeps its (possibly empty) layer."""
+    r = s.result
     layer = {}
-    for name, top in ((q["name"], q["points"]) for q in r.get("questions") or []):
-        e = entries.get((r["student"], r.get("lesson"), name))
+    for q in r.questions:
+        e = entries.get((r.student, r.lesson, q.name))
         if e is not None and e.points is not None:
-            layer[name] = {"points": e.points, "max_points": float(top), "comment": e.comment}
-    points = auto["points"] + sum(m["points"] for m in layer.values())
-    max_points = auto["max_points"] + sum(m["max_points"] for m in layer.values())
-    before = (r.get("manual") or {}, r["points"], r["max_points"])
-    if layer or "auto" in r:
-        r.update(auto=auto, manual=layer, points=points, max_points=max_points)
-    return before != (r.get("manual") or {}, r["points"], r["max_points"])
+            layer[q.name] = ManualScore(e.points, float(q.points), e.comment)
+    return Scored(r, frozen_map(layer) if layer or s.manual is not None else None)
+
+
+def changed(before: Scored, after: Scored) -> bool:
+    """Whether the merge changed what the files show (scores, totals)."""
+    return (dict(before.manual or {}), before.points, before.max_points) != \
+        (dict(after.manual or {}), after.points, after.max_points)
 
 
 def executed_path(out: Path, key: str) -> Path:
@@ -131,51 +136,56 @@ def keep_executed(out: Path, key: str, executed: str) -> None:
     record.atomic_write(executed_path(out, key), gzip.compress(executed.encode("utf-8"), 6))
 
 
-def feedback(out: Path, r: dict) -> str | None:
-    """The feedback page of ``r`` rendered again from its executed notebook; None if none is kept."""
-    path = executed_path(out, r["key"])
+def feedback(out: Path, s: Scored) -> str | None:
+    """The feedback page of ``s`` rendered again from its executed notebook; None if none is kept."""
+    path = executed_path(out, s.result.key)
     if not path.exists():
         return None
     import nbformat
 
     from labkit.grader.feedback_page import feedback_html
 
-    return feedback_html(nbformat.reads(gzip.decompress(path.read_bytes()).decode("utf-8"), as_version=4), r)
+    return feedback_html(nbformat.reads(gzip.decompress(path.read_bytes()).decode("utf-8"), as_version=4), s)
 
 
-def refresh(out: Path, r: dict, log=None) -> None:
-    """Rewrite ``r``'s results.json, feedback page (when it has one) and state after a merge."""
-    page = feedback(out, r)
-    if page is None and r.get("status") == "graded" and log is not None:
+def refresh(out: Path, s: Scored, log=None) -> None:
+    """Rewrite ``s``'s results.json, feedback page (when it has one) and state after a merge."""
+    page = feedback(out, s)
+    if page is None and s.result.status == SubmissionStatus.GRADED and log is not None:
         log.warning("%s / %s: feedback page not updated with the manual scores (no executed notebook kept in "
-                    "OUT/.executed; delete its OUT/.state file to grade it again)", r["student"], r["lesson"])
-    record.write_outputs(out, r, page)
+                    "OUT/.executed; delete its OUT/.state file to grade it again)", s.result.student, s.result.lesson)
+    record.write_outputs(out, s, page)
 
 
 def merge(out: Path, results: dict, entries: dict, log=None) -> int:
-    """:func:`apply` to every record, :func:`refresh` those that changed; how many changed."""
-    changed = 0
-    for r in results.values():
-        if r.get("lesson") and apply(r, entries):
-            refresh(out, r, log)
-            changed += 1
-    return changed
+    """Replace each record of ``results`` (key -> :class:`Scored`) by its merged view; :func:`refresh` the
+    files of those that changed. How many changed."""
+    n = 0
+    for key, s in list(results.items()):
+        if not s.result.lesson:
+            continue
+        merged = apply(s, entries)
+        if changed(s, merged):
+            results[key] = merged
+            refresh(out, merged, log)
+            n += 1
+    return n
 
 
-def rows(results: list[dict], lessons: list, entries: dict, seed: int) -> list[list[str]]:
+def rows(results: list[Scored], lessons: list, entries: dict, seed: int) -> list[list[str]]:
     """manual.csv's rows: per lesson and question, every submission in the answers pages' order, with
     what was entered (scores, and comments alone) kept."""
     table = []
     for lesson in lessons:
         for question, top in lesson.questions:
-            for r in answers.order(seed, lesson.stem, question, results):
-                e = entries.get((r["student"], lesson.stem, question))
+            for s in answers.order(seed, lesson.stem, question, results):
+                e = entries.get((s.result.student, lesson.stem, question))
                 points = "" if e is None or e.points is None else f"{e.points:g}"
-                table.append([r["student"], lesson.stem, question, points, f"{top:g}", e.comment if e else ""])
+                table.append([s.result.student, lesson.stem, question, points, f"{top:g}", e.comment if e else ""])
     return table
 
 
-def write(out: Path, results: list[dict], lessons: list, entries: dict, seed: int) -> dict:
+def write(out: Path, results: list[Scored], lessons: list, entries: dict, seed: int) -> dict:
     """``OUT/manual.csv`` (rewritten only when its content changes); returns (student, lesson,
     question) -> its line, for the answers pages."""
     table = rows(results, lessons, entries, seed)
@@ -190,9 +200,9 @@ def write(out: Path, results: list[dict], lessons: list, entries: dict, seed: in
     return {(row[0], row[1], row[2]): n for n, row in enumerate(table, start=2)}
 
 
-def summary(results: list[dict]) -> dict:
+def summary(results: list[Scored]) -> dict:
     """Counts for the end-of-run line: written answers, and how many of them are scored."""
-    total = sum(len(r.get("questions") or []) for r in results if r.get("lesson"))
-    scored = sum(len(r.get("manual") or {}) for r in results)
+    total = sum(len(s.result.questions) for s in results if s.result.lesson)
+    scored = sum(len(s.manual or {}) for s in results)
     return {"answers": total, "scored": scored}
 

@@ -1,147 +1,274 @@
-"""``labkit grade``: the declared pipeline, one submission at a time or N in parallel.
+"""``labkit grade``: the declared pipeline. :data:`STAGES` is the whole run, one small function per stage,
+in the order they run; read this file top to bottom.
 
-    1 load → 2 prepare → 3 execute → 4 probe → 5 judge → 6 record
-
-This is the head process. It finds the submissions (:mod:`labkit.grader.discover`), peeks at each
-one's JSON for its lesson (enough to key it for resume), loads each lesson's record once
-(:mod:`labkit.registry`) and the reference evidence for the run's seed (:mod:`labkit.grader.reference`,
-cached in ``OUT/.cache``), then sends plain-data jobs to worker processes (:mod:`labkit.grader.worker`):
-1–5 run there, in :func:`labkit.grader.submission.grade_submission` (2–4 in :mod:`labkit.grader.evidence`
-inside a sandboxed kernel, 5 in :mod:`labkit.grader.judge`). Only this process writes: 6, records,
-feedback and grades.csv, each atomically (:mod:`labkit.grader.record`), the state file last. A killed
-run resumes: submissions whose content hash is recorded are skipped.
+One submission's path: :func:`discover` finds the file and peeks at it for its lesson and content hash;
+:func:`resume` skips it when that hash is recorded already; :func:`grade_jobs` sends it as a
+:class:`labkit.grader.results.Job` to a backend (the ``-j`` process pool, :mod:`labkit.grader.worker`, or a
+Dask cluster, :mod:`labkit.grader.dask_backend`), whose worker runs the one job function
+(:func:`labkit.grader.job.run` → :func:`labkit.grader.submission.grade_submission`: load → prepare →
+execute → probe in a sandboxed kernel, :mod:`labkit.grader.evidence`; judge, :mod:`labkit.grader.judge`;
+score, :mod:`labkit.grader.score`) and sends back a :class:`~labkit.grader.results.Graded`;
+:func:`record` turns it into the submission's :class:`~labkit.grader.results.Result`, merges the manual
+scores on top (:mod:`labkit.grader.manual_scores`) and writes its feedback page, results.json and state
+file (:mod:`labkit.grader.record`), then grades.csv is rewritten. Only this (head) process writes, every
+file atomically, the state file last: a killed run resumes with nothing lost.
 """
 from __future__ import annotations
 
 import logging
-import multiprocessing as mp
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from tqdm.auto import tqdm
 
 import labkit
-from labkit.grader import answers, discover, lms, manual_scores, record, reference, worker
+from labkit.grader import answers, discover as finding, lms, manual_scores, reference, worker
+from labkit.grader import record as files
 from labkit.grader.limits import Limits
 from labkit.grader.load import peek
-from labkit.grader.submission import Graded, ungraded
-from labkit.registry import Registry, course_root, sha
+from labkit.grader.results import Graded, Job, Result, Scored, SubmissionStatus
+from labkit.grader.submission import ungraded
+from labkit.grader.lessons import Registry
+from labkit.registry import course_root, sha
 
 log = logging.getLogger("labkit.grader")
 
 
-def grade(paths: list[str], out: Path, jobs_n: int = 1, seed: int | None = None, root: Path | None = None,
-          limits: Limits | None = None, keep: bool = False, progress: bool = True,
-          registry: Registry | None = None, dask: str | None = None, hide_names: bool = False) -> list[dict]:
-    """Grade ``paths`` (files, folders, LMS zips) into ``out``; returns the state record of every submission.
-    ``dask``: a Dask scheduler's address, or ``local:N``, to run the jobs on instead of ``jobs_n`` processes.
-    Scores entered in ``OUT/manual.csv`` are merged (:mod:`labkit.grader.manual_scores`; a bad row raises
-    ``ManualError`` before anything is written); ``hide_names``: the answers pages show no student ids."""
-    registry = registry or Registry(Path(root or course_root()))
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    _log_to(out)
-    _sweep_temp_files(out)
-    limits = limits or Limits()
-    seed = discover.run_seed(out, seed)
-    states = record.load_states(out)
-    todo, results, unread, found = [], {}, [], {}
-    for sub in discover.discover(paths, out / ".lms"):
+@dataclass(frozen=True)
+class Found:
+    """A submission as the head first sees it: who, which file, its lesson, its resume key and hash."""
+
+    student: str
+    path: Path
+    stem: str | None                 # the lesson the file says it is (metadata, else its name)
+    key: str
+    answers: dict
+    lesson: object = None            # the lesson's record; None when the file cannot be graded
+    hash: str | None = None          # content + lesson + seed + labkit: equal hash, same grades
+    unreadable: Graded | None = None  # why it cannot be graded (zero points), when it cannot
+
+
+@dataclass
+class Run:
+    """One ``labkit grade`` run: its settings, and what the stages hand on to each other."""
+
+    paths: list
+    out: Path
+    registry: Registry
+    limits: Limits
+    seed: int | None = None
+    jobs_n: int = 1
+    dask: str | None = None
+    keep: bool = False
+    progress: bool = True
+    hide_names: bool = False
+    earlier: dict = field(default_factory=dict)    # key -> Scored: state records of earlier runs in OUT
+    found: list = field(default_factory=list)      # Found, in discovery order
+    todo: list = field(default_factory=list)       # Found still to grade
+    entries: dict = field(default_factory=dict)    # the rows of OUT/manual.csv (manual_scores.Entry)
+    records: dict = field(default_factory=dict)    # key -> Scored: what the files are written from
+
+    def sorted(self) -> list[Scored]:
+        return sorted(self.records.values(), key=lambda s: (s.result.student, s.result.lesson or ""))
+
+
+# ------------------------------------------------------------------------------ the stages, in order
+def open_output(run: Run) -> None:
+    """OUT, this run's grader.log, what a killed write left behind swept, the run's seed, earlier records."""
+    run.out.mkdir(parents=True, exist_ok=True)
+    _log_to(run.out)
+    _sweep_temp_files(run.out)
+    run.seed = finding.run_seed(run.out, run.seed)
+    run.earlier = files.load_states(run.out)
+
+
+def discover(run: Run) -> None:
+    """The submissions under the paths (:mod:`labkit.grader.discover`), each peeked at for its lesson."""
+    for sub in finding.discover(run.paths, run.out / ".lms"):
         raw = _read(sub.path)
         first = peek(sub.path, raw) if raw is not None else None
         stem = first.lesson if first else None
-        ident = {"student": sub.student, "path": str(sub.path), "key": sha(sub.student, stem or sub.path.name),
-                 "answers": answers.extract(first.data if first else None)}
-        lesson = registry.find(stem)
-        found.setdefault(sub.student, set()).update([stem] if stem else [])
-        if first is None or first.status != "ok" or lesson is None:
-            if first is None:
-                g = ungraded(lesson, "invalid-notebook", "the file could not be read", stem)
-            elif first.status != "ok":
-                g = ungraded(lesson, first.status, first.message, stem, notes=first.notes)
-            else:
-                g = ungraded(None, "unknown-lesson", f"this notebook is lesson {stem}, which this course has no "
-                             "grader for: submit the notebook of the assignment", stem, notes=first.notes)
-            unread.append((g, ident))
-            continue
-        ident["hash"] = sha(raw, lesson.digest, seed, labkit.__version__)
-        old = states.get(ident["key"])
-        if old and old.get("hash") == ident["hash"]:
-            results[ident["key"]] = old
-            old["answers"] = ident["answers"]  # the same content (same hash): what the pages show
-            continue
-        todo.append((sub, lesson, ident))
-    entries = manual_scores.read(out, registry, manual_scores.submitted_lessons(found, states))  # before any write
-    for g, ident in unread:
-        results[ident["key"]] = _record(out, g, ident, None)
-    for key, st in states.items():  # keep results of earlier runs in this folder that this run did not touch
-        results.setdefault(key, st)
-    manual_scores.merge(out, results, entries, log)  # reused records: scores in, their files rewritten
-    _write_csv(out, results, registry)
-    if todo:
-        mask = worker._mask(registry.root or Path(out), out)
-        with _pool(jobs_n, dask, limits) as pool:
-            refs = _references(pool, {lesson.stem: lesson for _, lesson, _ in todo}, seed, limits, out, mask, progress)
-            futures = {pool.submit(worker.grade_job, _read(sub.path) or b"", lesson, seed, refs[lesson.stem], limits,
-                                   mask, sub.path.name, sub.student, True): (lesson, ident)
-                       for sub, lesson, ident in todo}
-            bar = tqdm(total=len(futures), desc="grading", unit="nb", disable=not progress)
-            for fut in as_completed(futures):
-                lesson, ident = futures.pop(fut)
-                try:
-                    g = fut.result()
-                except Exception as exc:  # the worker process itself died
-                    g = ungraded(lesson, "grader-error", f"the grading process failed ({type(exc).__name__})")
-                r = results[ident["key"]] = _record(out, g, ident, ident["hash"], keep, entries)
-                _log_submission(r)
-                _write_csv(out, results, registry)
-                bar.set_postfix_str(f"{r['student']}: {r['points']:g}/{r['max_points']:g}")
-                bar.update()
-            bar.close()
-    _written_answers(out, results, registry, seed, entries, hide_names)
-    return sorted(results.values(), key=lambda r: (r["student"], r["lesson"] or ""))
+        lesson = run.registry.find(stem)
+        found = Found(sub.student, sub.path, stem, sha(sub.student, stem or sub.path.name),
+                      answers.extract(first.data if first else None), lesson)
+        if first is None:
+            found = _unreadable(found, ungraded(lesson, SubmissionStatus.INVALID_NOTEBOOK, "the file could not be read", stem))
+        elif not first.ok:
+            found = _unreadable(found, ungraded(lesson, first.status, first.message, stem, notes=first.notes))
+        elif lesson is None:
+            found = _unreadable(found, ungraded(None, SubmissionStatus.UNKNOWN_LESSON, f"this notebook is lesson "
+                                                f"{stem}, which this course has no grader for: submit the notebook "
+                                                "of the assignment", stem, notes=first.notes))
+        else:
+            found = replace(found, hash=sha(raw, lesson.digest, run.seed, labkit.__version__))
+        run.found.append(found)
 
 
-def _pool(jobs_n: int, dask: str | None, limits: Limits):
-    """Where the jobs run: ``jobs_n`` spawned worker processes, or a Dask cluster
-    (:mod:`labkit.grader.dask_backend`); either way an executor of the same two jobs."""
-    if dask:
+def resume(run: Run) -> None:
+    """Submissions whose content hash is recorded keep their record (their answers as read now); the rest
+    are to grade."""
+    for f in run.found:
+        if f.unreadable is not None:
+            continue
+        old = run.earlier.get(f.key)
+        if old is not None and old.result.hash == f.hash:
+            run.records[f.key] = old.with_answers(f.answers)
+        else:
+            run.todo.append(f)
+
+
+def read_manual_scores(run: Run) -> None:
+    """OUT/manual.csv, every row checked before anything is written (a bad row raises ``ManualError``)."""
+    found: dict = {}
+    for f in run.found:
+        found.setdefault(f.student, set()).update([f.stem] if f.stem else [])
+    run.entries = manual_scores.read(run.out, run.registry, manual_scores.submitted_lessons(found, run.earlier))
+
+
+def record_unreadable(run: Run) -> None:
+    """Files that cannot be graded: zero points with the reason, recorded at once (never resumed)."""
+    for f in run.found:
+        if f.unreadable is not None:
+            run.records[f.key] = record(run, f, f.unreadable, hash=None, entries={})
+
+
+def merge_manual_scores(run: Run) -> None:
+    """Earlier records join this run's; the scores entered in manual.csv are merged into the reused ones
+    (their files rewritten where the merged view changed); grades.csv."""
+    for key, s in run.earlier.items():
+        run.records.setdefault(key, s)
+    manual_scores.merge(run.out, run.records, run.entries, log)
+    _write_csv(run)
+
+
+def grade_jobs(run: Run) -> None:
+    """The jobs on the backend; each answer recorded (manual scores merged) the moment it arrives."""
+    if not run.todo:
+        return
+    mask = worker._mask(run.registry.root or run.out, run.out)
+    with _pool(run) as backend:
+        refs = _references(run, backend, {f.lesson.stem: f.lesson for f in run.todo}, mask)
+        futures = {backend.run(Job(_read(f.path) or b"", f.lesson, run.seed, refs[f.lesson.stem], run.limits,
+                                   tuple(mask), f.path.name, f.student, True)): f for f in run.todo}
+        bar = tqdm(total=len(futures), desc="grading", unit="nb", disable=not run.progress)
+        for fut in as_completed(futures):
+            f = futures.pop(fut)
+            try:
+                g = fut.result()
+            except Exception as exc:  # the worker process itself died
+                g = ungraded(f.lesson, SubmissionStatus.GRADER_ERROR,
+                             f"the grading process failed ({type(exc).__name__})")
+            s = run.records[f.key] = record(run, f, g, f.hash, run.entries)
+            _log_submission(s)
+            _write_csv(run)
+            bar.set_postfix_str(f"{s.result.student}: {s.points:g}/{s.max_points:g}")
+            bar.update()
+        bar.close()
+
+
+def write_pages(run: Run) -> None:
+    """OUT/manual.csv, OUT/answers/ and OUT/lms.csv, from the records once every score is merged."""
+    rows = run.sorted()
+    for s in rows:
+        run.registry.find(s.result.lesson)  # records of earlier runs: their lessons' questions too
+    lessons = run.registry.loaded()
+    lines = manual_scores.write(run.out, rows, lessons, run.entries, run.seed)
+    answers.write_pages(run.out, rows, lessons, run.seed, lines, run.hide_names)
+    lms.write(run.out, rows, [lesson.stem for lesson in lessons])
+    from labkit.grader import class_page  # OUT/summary.html: the instructor's class page (issue 24)
+    class_page.write(run.out, rows)
+
+
+STAGES = [open_output, discover, resume, read_manual_scores, record_unreadable, merge_manual_scores, grade_jobs,
+          write_pages]
+
+
+def grade_records(paths: list[str], out: Path, jobs_n: int = 1, seed: int | None = None, root: Path | None = None,
+                  limits: Limits | None = None, keep: bool = False, progress: bool = True,
+                  registry: Registry | None = None, dask: str | None = None, hide_names: bool = False) -> list[Scored]:
+    """Grade ``paths`` (files, folders, LMS zips) into ``out``: every stage of :data:`STAGES` in turn.
+    ``dask``: a Dask scheduler's address, or ``local:N``, to run the jobs on instead of ``jobs_n`` processes;
+    ``keep``: executed notebooks in OUT/executed; ``hide_names``: the answers pages show no student ids.
+    Returns every submission's record, manual scores merged, sorted by student and lesson."""
+    run = Run(list(paths), Path(out), registry or Registry(Path(root or course_root())), limits or Limits(), seed, jobs_n, dask,
+              keep, progress, hide_names)
+    for stage in STAGES:
+        stage(run)
+    return run.sorted()
+
+
+def grade(paths: list[str], out: Path, *args, **kw) -> list[dict]:
+    """:func:`grade_records` (same arguments), each record as its JSON state (what ``OUT/.state`` holds)."""
+    return [s.to_state() for s in grade_records(paths, out, *args, **kw)]
+
+
+# ------------------------------------------------------------------------------ what the stages share
+def record(run: Run, f: Found, g: Graded, hash: str | None, entries: dict) -> Scored:
+    """One submission's record and files (state last: the resume commit point). The executed notebook is
+    kept in OUT/.executed so manual scores can be merged into the feedback page later."""
+    s = Scored(Result.of(g, f.student, str(f.path), f.key, hash, f.answers))
+    if run.keep and g.executed is not None:
+        files.atomic_write(run.out / "executed" / f.student / f"{s.result.lesson}.ipynb", g.executed)
+    if g.executed is not None:
+        manual_scores.keep_executed(run.out, f.key, g.executed)
+    page = g.feedback_html
+    merged = manual_scores.apply(s, entries)  # scores already entered (e.g. kept across a resubmission)
+    if manual_scores.changed(s, merged):
+        page = manual_scores.feedback(run.out, merged) or page
+    files.write_outputs(run.out, merged, page)
+    return merged
+
+
+def _unreadable(f: Found, g: Graded) -> Found:
+    return replace(f, unreadable=g)
+
+
+def _pool(run: Run):
+    """Where the jobs run: ``jobs_n`` spawned worker processes, or a Dask cluster; either way
+    ``run(job)`` gives a future of the job's answer."""
+    if run.dask:
         from labkit.grader import dask_backend
 
-        return dask_backend.pool(dask, limits)
-    ctx = mp.get_context("spawn")
-    return ProcessPoolExecutor(max_workers=max(1, jobs_n), mp_context=ctx, initializer=worker.init,
-                               initargs=(ctx.Value("i", 0),))
+        return dask_backend.pool(run.dask, run.limits)
+    return worker.ProcessPool(run.jobs_n)
 
 
-def _record(out: Path, g: Graded, ident: dict, hash: str | None, keep: bool = False, entries=None) -> dict:
-    """Write one submission's files (state last: the resume commit point); its state record. The
-    executed notebook is kept in OUT/.executed for merging manual scores into the feedback later."""
-    r = g.state(ident["student"], ident["path"], ident["key"], hash)
-    r["answers"] = ident.get("answers") or {}
-    if keep and g.executed is not None:
-        record.atomic_write(out / "executed" / r["student"] / f"{r['lesson']}.ipynb", g.executed)
-    if g.executed is not None:
-        manual_scores.keep_executed(out, r["key"], g.executed)
-    page = g.feedback_html
-    if manual_scores.apply(r, entries or {}):  # scores already entered (e.g. kept across a resubmission)
-        page = manual_scores.feedback(out, r) or page
-    record.write_outputs(out, r, page)
-    return r
+def _references(run: Run, backend, lessons: dict, mask: list) -> dict:
+    """The solution notebook's evidence per lesson for this seed, cached in OUT/.cache."""
+    refs, futures = {}, {}
+    for stem, lesson in sorted(lessons.items()):
+        path = reference.cache_path(run.out, lesson, run.seed)
+        refs[stem] = reference.read(path, lesson, run.seed)
+        if refs[stem] is None:
+            futures[backend.run(reference.job(lesson, run.seed, run.limits, mask))] = (lesson, path)
+    for fut in tqdm(as_completed(futures), total=len(futures), desc="reference runs",
+                    disable=not (futures and run.progress)):
+        lesson, path = futures[fut]
+        refs[lesson.stem] = fut.result()  # a broken solution is the instructor's problem: let it raise
+        reference.write(path, lesson, run.seed, refs[lesson.stem])
+    return refs
 
 
-def _written_answers(out: Path, results: dict, registry: Registry, seed: int, entries: dict,
-                     hide_names: bool) -> None:
-    """OUT/manual.csv, OUT/answers/ and OUT/lms.csv, from the records once every score is merged."""
-    rows = sorted(results.values(), key=lambda r: (r["student"], r["lesson"] or ""))
-    for r in rows:
-        registry.find(r.get("lesson"))  # records of earlier runs: their lessons' questions too
-    lessons = registry.loaded()
-    lines = manual_scores.write(out, rows, lessons, entries, seed)
-    answers.write_pages(out, rows, lessons, seed, lines, hide_names)
-    lms.write(out, rows, [lesson.stem for lesson in lessons])
-    from labkit.grader import class_page  # OUT/summary.html: the instructor's class page (issue 24)
-    class_page.write(out, rows)
+def _write_csv(run: Run) -> None:
+    lessons = run.registry.loaded()
+    ex_cols, q_cols = [], []
+    for lesson in lessons:
+        ex_cols += list(lesson.exercises)
+        q_cols += [name if len(lessons) == 1 else f"{lesson.short}_{name}" for name, _ in lesson.questions]
+    rows = list(run.records.values())
+    e2, _ = files.columns(rows)
+    ex_cols += [e for e in e2 if e not in ex_cols]
+    files.write_csv(run.out, rows, ex_cols, q_cols)
+
+
+def _log_submission(s: Scored) -> None:
+    """The instructor-side facts a worker gathered (cells, probes, kernel deaths, phases) into grader.log."""
+    r = s.result
+    level = logging.WARNING if r.status != SubmissionStatus.GRADED else logging.INFO
+    log.log(level, "%s / %s: %s, %g/%g", r.student, r.lesson, r.status.value, s.points, s.max_points)
+    for line in r.log:
+        log.log(level, "  %s / %s: %s", r.student, r.lesson, line)
 
 
 def _read(path: Path) -> bytes | None:
@@ -150,43 +277,6 @@ def _read(path: Path) -> bytes | None:
             return f.read(200 * 2**20)
     except OSError:
         return None
-
-
-def _references(pool, lessons: dict, seed: int, limits: Limits, out: Path, mask: list, progress: bool = True) -> dict:
-    """The solution notebook's evidence per lesson for this seed, cached in OUT/.cache."""
-    refs, futures = {}, {}
-    for stem, lesson in sorted(lessons.items()):
-        path = reference.cache_path(out, lesson, seed)
-        refs[stem] = reference.read(path, lesson, seed)
-        if refs[stem] is None:
-            futures[pool.submit(worker.reference_job, lesson, seed, limits, mask)] = (lesson, path)
-    for fut in tqdm(as_completed(futures), total=len(futures), desc="reference runs", disable=not (futures and progress)):
-        lesson, path = futures[fut]
-        refs[lesson.stem] = fut.result()  # a broken solution is the instructor's problem: let it raise
-        reference.write(path, lesson, seed, refs[lesson.stem])
-    return refs
-
-
-def _write_csv(out: Path, results: dict, registry: Registry) -> None:
-    lessons = registry.loaded()
-    ex_cols, q_cols = [], []
-    for lesson in lessons:
-        ex_cols += list(lesson.exercises)
-        q_cols += [name if len(lessons) == 1 else f"{lesson.short}_{name}" for name, _ in lesson.questions]
-    rows = list(results.values())
-    e2, _ = record.columns(rows)
-    ex_cols += [e for e in e2 if e not in ex_cols]
-    record.write_csv(out, rows, ex_cols, q_cols)
-
-
-def _log_submission(r: dict) -> None:
-    """The instructor-side facts a worker gathered (cells, probes, kernel deaths, phases) into grader.log."""
-    facts = r.get("log") or []
-    level = logging.WARNING if r.get("status") != "graded" else logging.INFO
-    log.log(level, "%s / %s: %s, %g/%g", r.get("student"), r.get("lesson"), r.get("status"), r.get("points", 0),
-            r.get("max_points", 0))
-    for line in facts:
-        log.log(level, "  %s / %s: %s", r.get("student"), r.get("lesson"), line)
 
 
 def _sweep_temp_files(out: Path) -> None:

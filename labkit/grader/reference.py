@@ -14,22 +14,36 @@ from labkit.grader.limits import Limits
 from labkit.registry import sha
 
 
-def compute(lesson, seed: int, limits: Limits | None = None, slot: int = 0, mask=()) -> dict:
-    """Run the solution notebook of ``lesson`` and probe it: exercise -> evidence message. Raises when
-    the solution fails its own probes (the instructor's problem, never a student's zero)."""
-    from labkit import contract
+def compute(lesson, seed: int, limits: Limits | None = None, slot: int = 0, mask=(), solution: bytes | None = None) -> dict:
+    """Run the solution notebook of ``lesson`` (``solution``: its bytes, else read from ``lesson.solution``)
+    and probe it: exercise -> evidence message. Raises when the solution fails its own probes (the
+    instructor's problem, never a student's zero)."""
+    import nbformat
+
     from labkit.grader.evidence import collect
 
-    if not lesson.solution:
-        raise FileNotFoundError(f"the record of {lesson.stem} has no solution notebook to compute reference "
-                                "evidence from; read it from a file instead")
-    nb = contract.read(lesson.solution)
+    if solution is None:
+        if not lesson.solution:
+            raise FileNotFoundError(f"the record of {lesson.stem} has no solution notebook to compute reference "
+                                    "evidence from; read it from a file instead")
+        solution = Path(lesson.solution).read_bytes()
+    nb = nbformat.reads(solution.decode("utf-8"), as_version=4)
     ev = collect(nb, f"{lesson.stem}.ipynb", lesson, seed, limits or Limits(), slot, mask)
     broken = {k: m for k, m in ev.messages.items() if not m.get("ok")}
     if broken or ev.bad_cells:
         raise RuntimeError(f"the reference solution of {lesson.stem} does not pass its own probes: "
                            f"{json.dumps(broken)[:800]} cells: {ev.bad_cells}")
     return ev.messages
+
+
+def job(lesson, seed: int, limits: Limits, mask=()):
+    """The reference job of ``lesson`` (:class:`labkit.grader.results.ReferenceJob`), solution bytes inside."""
+    from labkit.grader.results import ReferenceJob
+
+    if not lesson.solution:
+        raise FileNotFoundError(f"the record of {lesson.stem} has no solution notebook to compute reference "
+                                "evidence from; read it from a file instead")
+    return ReferenceJob(lesson, seed, limits, tuple(mask), Path(lesson.solution).read_bytes())
 
 
 def key(lesson, seed: int) -> str:

@@ -16,22 +16,9 @@
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from labkit.grader.results import ExerciseStatus, Outcome  # noqa: F401  (Outcome: the verdict this rule fills in)
 
-STATUSES = ("passed", "failed", "error", "timeout", "not-implemented")
-
-
-@dataclass
-class Outcome:
-    exercise: str
-    max_points: float
-    status: str
-    message: str = ""
-    points: float = 0.0
-    checks: list = field(default_factory=list)   # [{"what", "passed", "message"}]
-
-    def to_dict(self) -> dict:
-        return asdict(self)
+STATUSES = tuple(s.value for s in ExerciseStatus)
 
 
 RULE = ("Each exercise's hidden checks carry weights; it earns its points times the weight of the passed "
@@ -52,23 +39,24 @@ def points_of(max_points: float, checks: list) -> float:
 
 def from_checks(exercise: str, max_points: float, checks: list) -> Outcome:
     if not checks:
-        return Outcome(exercise, max_points, "error", "the grader had nothing to check (instructor: empty judge)")
+        return Outcome(exercise, max_points, ExerciseStatus.ERROR,
+                       "the grader had nothing to check (instructor: empty judge)")
     scored = [c for c in checks if c.weight > 0]
     notes = [c for c in checks if c.weight <= 0 and not c.passed]
     passed = sum(bool(c.passed) for c in scored)
     failed = sorted((c for c in scored if not c.passed), key=lambda c: (not c.central, -c.weight))
-    status = "passed" if not failed else "failed"
+    status = ExerciseStatus.PASSED if not failed else ExerciseStatus.FAILED
     message = (f"all {len(scored)} hidden checks passed" if not failed else
                f"{passed}/{len(scored)} hidden checks passed. " +
                " ".join(f"✗ {c.what}: {c.message}" for c in failed[:4]))
     message += "".join(f" Note — {c.what}: {c.message}" for c in notes[:2])
     return Outcome(exercise, max_points, status, message, points_of(max_points, checks),
-                   [c.to_dict() for c in checks])
+                   tuple(c.to_dict() for c in checks))
 
 
-def zero(exercise: str, max_points: float, status: str, message: str) -> Outcome:
-    assert status in STATUSES
-    return Outcome(exercise, max_points, status, message, 0.0, [])
+def zero(exercise: str, max_points: float, status: ExerciseStatus | str, message: str) -> Outcome:
+    """0 points with ``status`` (an :class:`ExerciseStatus` or its value; anything else raises ValueError)."""
+    return Outcome(exercise, max_points, ExerciseStatus(status), message, 0.0, ())
 
 
 def total(outcomes: list[Outcome]) -> tuple[float, float]:

@@ -4,16 +4,17 @@ from __future__ import annotations
 from collections import Counter, defaultdict
 
 
-def summary(results: list[dict]) -> str:
+def summary(results: list) -> str:
+    """``results``: the run's records (:class:`labkit.grader.results.Scored`)."""
     lines = [f"graded {len(results)} submission(s)"]
-    by_status = Counter(r["status"] for r in results)
+    by_status = Counter(s.result.status.value for s in results)
     lines.append("status: " + ", ".join(f"{s} {n}" for s, n in sorted(by_status.items())))
     per = defaultdict(list)
     outcome_status = Counter()
-    for r in results:
-        for o in r.get("outcomes", []):
-            per[(r["lesson"], o["exercise"])].append((o["points"], o["max_points"]))
-            outcome_status[o["status"]] += 1
+    for s in results:
+        for o in s.result.outcomes:
+            per[(s.result.lesson, o.exercise)].append((o.points, o.max_points))
+            outcome_status[o.status.value] += 1
     if per:
         w = max(len(e) for _, e in per) + 2
         lines.append(f"{'exercise':<{w}} {'mean':>6} {'max':>5}  n")

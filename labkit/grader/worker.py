@@ -1,17 +1,21 @@
-"""A grading worker process: its sandbox uid slot, and the jobs the head sends it.
+"""The process pool of ``labkit grade -j N``: N spawned worker processes, each with a sandbox uid slot
+for its lifetime, running the one job function (:func:`labkit.grader.job.run`).
 
-The jobs are thin: they call the portable functions (:func:`labkit.grader.submission.grade_submission`,
-:func:`labkit.grader.reference.compute`) with this worker's slot and return plain data; the head
-process alone writes records (:mod:`labkit.grader.pipeline`).
+:class:`ProcessPool` is the backend the pipeline uses without ``--dask`` (the Dask one is
+:class:`labkit.grader.dask_backend.DaskPool`): ``run(job)`` returns a future of the job's answer. The
+head process alone writes records (:mod:`labkit.grader.pipeline`).
 """
 from __future__ import annotations
 
 import logging
+import multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from labkit.grader.limits import Limits
 from labkit.registry import course_root
 
+# This worker process's lifetime slot: set once by the pool's initializer (one job at a time per process).
 _slot = {"n": 0, "lock": None}
 
 
@@ -76,15 +80,26 @@ def init(counter) -> None:
     warm_up()
 
 
-def reference_job(lesson, seed: int, limits: Limits, mask: list) -> dict:
-    from labkit.grader.reference import compute
+def run(job):
+    """The pool's job: :func:`labkit.grader.job.run` in this worker's lifetime slot."""
+    from labkit.grader import job as job_function
 
-    return compute(lesson, seed, limits, _slot["n"], mask)
+    return job_function.run(job, _slot["n"])
 
 
-def grade_job(raw: bytes, lesson, seed: int, reference: dict, limits: Limits, mask: list, name: str,
-              student: str, keep: bool):
-    from labkit.grader.submission import grade_submission
+class ProcessPool:
+    """``jobs_n`` spawned worker processes; ``run(job)`` -> a ``concurrent.futures`` future."""
 
-    return grade_submission(raw, lesson, seed, reference, name=name, student=student, limits=limits,
-                            slot=_slot["n"], mask=mask, keep=keep)
+    def __init__(self, jobs_n: int):
+        ctx = mp.get_context("spawn")
+        self._ex = ProcessPoolExecutor(max_workers=max(1, jobs_n), mp_context=ctx, initializer=init,
+                                       initargs=(ctx.Value("i", 0),))
+
+    def run(self, job):
+        return self._ex.submit(run, job)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self._ex.shutdown(wait=True)
