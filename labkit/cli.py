@@ -85,6 +85,31 @@ def cmd_report(args) -> int:
     return report.main(argv) or 0
 
 
+def cmd_mutants(args) -> int:
+    from labkit.mutants.run import run
+
+    lesson = args.lesson
+    if lesson not in _stems():
+        matches = [s for s in _stems() if s.startswith(lesson)]
+        if len(matches) != 1:
+            print(f"labkit mutants: no lesson {lesson!r} (lessons: {', '.join(_stems())})", file=sys.stderr)
+            return 2
+        lesson = matches[0]
+    out = Path(args.output or f"mutants-{lesson}")
+    try:
+        data = run(lesson, out, jobs=args.jobs, max_per_exercise=args.max, seed=args.seed, root=args.root,
+                   progress=not args.quiet)
+    except (ValueError, FileNotFoundError, RuntimeError) as exc:
+        print(f"labkit mutants: {exc}", file=sys.stderr)
+        return 2
+    for t in data["table"]:
+        share = "—" if t["share_killed"] is None else f"{100 * t['share_killed']:.0f} %"
+        print(f"{t['exercise']:28s} made {t['made']:3d}  equivalent {t['equivalent']:3d}  killed {t['killed']:3d}  "
+              f"survived {t['survived']:3d}  {share}")
+    print(f"{data['killed']}/{data['counted']} killed, {len(data['cascades'])} cascades; report: {out / 'mutants.md'}")
+    return 1 if data["cascades"] else 0
+
+
 # The optional extras (pyproject.toml) a command needs, with the modules that show each is installed:
 # a missing one is named with its pip command and the command exits 2, never with a traceback.
 EXTRAS = {"grader": ("nbclient", "jupyter_client"), "reports": ("nbconvert", "latex2mathml"),
@@ -119,6 +144,12 @@ def _install_hint(cmd: str, extras: list[str], module: str | None = None) -> str
             "(in a course folder: pip install -r environment.txt installs everything)")
 
 
+def _stems() -> tuple:
+    from labkit.registry import STEMS
+
+    return STEMS
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="labkit", description=__doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -149,6 +180,15 @@ def main(argv: list[str] | None = None) -> int:
     gs.add_argument("--seed", type=int, help="seed of the hidden checks' inputs (default: chosen now, kept in the zip)")
     gs.add_argument("--root", help="course folder (default: the one labkit is installed from)")
     gs.set_defaults(fn=cmd_gradescope)
+    mu = sub.add_parser("mutants", help="grade mutants of LESSON's solution: how much wrong code its checks catch")
+    mu.add_argument("lesson", metavar="LESSON", help="lesson stem or its number, e.g. 01")
+    mu.add_argument("-o", "--output", help="output folder (default: mutants-LESSON)")
+    mu.add_argument("-j", "--jobs", type=int, default=2, help="kernels in parallel")
+    mu.add_argument("--max", type=int, help="at most this many mutants per exercise (a seeded sample)")
+    mu.add_argument("--seed", type=int, default=0, help="seed of the sample and of the hidden checks' inputs")
+    mu.add_argument("--root", help="course folder (default: the one labkit is installed from)")
+    mu.add_argument("--quiet", action="store_true", help="no progress bars")
+    mu.set_defaults(fn=cmd_mutants)
     rep = sub.add_parser("report", help="a lab report (HTML, optionally PDF) from a notebook")
     rep.add_argument("notebook")
     rep.add_argument("-o", "--output")

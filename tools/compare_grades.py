@@ -48,6 +48,20 @@ def notebooks(tree: Path, into: Path, lessons: list[str]) -> None:
                    check=True, cwd=tree, env=env)
 
 
+def python_for(tree: Path, work: Path) -> str:
+    """An interpreter whose ``import labkit`` is ``tree``'s — in the grader AND in its sandboxed kernels.
+
+    The kernels do not see PYTHONPATH (their environment is scrubbed) and would import the installed
+    (editable) labkit, i.e. whatever the working tree holds at that moment; a venv over the system
+    site-packages with a ``.pth`` naming ``tree`` puts the tree first on every process's path."""
+    venv = work / f"venv-{tree.name}"
+    if not (venv / "bin" / "python").exists():
+        subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True)
+    site = next((venv / "lib").glob("python3*/site-packages"))
+    (site / "zz-labkit-tree.pth").write_text(str(tree) + "\n")
+    return str(venv / "bin" / "python")
+
+
 def grade(tree: Path, subs: Path, out: Path, seed: int, jobs: int, lessons=()) -> bytes:
     shutil.rmtree(out, ignore_errors=True)
     env = {**os.environ, "PYTHONPATH": str(tree)}
@@ -55,7 +69,7 @@ def grade(tree: Path, subs: Path, out: Path, seed: int, jobs: int, lessons=()) -
     if lessons:  # only these lessons' notebooks (of a baseline graded whole)
         paths = [p for p in sorted(subs.glob("*/*/*.ipynb")) + sorted(subs.glob("*/*.ipynb"))
                  if p.stem[:2] in lessons]
-    cmd = [sys.executable, "-m", "labkit", "grade", *map(str, paths), "-o", str(out), "-j", str(jobs),
+    cmd = [python_for(tree, out.parent), "-m", "labkit", "grade", *map(str, paths), "-o", str(out), "-j", str(jobs),
            "--seed", str(seed), "--root", str(tree)]
     print("+", " ".join(cmd), f"(in {tree})", flush=True)
     subprocess.run(cmd, check=True, cwd=tree, env=env)
