@@ -178,3 +178,36 @@ def test_grading_mode_keeps_w2s_effect(tmp_path, monkeypatch):
     results = ns["results"]
     assert results["time-indexed (your gait)"].fell and results["BC, clean demos"].fell
     assert not results["BC, pushed demos"].fell and not results["stabilised expert"].fell
+
+
+def test_push_set_is_a_pure_function_of_its_seed():
+    from labkit.humanoid.pushes import PushConfig, push_set
+    a, b, c = push_set(3), push_set(3), push_set(4)
+    assert a == b and a != c and len(a) == PushConfig().n_pushes
+    for p in a:
+        magnitude = float(np.hypot(*p.force))
+        assert 2.0 - 1e-9 <= magnitude <= 10.0 + 1e-9 and p.duration == 0.1
+
+
+def test_walk_records_what_the_policy_saw_and_the_expert_labels_any_state():
+    """The expert driving: its recorded actions are its own labels; a learner's states get the expert's
+    feedback on their (different) attitude; the time-indexed walker ignores the attitude."""
+    from labkit.humanoid.pushes import _default_expert, expert_labels, push_set, time_indexed, walk
+    stab, push = _default_expert(), push_set(0)[0]
+    w = walk(None, push, stab)
+    assert w.obs.shape == (len(w.steps), 5) and w.action.shape == (len(w.steps), 20)
+    assert w.steps[0] == stab.k_begin and np.all(np.diff(w.steps) == 1)
+    np.testing.assert_allclose(expert_labels(w.steps, w.obs, stab), w.action, atol=1e-12)
+    gait = time_indexed(stab)
+    tilted = w.obs[50].copy()
+    tilted[1:] += 0.1
+    assert np.allclose(gait(tilted), gait(w.obs[50]))
+    assert not np.allclose(expert_labels([w.steps[50]], [tilted], stab), w.action[50])
+
+
+def test_the_stabilised_expert_survives_pushes_the_time_indexed_gait_does_not():
+    from labkit.humanoid.pushes import _default_expert, push_set, survival, time_indexed
+    stab = _default_expert()
+    pushes = push_set(7)   # measured: the expert survives 75 %, the open-loop cycle 50 %
+    expert, open_loop = survival(None, pushes, stab), survival(time_indexed(stab), pushes, stab)
+    assert expert >= 0.7 and open_loop <= expert - 0.2

@@ -63,3 +63,24 @@ def video_html(frames: list, fps: float, width: int = 480):
         data = base64.b64encode(open(path, "rb").read()).decode()
     return HTML(f'<video width="{width}" controls loop autoplay muted>'
                 f'<source src="data:video/mp4;base64,{data}" type="video/mp4"></video>')
+
+
+def plot_survival(table: dict, n_pushes: int, title: str = "Survival under random pushes"):
+    """Survival (share of the pushes) against expert labels; table: {walker: [(labels, share), ...]}.
+    A walker with one point (the expert, the time-indexed gait) is a marker."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for label, points in table.items():
+        n, s = zip(*sorted(points))
+        ax.plot(np.maximum(n, 1), s, "o-" if len(n) > 1 else "s", label=label)
+    ax.axhline(0.9, color="gray", ls="--", lw=1, label="90 %")
+    ax.set_xscale("log")
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_xlabel("expert labels (state, action pairs)")
+    ax.set_ylabel(f"survival ({n_pushes} pushes)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig
