@@ -30,7 +30,7 @@ cpuacct cgroup where one can be made, else reaped-children rusage) are printed b
 
 Sandbox start (``--start-cost``; also printed after the overhead tables): the time from "here is a
 notebook" to a kernel that answers, for a plain kernel (no sandbox), a kernel in a fresh sandbox
-(bubblewrap, :mod:`labkit.grader.sandbox`) and the worker's pre-started sandboxed kernel (started
+(bubblewrap, :mod:`labkit.grader.sandboxed.sandbox`) and the worker's pre-started sandboxed kernel (started
 when the previous submission was done, 1 s before, as during its judging and recording), medians
 of ``--start-repeats`` interleaved starts, beside :data:`START_BASELINE`, today's launcher before
 bubblewrap. ``--no-prestart`` grades without the pre-started kernel (the overhead before issue 12's
@@ -93,8 +93,8 @@ def plain_run(root: Path, stem: str) -> dict:
     from nbclient import NotebookClient
 
     from labkit import contract
-    from labkit.grader.prepare import prepare
-    from labkit.grader.lessons import from_course
+    from labkit.grader.sandboxed.prepare import prepare
+    from labkit.grader.records.lessons import from_course
 
     nb = prepare(contract.read(root / "solutions" / f"{stem}.ipynb"), from_course(root, stem).parameters)
     clock = nbformat.v4.new_code_cell("import time as __t; __cpu0, __wall0 = __t.process_time(), __t.monotonic()")
@@ -154,11 +154,14 @@ class PhaseTimer:
 
 def graded_run(lesson, reference: dict, out: Path, n: int) -> dict:
     """One submission of the solution notebook graded and recorded, every step timed."""
-    from labkit.grader import (evidence, execute, feedback_page, hidden_tests, judge, limits, load, pipeline,
-                               record, worker)
+    from labkit.grader.sandboxed import evidence, execute, limits, load
+    from labkit.grader.records import feedback_page, record
+    from labkit.grader.judging import hidden_tests, judge
+    from labkit.grader import pipeline
+    from labkit.grader.backends import pool as worker
     from labkit.grader import job as job_function
-    from labkit.grader.results import Job
-    from labkit.grader.lessons import Registry
+    from labkit.grader.records.results import Job
+    from labkit.grader.records.lessons import Registry
 
     sol = Path(lesson.solution)
     timer = PhaseTimer()
@@ -185,8 +188,10 @@ def graded_run(lesson, reference: dict, out: Path, n: int) -> dict:
 
 
 def overhead(name: str, root: Path, stem: str, repeats: int) -> dict:
-    from labkit.grader import limits, reference, worker
-    from labkit.grader.lessons import from_course
+    from labkit.grader.sandboxed import limits
+    from labkit.grader.judging import reference
+    from labkit.grader.backends import pool as worker
+    from labkit.grader.records.lessons import from_course
 
     if worker._slot["lock"] is None:  # claim a sandbox uid slot like a worker does (other graders may run)
         worker._init_worker(mp.Value("i", 0))
@@ -221,7 +226,8 @@ def start_cost(repeats: int) -> dict:
     import nbformat
     from jupyter_client import KernelManager
 
-    from labkit.grader import execute, limits, worker
+    from labkit.grader.sandboxed import execute, limits
+    from labkit.grader.backends import pool as worker
 
     if worker._slot["lock"] is None:
         worker._init_worker(mp.Value("i", 0))
@@ -376,7 +382,7 @@ def main(argv=None) -> int:
     p.add_argument("--no-prestart", action="store_true", help="grade without the pre-started kernel (before)")
     args = p.parse_args(argv)
     if args.no_prestart:
-        from labkit.grader import execute
+        from labkit.grader.sandboxed import execute
 
         execute.PRESTART = False
     if args.start_cost:

@@ -23,9 +23,9 @@ def cmd_release(args) -> int:
 
 
 def cmd_grade(args) -> int:
-    from labkit.grader.limits import Limits
+    from labkit.grader.sandboxed.limits import Limits
     from labkit.grader.pipeline import grade_records
-    from labkit.grader.summary import summary
+    from labkit.grader.records.summary import summary
 
     missing = [p for p in args.paths if not Path(p).exists()]
     if missing:
@@ -33,15 +33,16 @@ def cmd_grade(args) -> int:
         return 2
     on_cluster = bool(args.dask) and not args.dask.startswith("local:")  # its workers check their own sandbox
     if not on_cluster:  # no silent weak mode, never a kernel as root: say what is wrong and the fix
-        from labkit.grader import isolation, worker
-        from labkit.grader.sandbox import Unavailable, check
+        from labkit.grader.backends import pool as worker
+        from labkit.grader.backends import uid_slots
+        from labkit.grader.sandboxed.sandbox import Unavailable, check
         from labkit.registry import course_root
 
         try:
             if not args.no_sandbox:
                 check()
             mask = worker._mask(Path(args.root or course_root()), Path(args.output))
-            isolation.preflight(Limits(sandbox=not args.no_sandbox), mask)  # a kernel started as the grading uid
+            uid_slots.preflight(Limits(sandbox=not args.no_sandbox), mask)  # a kernel started as the grading uid
         except Unavailable as exc:
             print(f"labkit grade: {exc}", file=sys.stderr)
             return 2
@@ -54,7 +55,7 @@ def cmd_grade(args) -> int:
         print(f"labkit grade: {exc}", file=sys.stderr)
         return 2
     print(summary(results))
-    from labkit.grader.manual_scores import summary as manual_summary
+    from labkit.grader.records.manual_scores import summary as manual_summary
 
     out, counts = Path(args.output), manual_summary(results)
     extra = ", lms.csv" if (out / "lms.csv").exists() else ""
@@ -66,7 +67,7 @@ def cmd_grade(args) -> int:
 
 
 def cmd_gradescope(args) -> int:
-    from labkit.grader.gradescope import build
+    from labkit.grader.backends.gradescope import build
 
     try:
         config = build(args.lessons, Path(args.output), seed=args.seed, root=args.root)

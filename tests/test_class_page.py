@@ -1,4 +1,4 @@
-"""OUT/summary.html, the instructor's class page (labkit.grader.class_page; issue 24 item 2): per lesson
+"""OUT/summary.html, the instructor's class page (labkit.grader.records.class_page; issue 24 item 2): per lesson
 the histograms of totals and exercise points, the checks failed most often with their share and an
 example message, who was not graded or did not submit, and the grading time per submission — one
 self-contained file, checked as text and in headless Chromium (as the reports are)."""
@@ -15,7 +15,7 @@ from conftest import toy_solution, toy_student, with_cell, write
 from PIL import Image
 from test_report import colour_pixels, needs_chromium
 
-from labkit.grader import class_page
+from labkit.grader.records import class_page
 from labkit.report import pdf as pdf_backend
 
 L1, L2 = "01_l2_regularization", "02_imitation_walking"
@@ -104,7 +104,7 @@ def test_page_is_self_contained():
 
 
 def test_records_with_to_state_read_the_same():
-    """The pipeline may hand over typed records (labkit.grader.results.Scored): read through to_state."""
+    """The pipeline may hand over typed records (labkit.grader.records.results.Scored): read through to_state."""
     plain = class_page.render(mixed_class())
     typed = class_page.render([SimpleNamespace(to_state=lambda d=d: d) for d in mixed_class()])
     strip = lambda p: re.sub(r"written \d{4}-\d\d-\d\d \d\d:\d\d", "", p)  # noqa: E731

@@ -16,7 +16,7 @@ import pytest
 from conftest import REPO, TOY, read_grades
 from test_grader_scale import KINDS, STATUS, graded_states, make_class, results_json
 
-from labkit.grader import dask_backend, uid_slots
+from labkit.grader.backends import dask_cluster as dask_backend, uid_slots
 
 SEED = 77
 

@@ -9,10 +9,11 @@ from conftest import TOY, TOY_LESSON, toy_solution, with_cell
 
 from labkit import contract
 from labkit.grader import job as job_function
-from labkit.grader import reference, uid_slots
-from labkit.grader.limits import Limits
-from labkit.grader.results import ExerciseStatus, Job, SubmissionStatus
-from labkit.grader.lessons import from_course
+from labkit.grader.judging import reference
+from labkit.grader.backends import uid_slots
+from labkit.grader.sandboxed.limits import Limits
+from labkit.grader.records.results import ExerciseStatus, Job, SubmissionStatus
+from labkit.grader.records.lessons import from_course
 
 # Appended to the toy course's hidden checks: q1's judge waits until both submissions' judges run, then
 # raises with a marker of the submission it judges (its student's value).

@@ -6,7 +6,7 @@ import json
 
 from conftest import toy_solution, toy_student, with_cell, write
 
-from labkit.grader.limits import Limits
+from labkit.grader.sandboxed.limits import Limits
 
 SQUARE_OK = 'def square(x):\n    return np.asarray(x) ** 2\n'
 

@@ -12,8 +12,8 @@ import numpy as np
 from conftest import TOY, read_grades, toy_solution, with_cell, write
 
 from labkit import contract
-from labkit.grader.checks import Check, check, close
-from labkit.grader.score import from_checks, points_of
+from labkit.grader.judging.checks import Check, check, close
+from labkit.grader.judging.score import from_checks, points_of
 
 
 def test_weighted_rule_and_central_cap():
@@ -91,8 +91,8 @@ def test_trusted_dependency_bug_costs_only_its_own_exercise(tmp_path):
 
 def test_registry_records_each_lesson_once_with_its_facts(tmp_path):
     from labkit import registry
-    from labkit.grader.lessons import Lesson, Registry
-    from labkit.grader.limits import Limits
+    from labkit.grader.records.lessons import Lesson, Registry
+    from labkit.grader.sandboxed.limits import Limits
 
     assert registry.public_checks("03_maze_dqn") == "labkit.selfcheck.lesson03" and registry.short("03_maze_dqn") == "03"
     assert registry.COURSE["02_imitation_walking"]["MUJOCO_GL"] == "egl" and not registry.COURSE["01_l2_regularization"]
@@ -116,11 +116,12 @@ def test_a_submission_grades_from_files_without_solution_or_hidden_file(tmp_path
     import multiprocessing
 
     from labkit.grader import job as job_function
-    from labkit.grader import reference, worker
-    from labkit.grader.limits import Limits
+    from labkit.grader.judging import reference
+    from labkit.grader.backends import pool as worker
+    from labkit.grader.sandboxed.limits import Limits
     from labkit.grader.pipeline import grade
-    from labkit.grader.results import Job, Result, Scored, SubmissionStatus
-    from labkit.grader.lessons import Lesson, from_course
+    from labkit.grader.records.results import Job, Result, Scored, SubmissionStatus
+    from labkit.grader.records.lessons import Lesson, from_course
 
     sol = toy_solution()
     idx = {e.name: e.index for e in contract.exercises(sol)}
@@ -148,7 +149,7 @@ def test_a_submission_grades_from_files_without_solution_or_hidden_file(tmp_path
 
 def test_the_lessons_kernel_environment_reaches_the_kernel(tmp_path):
     from labkit.grader.pipeline import grade
-    from labkit.grader.lessons import Registry, from_course
+    from labkit.grader.records.lessons import Registry, from_course
 
     lesson = dataclasses.replace(from_course(TOY, "01_l2_regularization"), env={"LABKIT_LESSON_ENV": "from-record"})
     nb = toy_solution()
@@ -164,7 +165,7 @@ def test_a_batch_reads_each_probes_first_message_after_the_one_before():
     probe publishes under an *earlier* probe's nonce (after that one's evidence) is ignored."""
     import json
 
-    from labkit.grader.probe import MIME, Probe, batches, read_batch
+    from labkit.grader.sandboxed.probe import MIME, Probe, batches, read_batch
 
     def msg(nonce, value):
         return {"output_type": "display_data", "data": {MIME: json.dumps({"ok": True, "value": value})},
@@ -180,7 +181,7 @@ def test_a_batch_reads_each_probes_first_message_after_the_one_before():
 
 
 def test_probes_in_one_round_trip_a_hanging_or_killing_probe_costs_only_itself(tmp_path, toy_grade):
-    from labkit.grader.limits import Limits
+    from labkit.grader.sandboxed.limits import Limits
 
     sol = toy_solution()
     hangs = "def square(x):\n    while True:\n        pass\n"          # stopped by its own timer in the kernel

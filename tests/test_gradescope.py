@@ -24,8 +24,9 @@ import pytest
 from conftest import REPO, with_cell
 from hostile import fallback
 
-from labkit.grader import gradescope, sandbox
-from labkit.grader.lessons import Lesson
+from labkit.grader.backends import gradescope
+from labkit.grader.sandboxed import sandbox
+from labkit.grader.records.lessons import Lesson
 
 LESSON = "01_l2_regularization"
 SEED = 2024
@@ -180,10 +181,10 @@ def test_fallback_refuses_a_python_the_kernels_uid_cannot_run(container, tmp_pat
 
 
 def test_setup_checks_at_build_time_that_the_kernels_uid_can_run_python(container):
-    """setup.sh's last step (``python -m labkit.grader.gradescope --check``) fails the image's build when
+    """setup.sh's last step (``python -m labkit.grader.backends.gradescope --check``) fails the image's build when
     the kernel's uid cannot run the venv's Python, and passes (measuring the fallback too) when it can."""
     run, root = container
-    check = [str(root / "venv" / "bin" / "python"), "-m", "labkit.grader.gradescope", "--check"]
+    check = [str(root / "venv" / "bin" / "python"), "-m", "labkit.grader.backends.gradescope", "--check"]
     assert "gradescope --check" in gradescope.SCRIPTS["setup.sh"]
     env = dict(os.environ, AUTOGRADER_ROOT=str(root))
     os.chmod(root / "venv", 0o700)

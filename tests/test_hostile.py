@@ -16,7 +16,7 @@ from hostile.cases import CASES
 from hostile.make import build
 from hostile.snoop import MARK, SNOOPS
 
-from labkit.grader.limits import Limits
+from labkit.grader.sandboxed.limits import Limits
 
 pytestmark = pytest.mark.xdist_group("hostile")
 KILLERS = {"infinite_loop", "sleep_forever", "fork_bomb", "os_exit", "segfault", "kill_self"}

@@ -13,7 +13,7 @@ import pytest
 from conftest import TOY_LESSON, toy_solution, toy_student, with_cell, write
 
 from labkit import contract
-from labkit.grader import discover, lms
+from labkit.grader.records import discover, lms
 
 
 @pytest.mark.parametrize("name, layout, sid, who, uploaded, late, n", [

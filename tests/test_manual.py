@@ -14,8 +14,9 @@ import pytest
 from conftest import TOY, TOY_LESSON, read_grades, toy_solution, toy_student, write
 
 from labkit import contract
-from labkit.grader import answers, pipeline
-from labkit.grader.manual_scores import ManualError
+from labkit.grader.records import answers
+from labkit.grader import pipeline
+from labkit.grader.records.manual_scores import ManualError
 
 ANSWER = "Squares are never negative: $x^2 \\geq 0$ for **every** real $x$, so the penalty only grows."
 
@@ -96,7 +97,7 @@ def test_answers_pages_and_manual_csv(graded):
 
 
 def _record(student: str):
-    from labkit.grader.results import Result, Scored, SubmissionStatus
+    from labkit.grader.records.results import Result, Scored, SubmissionStatus
 
     return Scored(Result(student, "L", "", student, None, SubmissionStatus.GRADED))
 

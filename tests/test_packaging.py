@@ -115,7 +115,7 @@ def test_wheel_installs_with_declared_dependencies_and_imports(wheel, lock, tmp_
     py = fresh_venv(sys.executable, tmp_path / "venv")
     run([py, "-m", "pip", "install", "-q", f"{wheel}[grader,reports]", "-c", lock])
     # dask_backend needs the [dask] extra (tests/test_dask.py covers it in the course environment)
-    out = run([py, "-c", IMPORT_ALL, "labkit.grader.dask_backend"], cwd=tmp_path).stdout
+    out = run([py, "-c", IMPORT_ALL, "labkit.grader.backends.dask_cluster"], cwd=tmp_path).stdout
     assert "labkit modules imported" in out
     out = run([py, "-c", PUBLIC_CHECK, REPO / "solutions" / "01_l2_regularization.ipynb"], cwd=tmp_path).stdout
     assert "passed" in out
@@ -132,8 +132,10 @@ for name in ("torch", "mujoco", "gymnasium"):
     assert importlib.util.find_spec(name) is None, f"{name} is installed: this run must be torch-free"
 from labkit import contract, release
 from labkit.cli import main
-from labkit.grader import load, record, score
-from labkit.grader.results import Result, Scored, SubmissionStatus
+from labkit.grader.sandboxed import load
+from labkit.grader.records import record
+from labkit.grader.judging import score
+from labkit.grader.records.results import Result, Scored, SubmissionStatus
 from labkit.report import render_html
 lesson = "01_l2_regularization"
 path = root / "solutions" / f"{lesson}.ipynb"
@@ -180,7 +182,7 @@ def test_torch_free_instructor_side(version, wheel, tmp_path):
     assert f"instructor side ok on {version}" in out and "torch loaded: False" in out
     labkit = tmp_path / "venv" / "bin" / "labkit"
     run([labkit, "release", "--check", "--root", REPO])
-    run([py, "-c", IMPORT_ALL, "l2reg", "maze", "mbrl", "humanoid", "labkit.grader.dask_backend"], cwd=tmp_path)
+    run([py, "-c", IMPORT_ALL, "l2reg", "maze", "mbrl", "humanoid", "labkit.grader.backends.dask_cluster"], cwd=tmp_path)
 
 
 def test_declared_ranges_admit_the_lock():

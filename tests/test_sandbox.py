@@ -1,4 +1,4 @@
-"""The kernel's sandbox (labkit/grader/sandbox.py, issue 11): what it binds, that grading refuses
+"""The kernel's sandbox (labkit/grader/sandboxed/sandbox.py, issue 11): what it binds, that grading refuses
 without it unless told, and that nothing one submission does reaches another — at once, one after
 the other on the same worker slot (through the pre-started kernel), or in a re-run after a kill."""
 from __future__ import annotations
@@ -17,9 +17,9 @@ import pytest
 from conftest import REPO, TOY, TOY_LESSON
 from hostile import fallback
 
-from labkit.grader import execute, sandbox
-from labkit.grader.execute import Sandbox, Session
-from labkit.grader.limits import Limits
+from labkit.grader.sandboxed import execute, sandbox
+from labkit.grader.sandboxed.execute import Sandbox, Session
+from labkit.grader.sandboxed.limits import Limits
 
 pytestmark = pytest.mark.xdist_group("sandbox")
 LIMITS = Limits(cell_timeout=30)

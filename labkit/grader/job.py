@@ -1,19 +1,19 @@
 """THE job function: what a worker does with one job, wherever it runs.
 
-    run(job, slot) -> Graded          a grading job (:class:`labkit.grader.results.Job`)
-    run(job, slot) -> evidence        a reference job (:class:`labkit.grader.results.ReferenceJob`)
+    run(job, slot) -> Graded          a grading job (:class:`labkit.grader.records.results.Job`)
+    run(job, slot) -> evidence        a reference job (:class:`labkit.grader.records.results.ReferenceJob`)
 
-The process pool (:mod:`labkit.grader.worker`), a Dask worker (:mod:`labkit.grader.dask_backend`) and a
-Gradescope container (:mod:`labkit.grader.gradescope`) all call :func:`run`; they differ only in how they
+The process pool (:mod:`labkit.grader.backends.pool`), a Dask worker (:mod:`labkit.grader.backends.dask_cluster`) and a
+Gradescope container (:mod:`labkit.grader.backends.gradescope`) all call :func:`run`; they differ only in how they
 get the sandbox uid ``slot`` (a pool worker holds one for its lifetime, the others claim one per job,
-:mod:`labkit.grader.uid_slots`). A job is plain data: the lesson record travels inside it, the solution
+:mod:`labkit.grader.backends.uid_slots`). A job is plain data: the lesson record travels inside it, the solution
 notebook's bytes inside a reference job, so the machine that runs it need not hold the course.
 """
 from __future__ import annotations
 
 from dataclasses import replace
 
-from labkit.grader.results import Job, ReferenceJob
+from labkit.grader.records.results import Job, ReferenceJob
 
 
 def run(job: Job | ReferenceJob, slot: int):
@@ -21,7 +21,7 @@ def run(job: Job | ReferenceJob, slot: int):
     a reference job raises when the solution fails its own probes (the instructor's problem)."""
     job = replace(job, mask=local_mask(job.mask))
     if isinstance(job, ReferenceJob):
-        from labkit.grader.reference import compute
+        from labkit.grader.judging.reference import compute
 
         return compute(job.lesson, job.seed, job.limits, slot, job.mask, job.solution)
     from labkit.grader.submission import grade_submission

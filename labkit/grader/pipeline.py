@@ -3,14 +3,14 @@ in the order they run; read this file top to bottom.
 
 One submission's path: :func:`discover` finds the file and peeks at it for its lesson and content hash;
 :func:`resume` skips it when that hash is recorded already; :func:`grade_jobs` sends it as a
-:class:`labkit.grader.results.Job` to a backend (the ``-j`` process pool, :mod:`labkit.grader.worker`, or a
-Dask cluster, :mod:`labkit.grader.dask_backend`), whose worker runs the one job function
+:class:`labkit.grader.records.results.Job` to a backend (the ``-j`` process pool, :mod:`labkit.grader.backends.pool`, or a
+Dask cluster, :mod:`labkit.grader.backends.dask_cluster`), whose worker runs the one job function
 (:func:`labkit.grader.job.run` → :func:`labkit.grader.submission.grade_submission`: load → prepare →
-execute → probe in a sandboxed kernel, :mod:`labkit.grader.evidence`; judge, :mod:`labkit.grader.judge`;
-score, :mod:`labkit.grader.score`) and sends back a :class:`~labkit.grader.results.Graded`;
-:func:`record` turns it into the submission's :class:`~labkit.grader.results.Result`, merges the manual
-scores on top (:mod:`labkit.grader.manual_scores`) and writes its feedback page, results.json and state
-file (:mod:`labkit.grader.record`), then grades.csv is rewritten. Only this (head) process writes, every
+execute → probe in a sandboxed kernel, :mod:`labkit.grader.sandboxed.evidence`; judge, :mod:`labkit.grader.judging.judge`;
+score, :mod:`labkit.grader.judging.score`) and sends back a :class:`~labkit.grader.records.results.Graded`;
+:func:`record` turns it into the submission's :class:`~labkit.grader.records.results.Result`, merges the manual
+scores on top (:mod:`labkit.grader.records.manual_scores`) and writes its feedback page, results.json and state
+file (:mod:`labkit.grader.records.record`), then grades.csv is rewritten. Only this (head) process writes, every
 file atomically, the state file last: a killed run resumes with nothing lost.
 """
 from __future__ import annotations
@@ -23,13 +23,15 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 import labkit
-from labkit.grader import answers, discover as finding, lms, manual_scores, reference, worker
-from labkit.grader import record as files
-from labkit.grader.limits import Limits
-from labkit.grader.load import peek
-from labkit.grader.results import Graded, Job, Result, Scored, SubmissionStatus
+from labkit.grader.records import answers, discover as finding, lms, manual_scores
+from labkit.grader.judging import reference
+from labkit.grader.backends import pool
+from labkit.grader.records import record as files
+from labkit.grader.sandboxed.limits import Limits
+from labkit.grader.sandboxed.load import peek
+from labkit.grader.records.results import Graded, Job, Result, Scored, SubmissionStatus
 from labkit.grader.submission import ungraded
-from labkit.grader.lessons import Registry
+from labkit.grader.records.lessons import Registry
 from labkit.registry import course_root, sha
 
 log = logging.getLogger("labkit.grader")
@@ -84,7 +86,7 @@ def open_output(run: Run) -> None:
 
 
 def discover(run: Run) -> None:
-    """The submissions under the paths (:mod:`labkit.grader.discover`), each peeked at for its lesson."""
+    """The submissions under the paths (:mod:`labkit.grader.records.discover`), each peeked at for its lesson."""
     for sub in finding.discover(run.paths, run.out / ".lms"):
         raw = _read(sub.path)
         first = peek(sub.path, raw) if raw is not None else None
@@ -146,7 +148,7 @@ def grade_jobs(run: Run) -> None:
     """The jobs on the backend; each answer recorded (manual scores merged) the moment it arrives."""
     if not run.todo:
         return
-    mask = worker._mask(run.registry.root or run.out, run.out)
+    mask = pool._mask(run.registry.root or run.out, run.out)
     with _pool(run) as backend:
         refs = _references(run, backend, {f.lesson.stem: f.lesson for f in run.todo}, mask)
         futures = {backend.run(Job(_read(f.path) or b"", f.lesson, run.seed, refs[f.lesson.stem], run.limits,
@@ -176,7 +178,7 @@ def write_pages(run: Run) -> None:
     lines = manual_scores.write(run.out, rows, lessons, run.entries, run.seed)
     answers.write_pages(run.out, rows, lessons, run.seed, lines, run.hide_names)
     lms.write(run.out, rows, [lesson.stem for lesson in lessons])
-    from labkit.grader import class_page  # OUT/summary.html: the instructor's class page (issue 24)
+    from labkit.grader.records import class_page  # OUT/summary.html: the instructor's class page (issue 24)
     class_page.write(run.out, rows)
 
 
@@ -228,10 +230,10 @@ def _pool(run: Run):
     """Where the jobs run: ``jobs_n`` spawned worker processes, or a Dask cluster; either way
     ``run(job)`` gives a future of the job's answer."""
     if run.dask:
-        from labkit.grader import dask_backend
+        from labkit.grader.backends import dask_cluster as dask_backend
 
         return dask_backend.pool(run.dask, run.limits)
-    return worker.ProcessPool(run.jobs_n)
+    return pool.ProcessPool(run.jobs_n)
 
 
 def _references(run: Run, backend, lessons: dict, mask: list) -> dict:

@@ -2,12 +2,12 @@
 
     grade_submission(Job, slot) -> Graded
 
-Load, prepare, execute, probe (:mod:`labkit.grader.evidence`, in a sandboxed kernel), judge
-(:mod:`labkit.grader.judge`) and score, plus the feedback page's HTML. Backends reach it through the one
+Load, prepare, execute, probe (:mod:`labkit.grader.sandboxed.evidence`, in a sandboxed kernel), judge
+(:mod:`labkit.grader.judging.judge`) and score, plus the feedback page's HTML. Backends reach it through the one
 job function, :func:`labkit.grader.job.run` (the ``-j`` pool, a Dask worker, a Gradescope container). The
-job (:class:`labkit.grader.results.Job`) carries the lesson record and the reference evidence, which may
+job (:class:`labkit.grader.records.results.Job`) carries the lesson record and the reference evidence, which may
 come from files, so no solution notebook is needed. The head records the answer
-(:class:`labkit.grader.results.Result`, :mod:`labkit.grader.record`).
+(:class:`labkit.grader.records.results.Result`, :mod:`labkit.grader.records.record`).
 
 Nothing here is shared between two submissions graded at once (threads of a Dask worker): the judges'
 errors go into the submission's own log; the one cache (what is sent into a lesson's kernels) is locked.
@@ -21,9 +21,9 @@ from dataclasses import replace
 from pathlib import Path
 
 from labkit import contract
-from labkit.grader import score
-from labkit.grader.limits import Limits
-from labkit.grader.results import CellProblem, FrozenMap, Graded, Job, SubmissionStatus, WrittenAnswer
+from labkit.grader.judging import score
+from labkit.grader.sandboxed.limits import Limits
+from labkit.grader.records.results import CellProblem, FrozenMap, Graded, Job, SubmissionStatus, WrittenAnswer
 
 
 def ungraded(lesson, status: SubmissionStatus, message: str, stem: str | None = None, notes=(), log=()) -> Graded:
@@ -52,7 +52,7 @@ def grade_submission(job: Job, slot: int = 0) -> Graded:
     alarm = _alarm(overran, int(budget))
     log: list = []  # this submission's instructor-side facts, its judges' errors among them
     try:
-        from labkit.grader.load import load
+        from labkit.grader.sandboxed.load import load
 
         loaded = load(Path(job.name), job.raw)
         if not loaded.ok:
@@ -72,12 +72,12 @@ def grade_submission(job: Job, slot: int = 0) -> Graded:
 
 
 def _grade(loaded, job: Job, limits: Limits, slot: int, log: list) -> Graded:
-    from labkit.grader import judge as judge_step
-    from labkit.grader.checks import Context
-    from labkit.grader.evidence import collect
-    from labkit.grader.feedback_page import feedback_html
-    from labkit.grader.probe import redact
-    from labkit.grader.results import Result, Scored
+    from labkit.grader.judging import judge as judge_step
+    from labkit.grader.judging.checks import Context
+    from labkit.grader.sandboxed.evidence import collect
+    from labkit.grader.records.feedback_page import feedback_html
+    from labkit.grader.sandboxed.probe import redact
+    from labkit.grader.records.results import Result, Scored
 
     lesson = job.lesson
     ev = collect(loaded.nb, Path(job.name).name, lesson, job.seed, limits, slot, job.mask)
@@ -108,7 +108,7 @@ _SENT_LOCK = threading.Lock()  # jobs of one Dask worker run in threads
 
 def _sent_code(lesson, hidden) -> frozenset:
     """The windows of everything the grader sends into this lesson's kernels (cached per lesson digest)."""
-    from labkit.grader.probe import KERNEL_SIDE, secret_windows
+    from labkit.grader.sandboxed.probe import KERNEL_SIDE, secret_windows
 
     key = (lesson.stem, getattr(lesson, "digest", None))
     with _SENT_LOCK:

@@ -113,10 +113,10 @@ def mark_equivalent(results: list[Result], lesson, grading: Path, seed: int, pro
     passes) become ``equivalent``: they changed no output the checks could see."""
     from tqdm.auto import tqdm
 
-    from labkit.grader import reference
-    from labkit.grader.evidence import collect
-    from labkit.grader.limits import Limits
-    from labkit.grader.probe import decode
+    from labkit.grader.judging import reference
+    from labkit.grader.sandboxed.evidence import collect
+    from labkit.grader.sandboxed.limits import Limits
+    from labkit.grader.sandboxed.probe import decode
 
     ref = reference.read(reference.cache_path(grading, lesson, seed), lesson, seed) or {}
     survivors = [r for r in results if r.verdict == "survived"]
@@ -186,7 +186,7 @@ def run(stem: str, out: Path, jobs: int = 2, max_per_exercise: int | None = None
         root: Path | None = None, progress: bool = True) -> dict:
     """Make, grade, classify and report the mutants of lesson ``stem``; returns the report's data."""
     from labkit.grader.pipeline import grade
-    from labkit.grader.lessons import Registry
+    from labkit.grader.records.lessons import Registry
     from labkit.registry import course_root
 
     root = Path(root or course_root())

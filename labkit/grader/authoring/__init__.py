@@ -1,13 +1,13 @@
 """The authoring kit: everything a lesson's hidden checks (``tests/autograder/NN_name.py``) import.
 
     from labkit.grader.authoring import probe, judge, kernel          # declaring
-    from labkit.grader.authoring import close, check, guard, array     # checks (labkit.grader.checks)
+    from labkit.grader.authoring import close, check, guard, array     # checks (labkit.grader.judging.checks)
     from labkit.grader.authoring import same_tensors, value, all_of    # judge-side helpers
     from labkit.grader.authoring import OptimizerSpy, Recorder         # kernel-side spies (for reading)
 
 * :mod:`~labkit.grader.authoring.declare` — ``@probe(exercise, uses=...)``, ``@judge(exercise)``,
   ``@kernel`` (helpers that travel into the student's kernel).
-* :mod:`labkit.grader.checks` — :class:`Check` (weight, central), ``close``, ``check``, ``guard``,
+* :mod:`labkit.grader.judging.checks` — :class:`Check` (weight, central), ``close``, ``check``, ``guard``,
   ``array``, ``fmt``, :class:`Context` (``ctx.seed``, ``ctx.rng(exercise)``).
 * :mod:`~labkit.grader.authoring.compare` — safe evidence readers (``value``, ``ints``, ``floats``,
   ``number``), ``same_tensors`` (lists of tensors / state dicts, naming the first difference),
@@ -23,7 +23,7 @@ from labkit.grader.authoring.compare import (all_of, at, first_failure, floats, 
 from labkit.grader.authoring.declare import judge, kernel, probe
 from labkit.grader.authoring.spies import (EnvRecorder, OptimizerSpy, Recorder, grad_norm, optimizer_lrs,
                                             params_of, patched, swapped)
-from labkit.grader.checks import Check, Context, Unusable, array, check, close, fmt, guard
+from labkit.grader.judging.checks import Check, Context, Unusable, array, check, close, fmt, guard
 
 __all__ = ["probe", "judge", "kernel", "Check", "Context", "Unusable", "array", "check", "close", "fmt", "guard",
            "value", "ints", "floats", "number", "at", "listing", "first_failure", "all_of", "same_tensors",

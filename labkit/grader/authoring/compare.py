@@ -1,15 +1,15 @@
 """Judge-side helpers of the kit (the grader's process): reading evidence safely, comparing lists of
 tensors, combining checks, and formatting values and cases for messages.
 
-Every helper that reads the student's evidence raises :class:`~labkit.grader.checks.Unusable` with a
+Every helper that reads the student's evidence raises :class:`~labkit.grader.judging.checks.Unusable` with a
 "your result" message when it has the wrong type or shape; the grader turns that into one failed check
-(inside :func:`~labkit.grader.checks.guard`) or a failed "your result" check for the exercise.
+(inside :func:`~labkit.grader.judging.checks.guard`) or a failed "your result" check for the exercise.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from labkit.grader.checks import Check, Unusable, check, close
+from labkit.grader.judging.checks import Check, Unusable, check, close
 
 
 def value(got, key, default=None):

@@ -1,7 +1,7 @@
 """Declaring a lesson's hidden checks: which function probes an exercise, which judges it, what it uses,
 and which helpers travel into the student's kernel.
 
-The grader finds these by the tags the decorators set (:class:`labkit.grader.hidden_tests.HiddenTests`),
+The grader finds these by the tags the decorators set (:class:`labkit.grader.judging.hidden_tests.HiddenTests`),
 never by name. A probe and every ``@kernel`` helper are sent into the kernel *as source text* (read from
 the hidden module's file, decorator lines dropped), so they must be self-contained: import inside the
 function, use only the names the kit's kernel library defines (:mod:`labkit.grader.authoring.spies`)

@@ -8,7 +8,7 @@ and runs ``run_autograder``, which must write ``/autograder/results/results.json
     requirements.txt              environment.txt's pins, less test tooling and dask (as the student bundle)
     pyproject.toml, README.md, labkit/   the labkit package, installed by setup.sh
     autograder/config.json        the zip's seed, lessons and labkit version
-    autograder/<stem>.lesson.json the lesson record (:class:`labkit.grader.lessons.Lesson`): points, grading
+    autograder/<stem>.lesson.json the lesson record (:class:`labkit.grader.records.lessons.Lesson`): points, grading
                                   parameters, timeouts, the hidden tests' text, and the solution's
                                   exercise cells that other exercises USE (trusted while probing)
     autograder/<stem>.reference.json  the reference evidence, computed at build time for the seed
@@ -23,7 +23,7 @@ privileges bubblewrap needs. :func:`sandbox_limits` tries bwrap; when it cannot 
 runs with ``Limits(sandbox=False)`` — the container is the sandbox. Either way the kernel runs as an
 unprivileged uid (never root) and the autograder's own files (``source/``, ``results/``) are made
 root-only first; then :func:`prepare` starts the kernel's launcher once as that uid and measures what it
-gets (:mod:`labkit.grader.isolation`): results.json says what was measured, and grading refuses (no
+gets (:mod:`labkit.grader.sandboxed.isolation`): results.json says what was measured, and grading refuses (no
 results.json; a message naming the path and the fix) when that kernel cannot run this Python or could
 read or write those files. ``setup.sh`` runs the same check (``--check``) when the image is built.
 After each submission every process of the kernel's uid is killed before results.json is written.
@@ -41,10 +41,12 @@ from dataclasses import replace
 from pathlib import Path
 
 import labkit
-from labkit.grader import reference, record, uid_slots
-from labkit.grader.gradescope_scripts import SCRIPTS
-from labkit.grader.limits import Limits
-from labkit.grader.lessons import Lesson, Registry
+from labkit.grader.judging import reference
+from labkit.grader.records import record
+from labkit.grader.backends import uid_slots
+from labkit.grader.backends.gradescope_scripts import SCRIPTS
+from labkit.grader.sandboxed.limits import Limits
+from labkit.grader.records.lessons import Lesson, Registry
 from labkit.registry import course_root
 from labkit.release import student_requirements
 
@@ -71,7 +73,7 @@ def build(stems: list[str], out: Path, seed: int | None = None, root: Path | Non
           limits: Limits | None = None) -> dict:
     """Write the autograder zip for ``stems`` to ``out``; returns its config (seed, lessons, labkit)."""
     from labkit.grader import job as job_function
-    from labkit.grader.worker import _mask
+    from labkit.grader.backends.pool import _mask
 
     root = Path(root or course_root())
     registry = Registry(root)
@@ -124,7 +126,7 @@ def sandbox_limits() -> tuple[Limits, str]:
     """Limits for this container and what was tried: bubblewrap when it can start a sandbox here, else
     ``Limits(sandbox=False)`` (the container is the sandbox). What the kernel then gets is measured
     (:func:`prepare`), not said here."""
-    from labkit.grader import sandbox
+    from labkit.grader.sandboxed import sandbox
 
     try:
         return Limits(), f"sandbox: {sandbox.check()}."
@@ -136,10 +138,8 @@ def sandbox_limits() -> tuple[Limits, str]:
 
 def prepare(root: Path) -> tuple[Path, Path, list, Limits, str]:
     """Make the autograder's files root-only, pick the limits and measure what a kernel gets here:
-    ``(data, results, mask, limits, how)``. Raises :class:`labkit.grader.sandbox.Unavailable` (what is
+    ``(data, results, mask, limits, how)``. Raises :class:`labkit.grader.sandboxed.sandbox.Unavailable` (what is
     wrong, the path, the fix) when grading must refuse."""
-    from labkit.grader import isolation
-
     data, results = root / "source" / DATA, root / "results"
     results.mkdir(parents=True, exist_ok=True)
     if os.geteuid() == 0:  # what the kernel's uid must neither read (evidence, hidden tests) nor write
@@ -148,7 +148,7 @@ def prepare(root: Path) -> tuple[Path, Path, list, Limits, str]:
         os.chmod(root, root.stat().st_mode | 0o011)  # but it must pass through ROOT to reach ROOT/venv
     mask = [str(root / "source"), str(results)]
     limits, why = sandbox_limits()
-    return data, results, mask, limits, f"{why} {isolation.preflight(limits, mask)}"
+    return data, results, mask, limits, f"{why} {uid_slots.preflight(limits, mask)}"
 
 
 def run(root: Path | None = None) -> dict:
@@ -157,7 +157,7 @@ def run(root: Path | None = None) -> dict:
     import time
 
     from labkit.grader import job as job_function
-    from labkit.grader.results import Job, Result, Scored, SubmissionStatus
+    from labkit.grader.records.results import Job, Result, Scored, SubmissionStatus
     from labkit.grader.submission import ungraded
 
     t0 = time.monotonic()
@@ -193,7 +193,7 @@ def run(root: Path | None = None) -> dict:
 def _end_of_kernels(limits: Limits, slot: int) -> None:
     """Nothing of the kernel's uid runs on once its submission is graded (a pre-started kernel, a
     ``setsid`` child): killed and waited for before results.json is written."""
-    from labkit.grader import execute
+    from labkit.grader.sandboxed import execute
 
     execute._drop_spares()
     if os.geteuid() == 0:
@@ -211,7 +211,7 @@ def notebooks(folder: Path) -> list[Path]:
 def pick(found: list[Path], stem: str, n_lessons: int) -> tuple[Path | None, str]:
     """The notebook to grade as ``stem``: one whose metadata (or name) says ``stem``; with a one-lesson
     zip, a lone notebook of any name (grading then says what is wrong with it); else none, and why."""
-    from labkit.grader.load import peek
+    from labkit.grader.sandboxed.load import peek
 
     ours = [p for p in found if peek(p, p.read_bytes()).lesson == stem]
     if ours:
@@ -223,8 +223,8 @@ def pick(found: list[Path], stem: str, n_lessons: int) -> tuple[Path | None, str
 
 
 def results_json(states: list, how: str, config: dict, seconds: float = 0.0) -> dict:
-    """Gradescope's results.json for the lessons' records (:class:`labkit.grader.results.Scored`): one
-    test per exercise (the same fields as ``OUT/results/``, :func:`labkit.grader.record.gradescope`) and
+    """Gradescope's results.json for the lessons' records (:class:`labkit.grader.records.results.Scored`): one
+    test per exercise (the same fields as ``OUT/results/``, :func:`labkit.grader.records.record.gradescope`) and
     one per written question, which carries no score (it is graded by hand, in Gradescope's own manual grading)."""
     tests, lines, total = [], [], 0.0
     for st in states:
@@ -250,16 +250,14 @@ def results_json(states: list, how: str, config: dict, seconds: float = 0.0) -> 
 def main(argv: list[str]) -> int:
     """``run_autograder``'s entry point. ``--check`` (setup.sh, when the image is built) only prepares and
     measures, so a Python the kernel's uid cannot run fails the build, not a student's submission."""
-    from labkit.grader.sandbox import Unavailable
+    from labkit.grader.sandboxed.sandbox import Unavailable
 
     try:
         if "--check" in argv:  # the fallback too: bwrap may start at build time and not in a submission's container
-            from labkit.grader import isolation
-
             _, _, mask, limits, how = prepare(Path(os.environ.get("AUTOGRADER_ROOT") or "/autograder"))
             print(how)
             if limits.sandbox:
-                print(f"without bubblewrap: {isolation.preflight(Limits(sandbox=False), mask)}")
+                print(f"without bubblewrap: {uid_slots.preflight(Limits(sandbox=False), mask)}")
         else:
             run()
     except Unavailable as exc:

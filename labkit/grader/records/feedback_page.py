@@ -4,7 +4,7 @@ from __future__ import annotations
 import html
 import re
 
-from labkit.grader.results import Scored
+from labkit.grader.records.results import Scored
 
 
 def verdicts(s: Scored) -> dict:
@@ -20,7 +20,7 @@ def verdicts(s: Scored) -> dict:
 
 
 def _rule() -> str:
-    from labkit.grader.score import RULE
+    from labkit.grader.judging.score import RULE
 
     return RULE
 

@@ -24,8 +24,8 @@ from nbclient import NotebookClient
 from nbclient.exceptions import CellTimeoutError, DeadKernelError
 from nbclient.util import run_sync
 
-from labkit.grader import isolation, sandbox
-from labkit.grader.limits import Limits
+from labkit.grader.sandboxed import isolation, sandbox
+from labkit.grader.sandboxed.limits import Limits
 
 KERNEL_NAME = "labkit-sandbox"
 MAX_ATTEMPTS = 5
@@ -60,7 +60,7 @@ EXTRA_ARGS = ["--HistoryManager.hist_file=:memory:"]  # what nbclient passes a k
 class Sandbox:
     """The folders of one submission's run; each kernel start gets fresh ones (``k<N>/``): a working
     folder holding only the submission, a socket folder, the launcher's config. What the kernel sees
-    is :mod:`labkit.grader.sandbox`'s business."""
+    is :mod:`labkit.grader.sandboxed.sandbox`'s business."""
 
     root: Path
     uid: int | None
@@ -70,7 +70,7 @@ class Sandbox:
     env: dict = field(default_factory=lambda: dict(DEFAULT_ENV))  # the lesson's extra kernel variables
     notebook: tuple | None = None    # (file name, text), written into every fresh working folder
     notes: list = field(default_factory=list)  # for grader.log: how this run's kernels are isolated
-    isolation: str = ""              # the measured sentence (labkit.grader.isolation)
+    isolation: str = ""              # the measured sentence (labkit.grader.sandboxed.isolation)
     slot: int = 0                    # the worker's uid slot (the uid when root; part of the spare's key)
     _n: int = 0
     _spare: object = None            # a kernel manager started before the submission was known
@@ -133,7 +133,7 @@ class Sandbox:
     def start_argv(self, kernel: list[str], env: dict | None = None) -> tuple[list[str], Path]:
         """Fresh folders ``k<N>/`` and the command line that starts ``kernel`` in them as every kernel
         starts (bwrap, the launcher's limits and uid drop, the scrubbed environment); and its working
-        folder. ``kernel`` may name ``{connection_file}``. Also what :mod:`labkit.grader.isolation` runs."""
+        folder. ``kernel`` may name ``{connection_file}``. Also what :mod:`labkit.grader.sandboxed.isolation` runs."""
         self._n += 1
         k = self.root / f"k{self._n}"
         work, ipc = k / "work", k / "ipc"

@@ -4,7 +4,7 @@ A :class:`Lesson` is everything the grader knows about one lesson, built once pe
 course folder — ``solutions/<stem>.ipynb`` and ``tests/autograder/<stem>.py`` (:func:`from_course`) — or
 read from a JSON file (:meth:`Lesson.read`), e.g. inside a Gradescope container that ships no solution
 notebook. It is plain data (picklable, JSON-serialisable), so a grading job
-(:class:`labkit.grader.results.Job`) carries it to a process-pool worker, a cluster worker or a container.
+(:class:`labkit.grader.records.results.Job`) carries it to a process-pool worker, a cluster worker or a container.
 The course table it starts from is :mod:`labkit.registry`.
 """
 from __future__ import annotations
@@ -49,20 +49,20 @@ class Lesson:
         return float(sum(self.exercises.values()))
 
     def limits(self, base):
-        """``base`` (a :class:`labkit.grader.limits.Limits`) with this lesson's timeouts."""
+        """``base`` (a :class:`labkit.grader.sandboxed.limits.Limits`) with this lesson's timeouts."""
         return replace(base, **self.timeouts)
 
     def probe_seed(self, seed: int, exercise: str) -> int:
         """The seed of ``exercise``'s probe inputs in a run seeded ``seed`` (one derivation, shared by
         the probes in the kernel and the judges' ``ctx.rng``)."""
-        from labkit.grader.probe import probe_seed
+        from labkit.grader.sandboxed.probe import probe_seed
 
         return probe_seed(seed, exercise)
 
     def hidden(self):
-        """The hidden tests as a loaded module (:class:`labkit.grader.hidden_tests.HiddenTests`),
+        """The hidden tests as a loaded module (:class:`labkit.grader.judging.hidden_tests.HiddenTests`),
         loaded once per process."""
-        from labkit.grader.hidden_tests import hidden_tests
+        from labkit.grader.judging.hidden_tests import hidden_tests
 
         return hidden_tests(self)
 
@@ -82,7 +82,7 @@ class Lesson:
 
     def write(self, path: Path) -> None:
         """The record as JSON, without the solution notebook's path (what a Gradescope zip ships)."""
-        from labkit.grader.record import atomic_write
+        from labkit.grader.records.record import atomic_write
 
         atomic_write(Path(path), json.dumps(dict(self.to_dict(), solution=None), indent=1))
 
@@ -94,7 +94,7 @@ class Lesson:
 def from_course(root: Path, stem: str) -> Lesson:
     """The record of ``stem`` from a course folder; ``LookupError`` when it has no grader there."""
     from labkit import contract
-    from labkit.grader.hidden_tests import hidden_tests, load_module
+    from labkit.grader.judging.hidden_tests import hidden_tests, load_module
 
     root = Path(root)
     sol, hidden = root / "solutions" / f"{stem}.ipynb", root / "tests" / "autograder" / f"{stem}.py"

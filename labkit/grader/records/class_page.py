@@ -8,7 +8,7 @@ are matplotlib PNGs inlined as ``data:`` URIs, the style is inline, there is no 
 Content-Security-Policy lets it load nothing, so it opens offline and can be mailed.
 
 :func:`write` takes the run's results as :func:`labkit.grader.pipeline.grade` has them (state dicts, or
-the typed records of :mod:`labkit.grader.results`); :func:`_view` is the one place their fields are read.
+the typed records of :mod:`labkit.grader.records.results`); :func:`_view` is the one place their fields are read.
 """
 from __future__ import annotations
 
@@ -274,7 +274,7 @@ def render(results) -> str:
 def write(out, results) -> Path | None:
     """Write ``OUT/summary.html`` for the run's ``results`` (atomically); returns its path. The grades are
     written before this page: a failure here is logged to grader.log and costs only the page."""
-    from labkit.grader import record
+    from labkit.grader.records import record
 
     path = Path(out) / FILE_NAME
     try:

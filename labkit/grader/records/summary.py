@@ -5,7 +5,7 @@ from collections import Counter, defaultdict
 
 
 def summary(results: list) -> str:
-    """``results``: the run's records (:class:`labkit.grader.results.Scored`)."""
+    """``results``: the run's records (:class:`labkit.grader.records.results.Scored`)."""
     lines = [f"graded {len(results)} submission(s)"]
     by_status = Counter(s.result.status.value for s in results)
     lines.append("status: " + ", ".join(f"{s} {n}" for s, n in sorted(by_status.items())))

@@ -8,7 +8,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from labkit.grader.results import ExerciseStatus, Scored
+from labkit.grader.records.results import ExerciseStatus, Scored
 
 FIXED = ["student", "lesson", "points", "max_points", "status"]
 
@@ -33,7 +33,7 @@ def gradescope(s: Scored) -> dict:
     tests = [{"name": o.exercise, "score": o.points, "max_score": o.max_points,
               "status": "passed" if o.status == ExerciseStatus.PASSED else "failed",
               "output": f"[{o.status}] {o.message}", "visibility": "visible"} for o in r.outcomes]
-    manual = s.manual or {}  # scores entered in manual.csv (labkit.grader.manual_scores)
+    manual = s.manual or {}  # scores entered in manual.csv (labkit.grader.records.manual_scores)
     tests += [{"name": f"{q.name} (written, graded by hand)", "score": manual[q.name].points
                if q.name in manual else 0, "max_score": q.points,
                "output": (manual[q.name].comment or "scored by your instructor") if q.name in manual

@@ -2,7 +2,7 @@
 for its lifetime, running the one job function (:func:`labkit.grader.job.run`).
 
 :class:`ProcessPool` is the backend the pipeline uses without ``--dask`` (the Dask one is
-:class:`labkit.grader.dask_backend.DaskPool`): ``run(job)`` returns a future of the job's answer. The
+:class:`labkit.grader.backends.dask_cluster.DaskPool`): ``run(job)`` returns a future of the job's answer. The
 head process alone writes records (:mod:`labkit.grader.pipeline`).
 """
 from __future__ import annotations
@@ -12,7 +12,7 @@ import multiprocessing as mp
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from labkit.grader.limits import Limits
+from labkit.grader.sandboxed.limits import Limits
 from labkit.registry import course_root
 
 # This worker process's lifetime slot: set once by the pool's initializer (one job at a time per process).
@@ -22,7 +22,7 @@ _slot = {"n": 0, "lock": None}
 def _init_worker(counter) -> None:
     """Claim a sandbox uid slot for this worker's lifetime. A lock file per slot keeps two grader runs
     on one machine (or two workers) from sharing a uid, since leftovers are killed by uid."""
-    from labkit.grader import uid_slots
+    from labkit.grader.backends import uid_slots
 
     with counter.get_lock():
         start = counter.value
@@ -30,27 +30,6 @@ def _init_worker(counter) -> None:
     n, f = uid_slots._claim(start)  # the same lock files as per-job slots (Dask, Gradescope)
     _slot.update(n=n, lock=f)
     logging.basicConfig(level=logging.WARNING)
-
-
-def _reclaim(slot: int) -> None:
-    """The slot's lock is ours, so no live run uses its uid: kill what a killed run left running as
-    that uid and delete its sandbox folders."""
-    import os
-    import shutil
-    import tempfile
-
-    from labkit.grader.execute import Sandbox
-
-    uid = Limits().base_uid + slot
-    if os.geteuid() != 0:
-        return
-    Sandbox(Path("/nonexistent"), uid, uid, Limits()).kill_leftovers()
-    for d in Path(tempfile.gettempdir()).glob("labkit-run-*"):
-        try:
-            if d.stat().st_uid == uid:
-                shutil.rmtree(d, ignore_errors=True)
-        except OSError:
-            pass
 
 
 def _mask(root: Path, out: Path) -> list[str]:
@@ -65,7 +44,8 @@ def warm_up() -> None:
     JSON-schema validator, nbclient, the feedback page's nbconvert)."""
     import nbformat
 
-    from labkit.grader import evidence, feedback_page  # noqa: F401  (nbclient, jupyter_client)
+    from labkit.grader.sandboxed import evidence
+    from labkit.grader.records import feedback_page  # noqa: F401  (nbclient, jupyter_client)
 
     nbformat.validate(nbformat.v4.new_notebook())  # builds and caches the schema validator
     try:

@@ -1,14 +1,14 @@
 """What a kernel really gets (issue 20), measured, never assumed from the grader's own uid.
 
 Once per process and mode, :func:`of` starts the kernel's own launcher (the same bwrap command line,
-uid drop, limits and environment as a kernel, :meth:`labkit.grader.execute.Sandbox.start_argv`) with a
+uid drop, limits and environment as a kernel, :meth:`labkit.grader.sandboxed.execute.Sandbox.start_argv`) with a
 small script instead of ipykernel. It reports its uid, which namespaces it shares with the grader,
 and, for each folder the kernel must not see (the run's mask: the instructor's ``solutions/`` and
 ``tests/``, ``OUT``; on Gradescope ``source/`` and ``results/``), whether listing it, reading the files
 in it and creating a file in it was refused. The sentence of :func:`statement` is what grader.log,
 the feedback page (without a sandbox) and Gradescope's results.json say.
 
-Grading refuses (:class:`labkit.grader.sandbox.Unavailable`) when that kernel could not start as its
+Grading refuses (:class:`labkit.grader.sandboxed.sandbox.Unavailable`) when that kernel could not start as its
 uid (the message names the path it cannot execute or read and the fix), ran as root, or — as root,
 which can prevent it — could read or write a masked folder. Without a sandbox, root first makes the
 masked folders root-only (:func:`protect`): the kernel's uid shares the machine's file system.
@@ -22,8 +22,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from labkit.grader import sandbox
-from labkit.grader.sandbox import Unavailable
+from labkit.grader.sandboxed import sandbox
+from labkit.grader.sandboxed.sandbox import Unavailable
 
 NAMESPACES = ("pid", "mnt", "net", "ipc", "uts", "user")
 FIX = ("install a Python every user can run (Debian/Ubuntu: apt-get install python3.11 python3.11-venv, and "
@@ -195,15 +195,3 @@ def of(sb, mask) -> str:
     if changed:
         return _MEASURED[key] + f" (made root-only first: {', '.join(changed)})"
     return _MEASURED[key]
-
-
-def preflight(limits, mask) -> str:
-    """At the start of a run: a throwaway sandbox on a slot of its own, measured; the sentence, or
-    :class:`Unavailable` with what is wrong and the fix."""
-    from labkit.grader import uid_slots
-    from labkit.grader.execute import Sandbox
-
-    with uid_slots.slot() as n:
-        sb = Sandbox.create(None, None, limits, n, list(mask))
-        sb.cleanup(prestart=False)
-    return sb.isolation

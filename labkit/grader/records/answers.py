@@ -4,7 +4,7 @@ One page per written question: the question, the model answer from the solution 
 every student's answer to it (Markdown and math rendered by the lab report's own renderer,
 unanswered ones marked), in an order shuffled by the run's seed — stable across re-runs, so the
 instructor's place in it does not move — with each answer's line in ``OUT/manual.csv``, where its
-score goes (:mod:`labkit.grader.manual_scores`). ``hide_names`` shows "answer 7" instead of the
+score goes (:mod:`labkit.grader.records.manual_scores`). ``hide_names`` shows "answer 7" instead of the
 student id. The answers come from the submissions as the head reads them (:func:`extract`) and are
 kept in the state records, so a re-run builds the pages without executing anything.
 """
@@ -39,7 +39,7 @@ def extract(data: dict | None) -> dict:
 
 
 def order(seed: int, lesson: str, question: str, results: list) -> list:
-    """The records (:class:`labkit.grader.results.Scored`) of ``lesson`` in this question's shuffled order:
+    """The records (:class:`labkit.grader.records.results.Scored`) of ``lesson`` in this question's shuffled order:
     seeded by the run, each student's place fixed by a hash (a new submission does not reshuffle the others)."""
     mine = [s for s in results if s.result.lesson == lesson]
     return sorted(mine, key=lambda s: (sha(seed, lesson, question, s.result.student), s.result.student))
@@ -120,7 +120,7 @@ def page(lesson, question: str, points: float, ranked: list, lines: dict, model:
 def write_pages(out: Path, results: list, lessons: list, seed: int, lines: dict,
                 hide_names: bool = False) -> list[Path]:
     """Every lesson's question pages; ``lines``: (student, lesson, question) -> manual.csv line."""
-    from labkit.grader.record import atomic_write
+    from labkit.grader.records.record import atomic_write
 
     written = []
     for lesson in lessons:

@@ -10,7 +10,7 @@ import json
 from pathlib import Path
 
 import labkit
-from labkit.grader.limits import Limits
+from labkit.grader.sandboxed.limits import Limits
 from labkit.registry import sha
 
 
@@ -20,7 +20,7 @@ def compute(lesson, seed: int, limits: Limits | None = None, slot: int = 0, mask
     instructor's problem, never a student's zero)."""
     import nbformat
 
-    from labkit.grader.evidence import collect
+    from labkit.grader.sandboxed.evidence import collect
 
     if solution is None:
         if not lesson.solution:
@@ -37,8 +37,8 @@ def compute(lesson, seed: int, limits: Limits | None = None, slot: int = 0, mask
 
 
 def job(lesson, seed: int, limits: Limits, mask=()):
-    """The reference job of ``lesson`` (:class:`labkit.grader.results.ReferenceJob`), solution bytes inside."""
-    from labkit.grader.results import ReferenceJob
+    """The reference job of ``lesson`` (:class:`labkit.grader.records.results.ReferenceJob`), solution bytes inside."""
+    from labkit.grader.records.results import ReferenceJob
 
     if not lesson.solution:
         raise FileNotFoundError(f"the record of {lesson.stem} has no solution notebook to compute reference "
@@ -57,7 +57,7 @@ def cache_path(out: Path, lesson, seed: int) -> Path:
 
 def write(path: Path, lesson, seed: int, evidence: dict) -> None:
     """The evidence as a file that says what it is evidence of (lesson, digest, seed)."""
-    from labkit.grader.record import atomic_write
+    from labkit.grader.records.record import atomic_write
 
     atomic_write(Path(path), json.dumps({"lesson": lesson.stem, "seed": int(seed), "key": key(lesson, seed),
                                          "evidence": evidence}))

@@ -3,7 +3,7 @@
 A judge compares evidence from the student's kernel with the reference evidence for the same
 grader-drawn inputs and returns :class:`Check` objects. Each check names the *property* it tests,
 carries a weight set by the lesson's author and may be marked ``central`` (the card's defining
-property: failing it keeps at most half the exercise's points — see :mod:`labkit.grader.score`).
+property: failing it keeps at most half the exercise's points — see :mod:`labkit.grader.judging.score`).
 Messages name the case, the student's value and the reference's value — numbers, never code.
 """
 from __future__ import annotations
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from labkit.grader.probe import Unsupported, probe_seed
+from labkit.grader.sandboxed.probe import Unsupported, probe_seed
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@
 """
 from __future__ import annotations
 
-from labkit.grader.results import ExerciseStatus, Outcome  # noqa: F401  (Outcome: the verdict this rule fills in)
+from labkit.grader.records.results import ExerciseStatus, Outcome  # noqa: F401  (Outcome: the verdict this rule fills in)
 
 STATUSES = tuple(s.value for s in ExerciseStatus)
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from labkit import contract
-from labkit.grader.results import SubmissionStatus
+from labkit.grader.records.results import SubmissionStatus
 
 MAX_NOTEBOOK_BYTES = 100 * 2**20
 

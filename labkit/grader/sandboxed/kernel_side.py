@@ -1,9 +1,9 @@
 """Code the grader sends INTO the student's kernel (as text, never imported there from labkit,
 which the student may have patched). It restores the builtins, numpy and torch saved by the guard
-cell (see ``labkit.grader.prepare``), calls one probe and publishes plain JSON as one display
+cell (see ``labkit.grader.sandboxed.prepare``), calls one probe and publishes plain JSON as one display
 message of its own MIME type, tagged with a nonce made for this probe: no file, no new socket, so a
 kernel whose files or descriptors are exhausted still reports. Several probes may run in one
-execute request (:func:`labkit.grader.probe.batch_code`): each publishes its own message and, with
+execute request (:func:`labkit.grader.sandboxed.probe.batch_code`): each publishes its own message and, with
 ``timeout``, is stopped by its own timer (SIGALRM) so one endless probe does not eat the others' time.
 
 Encoding of values: bool/int/float/str/None as JSON; lists and tuples as lists; dicts with str keys

@@ -2,12 +2,12 @@
 
 ``labkit grade`` writes ``manual.csv`` (``student, lesson, question, points, max_points, comment``),
 one row per submission × written question, in the order of the answers pages
-(:mod:`labkit.grader.answers`). The instructor fills ``points`` (and ``comment``) and runs the same
+(:mod:`labkit.grader.records.answers`). The instructor fills ``points`` (and ``comment``) and runs the same
 command again. Then, before anything is written, every row is checked (:func:`read`): a known
 student with a submission of that lesson, a question of that lesson, points a number from 0 to the
 question's points. A bad row stops the run with an error naming its line (:class:`ManualError`).
 Good rows are a layer on top of each automatic result, never written into it (:func:`apply`
-computes the merged view, :class:`labkit.grader.results.Scored`):
+computes the merged view, :class:`labkit.grader.records.results.Scored`):
 
 * ``manual``: ``{question: ManualScore(points, max_points, comment)}`` of the entered rows;
 * ``points``/``max_points``: the automatic totals plus the entered questions' points and maxima — a
@@ -28,8 +28,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from labkit.grader import answers, record
-from labkit.grader.results import ManualScore, Scored, SubmissionStatus, frozen_map
+from labkit.grader.records import answers, record
+from labkit.grader.records.results import ManualScore, Scored, SubmissionStatus, frozen_map
 
 COLUMNS = ["student", "lesson", "question", "points", "max_points", "comment"]
 
@@ -143,7 +143,7 @@ def feedback(out: Path, s: Scored) -> str | None:
         return None
     import nbformat
 
-    from labkit.grader.feedback_page import feedback_html
+    from labkit.grader.records.feedback_page import feedback_html
 
     return feedback_html(nbformat.reads(gzip.decompress(path.read_bytes()).decode("utf-8"), as_version=4), s)
 

@@ -127,7 +127,7 @@ MOODLE_COLUMNS = ["Identifier", "Full name", "Grade", "Maximum Grade", "Last mod
 
 def rows_by_layout(results: list) -> dict[str, dict]:
     """``{layout: {id: {"name", "lessons": {stem: (points, max_points)}}}}`` for every record
-    (:class:`labkit.grader.results.Scored`: manual scores included) whose file came from an LMS download
+    (:class:`labkit.grader.records.results.Scored`: manual scores included) whose file came from an LMS download
     (others have no LMS id and stay out of lms.csv)."""
     table: dict[str, dict] = {}
     for s in sorted(results, key=lambda s: (s.result.student, s.result.lesson or "")):
@@ -161,7 +161,7 @@ def lms_csv(layout: str, rows: dict, lessons: list[str], when: str = "") -> str:
 def write(out: Path, results: list, lessons: list[str]) -> list[Path]:
     """``OUT/lms.csv`` (and ``OUT/lms-moodle.csv`` when one run mixes Canvas and Moodle downloads);
     nothing when no submission came from an LMS. Returns the files written."""
-    from labkit.grader.record import atomic_write
+    from labkit.grader.records.record import atomic_write
 
     table = rows_by_layout(results)
     when = dt.datetime.now().strftime("%Y-%m-%d %H:%M:%S")

@@ -9,10 +9,10 @@ from dataclasses import dataclass, field
 
 import nbformat
 
-from labkit.grader.execute import Sandbox, Session
-from labkit.grader.limits import Limits
-from labkit.grader.prepare import prepare
-from labkit.grader.probe import (Probe, batch_code, batches, new_nonce, read_batch, read_channel,
+from labkit.grader.sandboxed.execute import Sandbox, Session
+from labkit.grader.sandboxed.limits import Limits
+from labkit.grader.sandboxed.prepare import prepare
+from labkit.grader.sandboxed.probe import (Probe, batch_code, batches, new_nonce, read_batch, read_channel,
                                  trusted_for)
 
 
@@ -26,7 +26,7 @@ class Evidence:
 
 
 def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mask: list | tuple = ()) -> Evidence:
-    """Run ``nb`` (file name ``name``) for ``lesson`` (a :class:`labkit.grader.lessons.Lesson`) and probe each
+    """Run ``nb`` (file name ``name``) for ``lesson`` (a :class:`labkit.grader.records.lessons.Lesson`) and probe each
     of its exercises. While one is probed, the solution's cells of those it uses (``lesson.trusted``,
     ``USES`` of the hidden tests) are bound in the kernel."""
     hidden = lesson.hidden()

@@ -8,10 +8,10 @@ from __future__ import annotations
 import logging
 import traceback
 
-from labkit.grader import score
-from labkit.grader.checks import Check, Context, Unusable
-from labkit.grader.probe import decode
-from labkit.grader.results import ExerciseStatus as S
+from labkit.grader.judging import score
+from labkit.grader.judging.checks import Check, Context, Unusable
+from labkit.grader.sandboxed.probe import decode
+from labkit.grader.records.results import ExerciseStatus as S
 
 log = logging.getLogger("labkit.grader")
 

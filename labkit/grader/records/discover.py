@@ -1,7 +1,7 @@
 """Finding submissions and naming their students; the run's seed.
 
 Files and folders as given, zips as downloaded from an LMS, whose names give the student id
-(:mod:`labkit.grader.lms`: Canvas's user id, Moodle's participant id); otherwise the id is the
+(:mod:`labkit.grader.records.lms`: Canvas's user id, Moodle's participant id); otherwise the id is the
 file name's prefix before the lesson's stem, else the folder's name.
 """
 from __future__ import annotations
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from labkit import contract
-from labkit.grader import lms, record
+from labkit.grader.records import lms, record
 from labkit.registry import STEMS
 
 log = logging.getLogger("labkit.grader")

@@ -3,11 +3,11 @@
 Besides ``probe_<exercise>`` / ``judge_<exercise>`` pairs, a module declares:
 
 * ``GRADING_PARAMETERS``, and optionally ``CELL_TIMEOUT`` / ``NOTEBOOK_TIMEOUT`` / ``PROBE_TIMEOUT``
-  (read into the lesson's record, :class:`labkit.grader.lessons.Lesson`);
+  (read into the lesson's record, :class:`labkit.grader.records.lessons.Lesson`);
 * ``USES = {"q6_train_dqn": ["q1_replay_memory", "q2_td_target", ...]}``: the other exercises each
   exercise's code calls. While exercise E is probed, the grader binds the reference implementations
   of those (the solution notebook's own exercise cells) in the kernel, so a bug costs only its own
-  exercise (:func:`labkit.grader.probe.trusted_for`).
+  exercise (:func:`labkit.grader.sandboxed.probe.trusted_for`).
 * module-level functions and classes named ``kernel_*`` (spies, small helpers): their source is sent
   with every probe and defined in the probe's scope, so probes can share them.
 
@@ -35,7 +35,7 @@ _PRIVATE: list = []  # this process's folder for hidden tests that came as text 
 _LOCK = threading.RLock()
 
 
-KIT_KERNEL = (Path(__file__).with_name("authoring") / "spies.py").read_text(encoding="utf-8")
+KIT_KERNEL = ((Path(__file__).resolve().parent.parent / "authoring") / "spies.py").read_text(encoding="utf-8")
 
 
 @dataclass
@@ -109,7 +109,7 @@ def load_module(stem: str, path: Path) -> ModuleType:
 
 
 def hidden_tests(lesson, module: ModuleType | None = None) -> HiddenTests:
-    """The hidden tests of a :class:`labkit.grader.lessons.Lesson`, loaded once per process (``module``: the
+    """The hidden tests of a :class:`labkit.grader.records.lessons.Lesson`, loaded once per process (``module``: the
     one the registry just imported for this record)."""
     key = (lesson.stem, lesson.digest)
     with _LOCK:

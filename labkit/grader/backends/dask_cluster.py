@@ -10,7 +10,7 @@ On a worker, each job runs the one job function (:func:`labkit.grader.job.run`) 
 pool worker. What differs:
 
 * a Dask worker runs as many jobs at once as it has threads, so each job claims its own sandbox uid
-  slot while it runs (:mod:`labkit.grader.uid_slots`), not one per process;
+  slot while it runs (:mod:`labkit.grader.backends.uid_slots`), not one per process;
 * no whole-submission SIGALRM (jobs run in worker threads); the per-cell, notebook and probe timeouts
   still bound every kernel.
 
@@ -29,8 +29,8 @@ from contextlib import contextmanager
 from distributed import WorkerPlugin
 
 import labkit
-from labkit.grader import uid_slots
-from labkit.grader.worker import warm_up
+from labkit.grader.backends import uid_slots
+from labkit.grader.backends.pool import warm_up
 
 PLUGIN = "labkit-grader"
 
@@ -65,14 +65,14 @@ def run(job):
 def _facts(sandboxed: bool) -> dict:
     """What the head checks of each worker before sending jobs: its labkit, and whether it can start the
     kernel's sandbox (the head's own bwrap says nothing about a cluster node's)."""
-    from labkit.grader import isolation, sandbox
-    from labkit.grader.limits import Limits
+    from labkit.grader.sandboxed import sandbox
+    from labkit.grader.sandboxed.limits import Limits
 
     facts = {"labkit": labkit.__version__, "sandbox": None}
     try:
         if sandboxed:
             sandbox.check()
-        isolation.preflight(Limits(sandbox=sandboxed), [])  # a kernel as this node's grading uid, never root
+        uid_slots.preflight(Limits(sandbox=sandboxed), [])  # a kernel as this node's grading uid, never root
     except sandbox.Unavailable as exc:
         facts["sandbox"] = str(exc)
     return facts
@@ -81,7 +81,7 @@ def _facts(sandboxed: bool) -> dict:
 # ------------------------------------------------------------------------------ head side
 class DaskPool:
     """The pipeline's backend over a Dask client: ``run(job)`` -> a ``concurrent.futures`` future, as
-    :class:`labkit.grader.worker.ProcessPool`."""
+    :class:`labkit.grader.backends.pool.ProcessPool`."""
 
     def __init__(self, client):
         self.client = client

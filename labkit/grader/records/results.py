@@ -29,7 +29,7 @@ class SubmissionStatus(StrEnum):
 
 
 class ExerciseStatus(StrEnum):
-    """The outcome of one exercise (:mod:`labkit.grader.score`)."""
+    """The outcome of one exercise (:mod:`labkit.grader.judging.score`)."""
 
     PASSED = "passed"
     FAILED = "failed"
@@ -140,7 +140,7 @@ class ReferenceJob:
 
 @dataclass(frozen=True)
 class Graded:
-    """What grading one submission found (a worker's answer). ``outcomes``: :class:`labkit.grader.score.Outcome`s."""
+    """What grading one submission found (a worker's answer). ``outcomes``: :class:`labkit.grader.judging.score.Outcome`s."""
 
     lesson: str | None
     status: SubmissionStatus
@@ -162,7 +162,7 @@ class Graded:
 class Result:
     """The automatic grading of one submission as the head records it: :class:`Graded` plus who and which
     file. ``hash`` is None unless it was graded, so a resumed run looks at it again; ``answers``: the
-    written answers read from the file (:func:`labkit.grader.answers.extract`)."""
+    written answers read from the file (:func:`labkit.grader.records.answers.extract`)."""
 
     student: str
     lesson: str | None

@@ -1,4 +1,4 @@
-"""The two scripts at the root of a Gradescope autograder zip (:mod:`labkit.grader.gradescope`).
+"""The two scripts at the root of a Gradescope autograder zip (:mod:`labkit.grader.backends.gradescope`).
 
 Kept as text here, not as files beside this module, so an installed labkit (a wheel, which ships only
 Python modules and data files) builds the same zip as a course clone.
@@ -50,10 +50,10 @@ TORCH="$(sed -n 's/^torch==\([^ #]*\).*/\1/p' "$SOURCE/requirements.txt")"
 "$VPY" -m pip install -q "torch==$TORCH" --index-url https://download.pytorch.org/whl/cpu   # not the CUDA build
 cd "$SOURCE"   # requirements.txt ends with ".": this zip's labkit
 "$VPY" -m pip install -q -r requirements.txt
-"$VPY" -c "import labkit.grader.gradescope, torch, mujoco, gymnasium"   # fail the build, not the first submission
+"$VPY" -c "import labkit.grader.backends.gradescope, torch, mujoco, gymnasium"   # fail the build, not the first submission
 # a kernel started as the grading uid (bubblewrap's fallback included) must run this Python and read nothing
 # of $SOURCE/autograder: the same check run_autograder makes first
-AUTOGRADER_ROOT="$ROOT" "$VPY" -m labkit.grader.gradescope --check
+AUTOGRADER_ROOT="$ROOT" "$VPY" -m labkit.grader.backends.gradescope --check
 """
 
 RUN_AUTOGRADER = r"""#!/usr/bin/env bash
@@ -62,7 +62,7 @@ RUN_AUTOGRADER = r"""#!/usr/bin/env bash
 # unless AUTOGRADER_ROOT names another folder (the course's tests use that).
 set -euo pipefail
 export AUTOGRADER_ROOT="${AUTOGRADER_ROOT:-/autograder}"
-exec "$AUTOGRADER_ROOT/venv/bin/python" -m labkit.grader.gradescope
+exec "$AUTOGRADER_ROOT/venv/bin/python" -m labkit.grader.backends.gradescope
 """
 
 SCRIPTS = {"setup.sh": SETUP_SH, "run_autograder": RUN_AUTOGRADER}
