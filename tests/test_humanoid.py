@@ -153,9 +153,10 @@ def test_gait_dataset_and_yardsticks(expert):
 
 @pytest.mark.slow
 def test_grading_mode_keeps_w2s_effect(tmp_path, monkeypatch):
-    """w2's model answer (and the feedback page) in grading mode: after the push the time-indexed gait
-    and the clone of clean walks fall, the clone of pushed walks does not. The solution's cells run with
-    the hidden tests' grading parameters (the video and check cells left out)."""
+    """w2's model answer (and the feedback page) in grading mode: under the test pushes the time-indexed
+    cycle and the clone of clean walks survive less often than the stabilised expert, DAgger more often
+    than the clean clone. The solution's cells run with the hidden tests' grading parameters (the video
+    and check cells left out)."""
     import importlib.util
     import os
 
@@ -175,9 +176,10 @@ def test_grading_mode_keeps_w2s_effect(tmp_path, monkeypatch):
         exec(compile(cell.source, "solution cell", "exec"), ns)
         if "parameters" in cell.metadata.get("tags", []):
             ns.update(hidden.GRADING_PARAMETERS)
-    results = ns["results"]
-    assert results["time-indexed (your gait)"].fell and results["BC, clean demos"].fell
-    assert not results["BC, pushed demos"].fell and not results["stabilised expert"].fell
+    survived = {name: points[-1][1] for name, points in ns["table"].items()}
+    expert = survived["stabilised expert"]
+    assert survived["time-indexed (expert cycle)"] < expert and survived["BC, clean demos"] < expert
+    assert survived["DAgger"] > survived["BC, clean demos"]
 
 
 def test_push_set_is_a_pure_function_of_its_seed():

@@ -148,16 +148,19 @@ def time_indexed(stabilized: StabilizedExpert | None = None, gait: Callable | No
 
 def demonstrations(n_walks: int, pushes: list[Push] | None, stabilized: StabilizedExpert | None = None,
                    simulator: Simulator | None = None, config: PushConfig = PushConfig()):
-    """(steps (M,), obs (M, 5), expert labels (M, 20)) of `n_walks` expert walks, pushed by
-    pushes[i] (None: clean walks of 8 s of steady state). Fallen walks are dropped."""
-    out = [], [], []
-    for i in range(n_walks):
-        w = walk(None, None if pushes is None else pushes[i % len(pushes)], stabilized, simulator, config)
+    """(steps (M,), obs (M, 5), expert labels (M, 20)) of `n_walks` expert walks that stayed upright:
+    clean walks of 8 s of steady state (pushes None), or walks pushed by pushes[0], pushes[1], ... in
+    order, skipping a push the expert falls under (a fallen demonstration teaches the fall)."""
+    out, tried = ([], [], []), 0
+    while len(out[0]) < n_walks:
+        if pushes is not None and tried >= len(pushes):
+            raise RuntimeError(f"the expert fell under {tried - len(out[0])} of the {tried} pushes: "
+                               f"give more than {len(pushes)} pushes for {n_walks} walks")
+        w = walk(None, None if pushes is None else pushes[tried], stabilized, simulator, config)
+        tried += 1
         if w.survived:
             for acc, v in zip(out, (w.steps, w.obs, w.action)):
                 acc.append(v)
-    if not out[0]:
-        raise RuntimeError("every demonstration fell")
     return tuple(np.concatenate(v) for v in out)
 
 

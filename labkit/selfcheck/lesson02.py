@@ -190,3 +190,79 @@ def walking_gait_outputs(ns):
                        "passes, walking_gait is right and the training is not: look at q1-q3's checks.")
     ends = np.asarray(gait(np.array([data.period - 1e-6, 0.0])))
     expect(np.degrees(np.abs(ends[0] - ends[1]).max()) < 0.2, "The end of the cycle should meet its start.")
+
+
+@public_check("q5_policy_inputs")
+def policy_inputs_of_a_known_state(ns):
+    """phase features of φ·T, then 10·roll, 10·pitch, roll rate, pitch rate"""
+    import math
+
+    import numpy as np
+    import torch
+
+    h = int(ns["HARMONICS"])
+    obs = np.array([[0.25, 0.01, -0.02, 0.3, -0.4]])
+    x = ns["policy_inputs"](obs)
+    expect(isinstance(x, torch.Tensor) and tuple(x.shape) == (1, 2 * h + 4) and x.dtype == torch.float32,
+           f"policy_inputs of a (1, 5) numpy array should be a float32 tensor (1, {2 * h + 4}).")
+    want = [math.sin(2 * math.pi * k * 0.25) for k in range(1, h + 1)] + \
+           [math.cos(2 * math.pi * k * 0.25) for k in range(1, h + 1)] + [0.1, -0.2, 0.3, -0.4]
+    expect(torch.allclose(x[0], torch.tensor(want), atol=1e-5), f"At phase 0.25, roll 0.01, pitch -0.02, rates 0.3, "
+           f"-0.4 you gave {np.round(x[0].tolist(), 3).tolist()}: sin columns, cos columns of φ·T, then the attitude × [10, 10, 1, 1].")
+    expect(torch.allclose(ns["policy_inputs"](torch.as_tensor(obs, dtype=torch.float32)), x, atol=1e-6),
+           "A tensor input must give the same inputs as a numpy one.")
+
+
+@public_check("q6_clone_expert")
+def clone_normalises_and_fits_once(ns):
+    """labels normalised per joint with their own mean and std, one fit_gait call"""
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    obs, labels = rng.uniform(0, 1, (40, 5)), rng.normal(2.0, 0.5, (40, 20))
+    calls, original = [], ns["fit_gait"]
+    ns["fit_gait"] = lambda net, inputs, targets, epochs, **kw: calls.append((targets, epochs, kw)) or original(
+        net, inputs, targets, epochs, **kw)
+    try:
+        policy = ns["clone_expert"](obs, labels, 5)
+    finally:
+        ns["fit_gait"] = original
+    expect(len(calls) == 1, f"clone_expert called fit_gait {len(calls)} times: once, on all the pairs.")
+    y = calls[0][0].detach().numpy()
+    expect(np.allclose(y.mean(0), 0, atol=1e-4) and np.allclose(y.std(0, ddof=1), 1, atol=1e-3),
+           "fit_gait's targets should be (labels - mean) / std with the labels' own per-joint mean and std.")
+    expect(calls[0][2] == {"lr": 1e-2, "final_lr": 1e-5}, f"fit_gait got {calls[0][2]}: lr=1e-2, final_lr=1e-5.")
+    out = policy(obs[0])
+    expect(np.shape(out) == (20,) and abs(float(np.mean(out)) - 2.0) < 1.0,
+           "The returned policy maps one observation (5,) to 20 targets in rad (× std + mean undone).")
+
+
+@public_check("q7_dagger")
+def dagger_steps_with_stand_ins(ns):
+    """who drives, who labels, what is aggregated (cheap stand-ins for the walks)"""
+    import numpy as np
+
+    from labkit.humanoid.pushes import Walk
+
+    fits, walks = [], []
+    fakes = {"demonstrations": lambda n, pushes, *a, **k: (np.arange(3), np.zeros((3, 5)), np.zeros((3, 20))),
+             "walk": lambda policy, push, *a, **k: walks.append((policy, push)) or Walk(
+                 True, None, np.arange(4), np.full((4, 5), float(push)), np.full((4, 20), -1.0), []),
+             "expert_labels": lambda steps, obs, *a, **k: np.full((len(obs), 20), 7.0),
+             "clone_expert": lambda obs, labels, *a, **k: fits.append((np.asarray(obs), np.asarray(labels))) or object()}
+    saved = {k: ns[k] for k in fakes}
+    ns.update(fakes)
+    try:
+        out = ns["dagger"](2, 2, 1, [1, 2, 3, 4])
+    finally:
+        ns.update(saved)
+    expect(len(fits) == 3, f"{len(fits)} fits for 2 rounds: one on round 0's expert walk, then one refit per round.")
+    expect([w[1] for w in walks] == [1, 2, 3, 4], f"The walks used pushes {[w[1] for w in walks]}: round r walks "
+           "pushes[(r - 1) * walks_per_round : r * walks_per_round].")
+    expect(all(w[0] is not None for w in walks), "A walk got policy=None (the expert drives): the learner must drive.")
+    expect([len(f[0]) for f in fits] == [3, 11, 19], f"The fits got {[len(f[0]) for f in fits]} states: every refit "
+           "gets all the data so far (round 0 included), here [3, 11, 19].")
+    expect(np.all(fits[-1][1][3:] == 7.0), "The refit's labels for the learner's states must come from expert_labels, "
+           "not from what the learner did (w.action).")
+    expect(isinstance(out, dict) and out.get("labels") == [3, 11, 19], "Return {'policy': ..., 'labels': [3, 11, 19]} "
+           "here: the cumulative number of labels after each round.")

@@ -7,13 +7,13 @@ import functools
 
 import numpy as np
 
-from labkit.grader.authoring import (Unusable, all_of, array, check, close, fmt, guard, judge, kernel, optimizer_lrs,
+from labkit.grader.authoring import (Recorder, Unusable, all_of, array, check, close, fmt, guard, judge, kernel, optimizer_lrs,
                                      params_of, probe, swapped, value)
 
-# About 20 s of notebook on an idle 2-core laptop. LESSON_EPOCHS 300: 0.05° held-out RMSE (q4's bar: 0.3°). Six
-# pushed walks as at full budget: with 3 the pushed-demo clone still falls (w2's answer says it survives).
+# About 20 s of notebook on an idle 2-core laptop. LESSON_EPOCHS 300: 0.05° held-out RMSE (q4's bar: 0.3°). Section 5:
+# one clone per kind, one DAgger round, 2 test pushes (the judges walk their own).
 GRADING_PARAMETERS = {"LAB_EPOCHS": 1000, "CURVE_LAB_EPOCHS": [300], "LESSON_BUDGETS": [100], "LESSON_EPOCHS": 300,
-                      "VIDEO_SECONDS": 1.0, "BC_EPOCHS": 200, "BC_PUSHED_ROLLOUTS": 6}
+                      "VIDEO_SECONDS": 1.0, "BC_EPOCHS": 100, "BC_WALKS": [1], "DAGGER_ROUNDS": 1, "TEST_PUSHES": 2}
 CELL_TIMEOUT, NOTEBOOK_TIMEOUT, PROBE_TIMEOUT = 120, 400, 60
 Q2_EPOCHS = 150
 Q2_CASES = {"const": "constant lr = 0.005, 150 epochs",
@@ -247,3 +247,129 @@ def gait_measured_and_walked(got, ref, ctx):
                  f"instead on {STAND_IN}: look for the cause in those exercises or in the training cell.", weight=0)
     return checks + guard(f"the learned gait (on {STAND_IN})", lambda: gait_checks(
         value(got, "trusted"), grid, f"your walking_gait on {STAND_IN}: "), weight=3, central=True) + [note]
+
+
+# --- q5-q7: the closed loop (pushes, behavioural cloning, DAgger) ------------------------------------
+@kernel
+def loop_case(rng):
+    """Grader-drawn: 17 observations (q5), the seeds of the pushes (q6: 1 demo walk; q7: 4 training, 8 test)."""
+    import numpy as np
+    obs = np.column_stack([rng.uniform(0, 1, 17), rng.normal(0, 0.05, (17, 2)), rng.normal(0, 0.5, (17, 2))])
+    return obs, *(int(s) for s in rng.integers(0, 1 << 20, 3))
+
+
+def card_policy(ev, T=1.0, h=3):
+    """The student's exported network and statistics with the card's inputs, in numpy: obs (5,) -> (20,)."""
+    w = [array(p) for p in value(ev, "params", [])]
+    mean, std = array(ev, "mean", shape=(20,)), array(ev, "std", shape=(20,))
+    if [p.shape for p in w] != [(75, 10), (75,), (50, 75), (50,), (20, 50), (20,)]:
+        raise Unusable(f"your final policy's parameter shapes are {[p.shape for p in w]}: the lab's 10 → 75 → 50 → 20")
+    leaky, k = (lambda z: np.where(z > 0, z, 0.01 * z)), np.arange(1, h + 1)  # noqa: E731
+    def act(o):
+        x = np.concatenate([np.sin(2 * np.pi * k * o[0]), np.cos(2 * np.pi * k * o[0]), o[1:] * [10, 10, 1, 1]])
+        return (leaky(leaky(x @ w[0].T + w[1]) @ w[2].T + w[3]) @ w[4].T + w[5]) * std + mean
+    return act
+
+
+@probe("q5_policy_inputs", uses=["q3_phase_features"])
+def inputs_of_drawn_observations(ns, rng):
+    import torch
+    obs = loop_case(rng)[0]
+    out = {"numpy": ns["policy_inputs"](obs), "tensor": ns["policy_inputs"](torch.as_tensor(obs, dtype=torch.float32))}
+    return {**{k: v.double() for k, v in out.items()}, "dtypes": [str(v.dtype) for v in out.values()]}
+
+
+@judge("q5_policy_inputs")
+def inputs_match(got, ref, ctx):
+    obs = loop_case(ctx.rng("q5_policy_inputs"))[0]
+    name = lambda j: f"sin k = {j + 1}" if j < 3 else f"cos k = {j - 2}" if j < 6 else ["10·roll", "10·pitch", "roll rate", "pitch rate"][j - 6]  # noqa: E731
+    return [*[close(got, ref, k, "the policy's inputs [sin, cos of the phase; 10·roll, 10·pitch, roll rate, pitch rate]",
+                    rtol=1e-4, atol=2e-5, central=True, case=f"17 grader-drawn observations as a {k}", weight=2,
+                    describe=lambda i: f"observation {i[0]} (phase {obs[i[0], 0]:.3f}), column {i[1]} ({name(i[1])})")
+              for k in ("numpy", "tensor")],
+            check(value(got, "dtypes") == ["torch.float32"] * 2, "a float32 tensor", f"your policy_inputs returned "
+                  f"{value(got, 'dtypes')}, expected torch.float32 for numpy and tensor inputs", weight=0.5)]
+
+
+@probe("q6_clone_expert", uses=["q1_gait_net", "q2_fit_gait", "q3_phase_features", "q5_policy_inputs"])
+def clone_of_a_pushed_walk(ns, rng):
+    from labkit.humanoid.pushes import push_set, walk
+    demo, test = (walk(None, p) for p in push_set(loop_case(rng)[1], n=2))
+    fit = lambda a: {"x": a["inputs"], "y": a["targets"], "args": [a["epochs"], a["lr"], a["final_lr"]]}  # noqa: E731
+    with Recorder(ns, {"fit_gait": fit, "make_gait_net": lambda a: a["n_inputs"]}) as rec:
+        policy = ns["clone_expert"](demo.obs, demo.action, 40, seed=int(rng.integers(1000)))
+    return {"fits": rec.calls["fit_gait"], "nets": rec.calls["make_gait_net"], "mean": policy.mean, "std": policy.std,
+            "targets": policy(test.obs[::10])}
+
+
+@judge("q6_clone_expert")
+def clone_matches(got, ref, ctx):
+    fits, case = value(got, "fits", []), "the expert's walk under a grader-drawn push, 40 epochs"
+    one = lambda k: close({k: fits[0][k]}, {k: ref["fits"][0][k]}, k, {"x": "fit_gait's inputs: policy_inputs(obs)",  # noqa: E731
+                          "y": "fit_gait's targets: (labels - mean) / std"}[k], rtol=1e-4, atol=1e-5, case=case, central=True)
+    return [check(len(fits) == 1 and value(got, "nets") == [10], "one make_gait_net(10), one fit_gait", f"{case}: your "
+                  f"clone_expert built networks of {value(got, 'nets')} inputs and called fit_gait {len(fits)} times, expected "
+                  "make_gait_net(2 * HARMONICS + 4 = 10) and one fit_gait", weight=0.5),
+            close(got, ref, "mean", "the labels' per-joint mean", rtol=1e-5, atol=1e-6, case=case),
+            close(got, ref, "std", "the labels' per-joint std (clamp_min(1e-3))", rtol=1e-4, atol=1e-6, case=case),
+            *guard("fit_gait's data", lambda: [one("x"), one("y")], weight=2, central=True),
+            check(len(fits) == 1 and list(fits[0]["args"]) == [40, 1e-2, 1e-5], "epochs, lr = 1e-2, final_lr = 1e-5",
+                  f"{case}: fit_gait's (epochs, lr, final_lr) = {fits[0]['args'] if fits else None}, expected [40, 0.01, 1e-05]"),
+            close(got, ref, "targets", "the returned policy's joint targets on other states", rtol=1e-3, atol=1e-4,
+                  case=case + ", states of another walk", weight=2, central=True)]
+
+
+@probe("q7_dagger", uses=["q1_gait_net", "q2_fit_gait", "q3_phase_features", "q5_policy_inputs", "q6_clone_expert"])
+def dagger_spied(ns, rng):
+    from labkit.humanoid.pushes import push_set
+    pushes, log = push_set(loop_case(rng)[2], n=4), []
+    walked = lambda a, w: log.append(["walk", id(a["policy"]) if a["policy"] is not None else None,  # noqa: E731
+                                      next((i for i, p in enumerate(pushes) if p == a["push"]), -1), w.steps, w.obs])
+    cloned = lambda a, p: log.append(["fit", id(p), len(a["obs"]), a["obs"], a["labels"]])  # noqa: E731
+    with Recorder(ns, {"walk": (None, walked), "clone_expert": (None, cloned), "demonstrations": (None, lambda a, r: log.append(
+            ["demo", a["n_walks"], a["pushes"] is None, *r])), "expert_labels": (None, lambda a, r: log.append(["label", a["obs"]]))}):
+        out = ns["dagger"](2, 2, 30, pushes, seed=int(rng.integers(1000)))
+    policy = out["policy"]
+    return {"log": log, "labels": out["labels"], "params": params_of(policy.net), "mean": policy.mean, "std": policy.std}
+
+
+@judge("q7_dagger")
+def dagger_checks(got, ref, ctx):
+    from labkit.humanoid.pushes import expert_labels, push_set, survival
+    log, case = value(got, "log", []), "DAgger, 2 rounds of 2 learner walks under grader-drawn pushes, 30 epochs"
+    kinds, want = [e[0] for e in log if e[0] != "label"], ["demo", "fit", "walk", "walk", "fit", "walk", "walk", "fit"]
+    demo = log[0] if log and log[0][0] == "demo" else [None] * 6
+    order = check(kinds == want and demo[1:3] == [1, True], "round 0: demonstrations(1, None, ...) and a fit; each round: "
+                  "its walks, then one refit", f"{case}: your calls were {kinds}" + (f", demonstrations({demo[1]}, "
+                  f"{'None' if demo[2] else 'pushes'})" if demo[0] else "") + f", expected {want}, demonstrations(1, None)",
+                  central=True)
+    if not order.passed:
+        return [order]
+    walks, fits = [e for e in log if e[0] == "walk"], [e for e in log if e[0] == "fit"]
+    latest = [fits[0][1], fits[0][1], fits[1][1], fits[1][1]]
+    who = ["the expert (policy None)" if e[1] is None else "the latest clone" if e[1] == k else "an older policy"
+           for e, k in zip(walks, latest)]
+    drivers = check([e[1] for e in walks] == latest, "the learner drives: each walk gets the latest clone",
+                    f"{case}: the 4 walks were driven by {who}", central=True)
+    pushed = check([e[2] for e in walks] == [0, 1, 2, 3], "round r walks pushes[(r-1)·W : r·W], in order",
+                   f"{case}: your walks used pushes {[e[2] for e in walks]} of the 4 given, expected [0, 1, 2, 3]", central=True)
+    o0, a0 = array(demo[4]), array(demo[5])
+    rounds = [np.concatenate([o0] + [array(w[4]) for w in walks[:n]]) for n in (0, 2, 4)]
+    labels = [np.concatenate([a0] + [expert_labels(array(w[3]), array(w[4])) for w in walks[:n]]) for n in (0, 2, 4)]
+    data = [check(f[2] == len(o) and np.allclose(array(f[3]), o, atol=1e-9), "", f"{case}: refit {i} got {f[2]} states, "
+                  f"expected the {len(o)} of round 0" + (f" and rounds 1-{i}" if i else "")) for i, (f, o) in enumerate(zip(fits, rounds))]
+    lab = [check(array(f[4]).shape == y.shape and np.allclose(array(f[4]), y, atol=1e-6), "", f"{case}: refit {i}'s labels "
+                 "are not the stabilised expert's in the visited states (expert_labels(w.steps, w.obs)): the expert labels, "
+                 "the learner only acts") for i, (f, y) in enumerate(zip(fits, labels))]
+    counts = check(value(got, "labels") == [len(o) for o in rounds], "labels: cumulative counts after each round",
+                   f"{case}: your labels {value(got, 'labels')}, expected {[len(o) for o in rounds]}", weight=0.5)
+    pushes = push_set(loop_case(ctx.rng("q7_dagger"))[3], n=8)
+
+    def outcome():
+        mine, best = survival(card_policy(got), pushes), survival(card_policy(ref), pushes)
+        return check(mine >= best - 0.13, "the final policy survives the grader's pushes as often as the reference's",
+                     f"{case}: your final policy survives {mine:.0%} of 8 grader-drawn pushes in the grader's simulator, "
+                     f"the reference's {best:.0%}", central=True)
+    return [order, drivers, pushed, all_of(data, "every refit gets all the states so far", central=True, weight=2),
+            all_of(lab, "the stabilised expert labels every visited state", central=True, weight=2), counts,
+            *guard("the final policy under pushes", outcome, weight=2, central=True)]
