@@ -5,4 +5,4 @@ Importing ``labkit.maze`` registers the env. Imports nothing from the grader.
 """
 from labkit.maze.env import *  # noqa: F401,F403
 from labkit.maze.env import ENV_ID, MazeEnv, MazeVectorEnv  # noqa: F401
-from labkit.maze.policies import shortest_path_table, table_net, tensor_input_net  # noqa: F401
+from labkit.maze.policies import known_policies, perturbed_table, shortest_path_table, table_net, tensor_input_net  # noqa: F401

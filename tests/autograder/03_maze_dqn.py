@@ -5,8 +5,9 @@ reference q1–q5); judges redraw the probes' inputs from ``ctx.rng`` to name th
 under ``TrainSpy`` (the loop steps its card names); the judge plays the exported Q-values in its own MazeEnv."""
 import numpy as np
 
-from labkit.grader.authoring import (Unusable, all_of, array, check, close, fmt, guard, judge, kernel, listing, probe,
-                                     same_tensors, swapped, value)
+from labkit.grader.authoring import (Unusable, array, check, close, draw_weights, float_state, fmt, guard, hooked,
+                                     judge, keep, kernel, list_or, listing, number_or, probe, same_tensors,
+                                     sequential_with, swapped, table_checks, value)
 from labkit.maze import MAZE_7X7, MazeEnv
 
 GRADING_PARAMETERS = {"MAX_UPDATES": 6000, "LOG_EVERY": 10, "ABLATION_SEEDS": 1, "ABLATION_UPDATES": 200,
@@ -58,17 +59,6 @@ def q6_runs(rng):
 
 
 @kernel
-def sequential(*layers, params):
-    """``nn.Sequential(*layers)`` with float32 parameters ``params[i]``, or ``params(shape)`` drawn per parameter."""
-    import torch
-    net = torch.nn.Sequential(*layers)
-    with torch.no_grad():
-        for i, p in enumerate(net.parameters()):
-            p.copy_(torch.tensor(params(tuple(p.shape)) if callable(params) else params[i], dtype=torch.float32))
-    return net
-
-
-@kernel
 def random_batch(rng, b, n_actions, draw_obs):
     """(obs, actions, rewards, next_obs, dones) of b random transitions; ``draw_obs()`` draws observations."""
     import torch
@@ -80,8 +70,7 @@ def random_batch(rng, b, n_actions, draw_obs):
 @kernel
 def after_step(loss, q_net, target):
     """What a DQN step leaves: its loss, and both networks' floating-point state (weights, running statistics)."""
-    floats = lambda n: [t.detach().double() for t in n.state_dict().values() if t.is_floating_point()]  # noqa: E731
-    return {"loss": loss, "q_net": floats(q_net), "target": floats(target)}
+    return {"loss": loss, "q_net": float_state(q_net), "target": float_state(target)}
 
 
 def maze_name(maze, i):
@@ -180,7 +169,7 @@ def targets_of_random_batches(ns, rng):
     out, f32 = {}, lambda a: torch.tensor(a, dtype=torch.float32)  # noqa: E731
     for i, c in enumerate(td_cases(rng)):
         n_obs, n_actions = c["params"][0].shape[1], c["params"][3].shape[0]
-        net = sequential(torch.nn.Linear(n_obs, 16), torch.nn.ReLU(), torch.nn.Linear(16, n_actions), params=c["params"])
+        net = sequential_with(torch.nn.Linear(n_obs, 16), torch.nn.ReLU(), torch.nn.Linear(16, n_actions), params=c["params"])
         y = ns["td_target"](f32(c["rewards"]), f32(c["next_obs"]), f32(c["dones"]), net, c["gamma"])
         out[f"y{i}"], out[f"grad{i}"] = torch.as_tensor(y).detach().double(), bool(getattr(y, "requires_grad", False))
     return out
@@ -258,21 +247,9 @@ def actions_follow_epsilon(got, ref, ctx):
 def wins_of_known_policies(ns, rng):
     """Grader-drawn mazes, each with a shortest-path policy, three perturbed copies and a random network."""
     import numpy as np
-    import torch
-    from labkit.maze import shortest_path_table, table_net, tensor_input_net
-    out = {}
-    for m, maze in enumerate(mazes(rng, 2, 4, 9)):
-        table, free = shortest_path_table(maze), np.argwhere(maze == 1)
-        nets = {"shortest": table_net(table.copy())}
-        for j in range(3):
-            t = table.copy()
-            for r, c in free[rng.choice(len(free), size=int(rng.integers(1, 5)), replace=False)]:
-                t[r, c] = rng.normal(size=4)            # this cell's greedy move becomes random
-            nets[f"perturbed{j}"] = table_net(t)
-        torch.manual_seed(int(rng.integers(2**31)))
-        nets["network"] = tensor_input_net(torch.nn.Linear(maze.size, 8), torch.nn.Tanh(), torch.nn.Linear(8, 4))
-        out.update({f"{m}_{name}": np.asarray(ns["greedy_wins"](net, maze)) for name, net in nets.items()})
-    return out
+    from labkit.maze import known_policies
+    return {f"{m}_{name}": np.asarray(ns["greedy_wins"](net, maze)) for m, maze in enumerate(mazes(rng, 2, 4, 9))
+            for name, net in known_policies(maze, rng).items()}
 
 
 @judge("q4_greedy_wins")
@@ -316,16 +293,16 @@ def step_checks(got, ref, case, loss, names, nets, describe=None):
                       central=central)
     else:
         first = check(False, what, f"{case}: your loss {v!r}, expected Python float(s) (float(loss))", weight=weight)
-    return [first] + [all_of([same_tensors(got, ref, key, what, names=names, case=case)], what, weight=weight,
-                             central=True, suffix=hint) for key, what, weight, hint in nets]
+    return [first] + [same_tensors(got, ref, key, what, names=names, case=case, weight=weight, central=True,
+                                   suffix=hint) for key, what, weight, hint in nets]
 
 
 @probe("q5_dqn_update", uses=["q2_td_target"])
 def two_update_steps(ns, rng):
     import torch
     n_obs, n_actions = int(rng.integers(3, 10)), int(rng.integers(2, 6))
-    q_net, target = (sequential(torch.nn.Linear(n_obs, 12), torch.nn.ReLU(), torch.nn.Linear(12, n_actions),
-                                params=lambda s: rng.normal(0, 0.5, size=s)) for _ in range(2))
+    q_net, target = (sequential_with(torch.nn.Linear(n_obs, 12), torch.nn.ReLU(), torch.nn.Linear(12, n_actions),
+                                     params=lambda s: rng.normal(0, 0.5, size=s)) for _ in range(2))
     optimizer = torch.optim.SGD(q_net.parameters(), lr=float(rng.uniform(0.01, 0.3)))
     gamma, losses, sizes = float(rng.uniform(0.5, 0.99)), [], []
     for _ in range(2):
@@ -350,8 +327,8 @@ def update_matches(got, ref, ctx):
 def one_batchnorm_step(ns, rng):
     import torch
     hidden, n_actions = int(rng.integers(4, 12)), int(rng.integers(2, 6))
-    q_net, target = (sequential(torch.nn.Linear(128, hidden), torch.nn.ReLU(), torch.nn.BatchNorm1d(hidden),
-                                torch.nn.Linear(hidden, n_actions), params=lambda s: rng.normal(0, 0.2, size=s))
+    q_net, target = (sequential_with(torch.nn.Linear(128, hidden), torch.nn.ReLU(), torch.nn.BatchNorm1d(hidden),
+                                     torch.nn.Linear(hidden, n_actions), params=lambda s: rng.normal(0, 0.2, size=s))
                      for _ in range(2))
     q_net.eval()
     target.train()        # the student's step must switch it to eval
@@ -391,10 +368,6 @@ class TrainSpy(swapped):
         old, spy = {n: ns[n] for n in ("dqn_update", "epsilon_greedy", "greedy_wins", "ReplayMemory", "MazeVectorEnv")}, self
         self.last, self.pending, self.mark, self.rats = None, [], 0, None
 
-        def keep(key, v, cap, distinct=True):   # the first few (distinct) values
-            if len(f[key]) < cap and not (distinct and v in f[key]):
-                f[key].append(v)
-
         def dqn_update(q_net, target_net, optimizer, batch, gamma):
             t = [p.detach().clone() for p in target_net.parameters()]
             if target_net is q_net:
@@ -402,55 +375,54 @@ class TrainSpy(swapped):
             elif spy.last is not None and (len(t) != len(spy.last) or not all(map(torch.equal, t, spy.last))):
                 f["n_syncs"] += 1       # the target changed since the previous step: a copy of q_net?
                 f["sync_equal"] += all(torch.equal(a, b.detach()) for a, b in zip(t, q_net.parameters()))
-                keep("syncs", f["updates"], 400, distinct=False)
+                keep(f["syncs"], f["updates"], 400, distinct=False)
             spy.last, f["batch_max"] = t, max(f["batch_max"], int(len(batch[1])))
-            keep("gammas", float(gamma), 5)
+            keep(f["gammas"], float(gamma), 5)
             f["updates"] += 1
             return old["dqn_update"](q_net, target_net, optimizer, batch, gamma)
 
         def epsilon_greedy(q_values, epsilon, action_mask, rng):
             actions = old["epsilon_greedy"](q_values, epsilon, action_mask, rng)
             f["eps_calls"], f["eps_rows"] = f["eps_calls"] + 1, f["eps_rows"] + int(len(actions))
-            keep("epsilons", float(epsilon), 5)
+            keep(f["epsilons"], float(epsilon), 5)
             spy.pending.append(np.asarray(actions).reshape(-1).copy())   # one call per rat is fine too
             return actions
 
         def greedy_wins(q_net, maze):
             won = old["greedy_wins"](q_net, maze)
-            keep("checks", f["updates"], 400, distinct=False)
+            keep(f["checks"], f["updates"], 400, distinct=False)
             if f["solved_at"] is None and bool(np.asarray(won).all()):
                 f["solved_at"] = f["updates"]
             return won
 
-        class ReplayMemory(old["ReplayMemory"]):
-            def __init__(self, capacity, obs_size):
-                f["capacities"].append([int(capacity), int(obs_size)])
-                super().__init__(capacity, obs_size)
+        def memory(self, call, capacity, obs_size):
+            f["capacities"].append([int(capacity), int(obs_size)])
+            call(capacity, obs_size)
 
-            def remember(self, obs, actions, rewards, next_obs, dones):
-                r, d, nxt = (np.asarray(torch.as_tensor(x, dtype=torch.float64)) for x in (rewards, dones, next_obs))
-                won = (d > 0) & (r == 1.0)            # a win: s' must show the rat on the cheese (the last cell)
-                f["wins_stored"] += int(won.sum())
-                f["wins_final"] += int((nxt[won, -1] == 0.5).sum()) if nxt.ndim == 2 else 0
-                super().remember(obs, actions, rewards, next_obs, dones)
+        def remember(self, call, obs, actions, rewards, next_obs, dones):
+            r, d, nxt = (np.asarray(torch.as_tensor(x, dtype=torch.float64)) for x in (rewards, dones, next_obs))
+            won = (d > 0) & (r == 1.0)            # a win: s' must show the rat on the cheese (the last cell)
+            f["wins_stored"] += int(won.sum())
+            f["wins_final"] += int((nxt[won, -1] == 0.5).sum()) if nxt.ndim == 2 else 0
+            call(obs, actions, rewards, next_obs, dones)
 
-        class MazeVectorEnv(old["MazeVectorEnv"]):
-            def __init__(self, *args, **kwargs):
-                super().__init__(*args, **kwargs)
-                spy.rats = self if spy.rats is None else spy.rats   # the first one built: the rats
+        def rats(self, call, *args, **kwargs):
+            call(*args, **kwargs)
+            spy.rats = self if spy.rats is None else spy.rats   # the first one built: the rats
 
-            def step(self, actions):
-                if self is spy.rats:                  # not another env (an evaluation of the student's own)
-                    chosen = np.concatenate(spy.pending) if spy.pending else None
-                    f["steps"] += 1
-                    f["followed"] += int(chosen is not None and np.array_equal(np.asarray(actions).reshape(-1), chosen))
-                    if f["steps"] > 1 and f["updates"] > 0:      # updates since the previous step (not a warm-up)
-                        keep("per_step", f["updates"] - spy.mark, 10)
-                    spy.pending, spy.mark = [], f["updates"]     # each step needs its own epsilon_greedy call(s)
-                return super().step(actions)
+        def step(self, call, actions):
+            if self is spy.rats:                  # not another env (an evaluation of the student's own)
+                chosen = np.concatenate(spy.pending) if spy.pending else None
+                f["steps"] += 1
+                f["followed"] += int(chosen is not None and np.array_equal(np.asarray(actions).reshape(-1), chosen))
+                if f["steps"] > 1 and f["updates"] > 0:      # updates since the previous step (not a warm-up)
+                    keep(f["per_step"], f["updates"] - spy.mark, 10)
+                spy.pending, spy.mark = [], f["updates"]     # each step needs its own epsilon_greedy call(s)
+            return call(actions)
 
         super().__init__(ns, {"dqn_update": dqn_update, "epsilon_greedy": epsilon_greedy, "greedy_wins": greedy_wins,
-                              "ReplayMemory": ReplayMemory, "MazeVectorEnv": MazeVectorEnv})
+                              "ReplayMemory": hooked(old["ReplayMemory"], __init__=memory, remember=remember),
+                              "MazeVectorEnv": hooked(old["MazeVectorEnv"], __init__=rats, step=step)})
 
 
 @probe("q6_train_dqn", uses=["q1_replay_memory", "q2_td_target", "q3_epsilon_greedy", "q4_greedy_wins", "q5_dqn_update"])
@@ -483,8 +455,7 @@ LOOP = {"sync": ("the target network is a copy of q_net, refreshed every sync_ev
 
 def loop_problems(f, h, cfg, n_cells):
     """{step of LOOP: what went wrong} for the steps that one run's spy facts ``f`` and history ``h`` contradict."""
-    num = lambda k: v if isinstance(v := value(f, k), (int, float)) and not isinstance(v, bool) else 0  # noqa: E731
-    lst = lambda k: v if isinstance(v := value(f, k), list) else []  # noqa: E731
+    num, lst = (lambda k: number_or(f, k)), (lambda k: list_or(f, k))  # noqa: E731
     U, C, E, steps, syncs, per_step, gammas = (num("updates"), cfg["sync_every"], cfg["check_every"], num("steps"),
                                                lst("syncs"), sorted(lst("per_step")), lst("gammas"))
     checks = sorted(set(lst("checks")) - {0})     # a check before training is harmless
@@ -552,8 +523,7 @@ def trained_rat_and_loop(got, ref, ctx):
         checks.append(greedy_rat_wins(got, f"q{i}", maze, maze_name(maze, i)))
         for step, message in loop_problems(value(got, f"spy{i}"), value(got, f"history{i}"), cfg, maze.size).items():
             problems.setdefault(step, f"{maze_name(maze, i)}: {message}")
-    return checks + [check(step not in problems, what, problems.get(step, ""), weight=weight, central=central)
-                     for step, (what, weight, central) in LOOP.items()]
+    return checks + table_checks(LOOP, problems)
 
 
 # --- q7: the Atari-RAM network -------------------------------------------------------------------------------------
@@ -563,15 +533,8 @@ def atari_net_on_random_ram(ns, rng):
     net = ns["AtariRamQNet"](int(rng.integers(3, 10)))
     out = {"shapes": sorted(list(p.shape) for p in net.parameters()),
            "n_bn": sum(isinstance(m, torch.nn.BatchNorm1d) for m in net.modules())}
-    with torch.no_grad():   # grader-set weights, in module order (Linear / BatchNorm1d)
-        for m in net.modules():
-            if isinstance(m, torch.nn.Linear):
-                m.weight.copy_(torch.tensor(rng.normal(0, 1 / m.in_features ** 0.5, size=tuple(m.weight.shape))))
-                m.bias.copy_(torch.tensor(rng.normal(0, 0.1, size=tuple(m.bias.shape))))
-            elif isinstance(m, torch.nn.BatchNorm1d):
-                for t in (m.weight, m.bias, m.running_mean):
-                    t.copy_(torch.tensor(rng.normal(0, 0.3, size=tuple(t.shape))) + (1.0 if t is m.weight else 0.0))
-                m.running_var.copy_(torch.tensor(rng.uniform(0.5, 2.0, size=tuple(m.running_var.shape))))
+    draw_weights(net, rng)      # grader-set weights, in module order (Linear / BatchNorm1d)
+    with torch.no_grad():
         for mode, n in (("eval", 6), ("train", 9)):
             getattr(net, mode)()
             out[mode] = torch.as_tensor(net(torch.tensor(rng.integers(0, 256, size=(n, 128)), dtype=torch.uint8))).double()

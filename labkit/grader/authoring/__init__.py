@@ -1,31 +1,36 @@
 """The authoring kit: everything a lesson's hidden checks (``tests/autograder/NN_name.py``) import.
 
     from labkit.grader.authoring import probe, judge, kernel          # declaring
-    from labkit.grader.authoring import close, check, guard, array     # checks (labkit.grader.judging.checks)
+    from labkit.grader.authoring import close, check, guard, array     # checks (labkit.grader.checks)
     from labkit.grader.authoring import same_tensors, value, all_of    # judge-side helpers
     from labkit.grader.authoring import OptimizerSpy, Recorder         # kernel-side spies (for reading)
 
 * :mod:`~labkit.grader.authoring.declare` — ``@probe(exercise, uses=...)``, ``@judge(exercise)``,
   ``@kernel`` (helpers that travel into the student's kernel).
-* :mod:`labkit.grader.judging.checks` — :class:`Check` (weight, central), ``close``, ``check``, ``guard``,
+* :mod:`labkit.grader.checks` — :class:`Check` (weight, central), ``close``, ``check``, ``guard``,
   ``array``, ``fmt``, :class:`Context` (``ctx.seed``, ``ctx.rng(exercise)``).
 * :mod:`~labkit.grader.authoring.compare` — safe evidence readers (``value``, ``ints``, ``floats``,
-  ``number``), ``same_tensors`` (lists of tensors / state dicts, naming the first difference),
-  ``all_of``, ``first_failure``, ``at``, ``listing``.
+  ``number``; ``number_or``/``list_or`` return a default instead of raising), ``same_tensors`` (lists
+  of tensors / state dicts, naming the first difference), ``all_of``, ``first_failure``, ``at``,
+  ``listing``, ``table_checks`` (a table of loop steps + the problems a spy found → checks).
 * :mod:`~labkit.grader.authoring.spies` — the spies. That file is sent as text with every probe and
   defined in the probe's scope: in a probe, call ``OptimizerSpy(...)`` by name. Importing the names
-  here only documents and lints them.
+  here only documents and lints them. Besides the spies (``keep``: first few distinct values;
+  ``hooked``: subclass a class of ``ns`` with method hooks) it holds small torch helpers for probes
+  (``sequential_with``, ``float_state``, ``draw_weights``).
 
 ``docs/authoring.md`` explains each with a worked example.
 """
-from labkit.grader.authoring.compare import (all_of, at, first_failure, floats, ints, listing, number,
-                                             same_tensors, value)
+from labkit.grader.authoring.compare import (all_of, at, first_failure, floats, ints, list_or, listing, number,
+                                             number_or, same_tensors, table_checks, value)
 from labkit.grader.authoring.declare import judge, kernel, probe
-from labkit.grader.authoring.spies import (EnvRecorder, OptimizerSpy, Recorder, grad_norm, optimizer_lrs,
-                                            params_of, patched, swapped)
-from labkit.grader.judging.checks import Check, Context, Unusable, array, check, close, fmt, guard
+from labkit.grader.authoring.spies import (EnvRecorder, OptimizerSpy, Recorder, draw_weights, float_state,
+                                            grad_norm, hooked, keep, optimizer_lrs, params_of, patched,
+                                            sequential_with, swapped)
+from labkit.grader.checks import Check, Context, Unusable, array, check, close, fmt, guard
 
 __all__ = ["probe", "judge", "kernel", "Check", "Context", "Unusable", "array", "check", "close", "fmt", "guard",
            "value", "ints", "floats", "number", "at", "listing", "first_failure", "all_of", "same_tensors",
            "OptimizerSpy", "Recorder", "swapped", "patched", "optimizer_lrs", "EnvRecorder", "params_of",
-           "grad_norm"]
+           "grad_norm", "number_or", "list_or", "table_checks", "keep", "hooked", "sequential_with", "float_state",
+           "draw_weights"]

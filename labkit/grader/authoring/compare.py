@@ -17,6 +17,27 @@ def value(got, key, default=None):
     return got.get(key, default) if isinstance(got, dict) else default
 
 
+def number_or(got, key, default=0):
+    """``got[key]`` when it is a Python int or float (not a bool), else ``default``: for spy counters that a
+    broken run may have left unset, e.g. ``number_or(facts, "steps")``; never raises."""
+    v = value(got, key)
+    return v if isinstance(v, (int, float)) and not isinstance(v, bool) else default
+
+
+def list_or(got, key, default=()):
+    """``got[key]`` when it is a list, else ``list(default)`` (a new empty list by default); never raises."""
+    v = value(got, key)
+    return v if isinstance(v, list) else list(default)
+
+
+def table_checks(table, problems, prefix: str = "") -> list[Check]:
+    """One check per row of ``table`` = ``{step: (property, weight, central)}`` (the steps of a loop, in
+    order), failing with ``prefix + problems[step]`` for each step that ``problems`` (``{step: message}``,
+    e.g. what a spy found) names: ``table_checks(LOOP, {"sync": "in 40 steps your target ..."})``."""
+    return [check(step not in problems, what, prefix + problems.get(step, ""), weight=weight, central=central)
+            for step, (what, weight, central) in table.items()]
+
+
 def ints(got, key) -> list[int]:
     """A list of integers from ``got[key]`` (e.g. labels per round), or ``Unusable``."""
     v = value(got, key)
@@ -79,25 +100,27 @@ def all_of(checks, what: str, weight: float = 1.0, central: bool = False, suffix
 
 
 def same_tensors(got, ref, key, what: str, names=None, case: str = "", rtol: float = 1e-4, atol: float = 1e-6,
-                 describe=None, weight: float = 1.0, central: bool = False) -> Check:
+                 describe=None, weight: float = 1.0, central: bool = False, suffix: str = "") -> Check:
     """``got[key]`` and ``ref[key]`` hold the same tensors: a list of arrays (e.g. ``params_of(net)``)
     or a dict of them (a state dict). One check; when it fails, its message names the first tensor that
     differs (``names[i]`` for a list, the key for a dict), its element, your value and the expected one.
 
-    ``describe(i, name, index)`` may name the element's case instead (e.g. "model 2 (xor, λ = 3), W1[0, 1]")."""
+    ``describe(i, name, index)`` may name the element's case instead (e.g. "model 2 (xor, λ = 3), W1[0, 1]");
+    ``suffix`` is appended to a failure's message (a hint, e.g. " — the target network stays in eval mode")."""
     g, r = value(got, key), ref[key]
     prefix = f"{case}: " if case else ""
     if isinstance(r, dict):
         order = list(r)
         if not isinstance(g, dict) or sorted(g) != sorted(r):
             return check(False, what, f"{prefix}expected tensors named {listing(order)}, your result has "
-                         f"{listing(sorted(g)) if isinstance(g, dict) else _kind(g)}", weight=weight, central=central)
+                         f"{listing(sorted(g)) if isinstance(g, dict) else _kind(g)}{suffix}", weight=weight,
+                         central=central)
         pairs = [(k, g[k], r[k]) for k in order]
     else:
         if not isinstance(g, list) or len(g) != len(r):
             n = len(g) if isinstance(g, list) else None
             return check(False, what, f"{prefix}expected {len(r)} tensors, your result has "
-                         f"{n if n is not None else _kind(g)}", weight=weight, central=central)
+                         f"{n if n is not None else _kind(g)}{suffix}", weight=weight, central=central)
         pairs = [(names[i] if names and i < len(names) else f"tensor {i}", a, b) for i, (a, b) in enumerate(zip(g, r))]
     for i, (name, a, b) in enumerate(pairs):
         where = (lambda idx, i=i, name=name: describe(i, name, idx)) if describe else \
@@ -107,8 +130,8 @@ def same_tensors(got, ref, key, what: str, names=None, case: str = "", rtol: flo
             msg = c.message
             if not describe and case:
                 msg = f"{case}, {msg}" if np.ndim(b) else f"{case}, {name}: {msg}"
-            return check(False, what, msg, weight=weight, central=central)
+            return check(False, what, msg + suffix, weight=weight, central=central)
     return check(True, what, weight=weight, central=central)
 
 
-__all__ = ["value", "ints", "floats", "number", "at", "listing", "first_failure", "all_of", "same_tensors"]
+__all__ = ["value", "number_or", "list_or", "table_checks", "ints", "floats", "number", "at", "listing", "first_failure", "all_of", "same_tensors"]

@@ -218,3 +218,59 @@ class EnvRecorder:
 def params_of(module):
     """A module's parameters as a list of float64 tensors (detached copies), in ``parameters()`` order."""
     return [p.detach().double().clone() for p in module.parameters()]
+
+
+def keep(values, v, cap, distinct=True):
+    """Append ``v`` to the list ``values`` while it holds fewer than ``cap`` items — with ``distinct``, only a
+    value not seen yet: the first few distinct values a spy saw (``keep(f["gammas"], float(gamma), 5)``)."""
+    if len(values) < cap and not (distinct and v in values):
+        values.append(v)
+
+
+def hooked(cls, **hooks):
+    """A subclass of ``cls`` whose methods run ``hook(self, call, *args, **kwargs)`` instead, where ``call``
+    is the base class's method bound to ``self``: spy on a class the code under test builds itself, e.g.
+    ``swapped(ns, {"Memory": hooked(ns["Memory"], remember=lambda self, call, *a: log(a) or call(*a))})``."""
+    def method(name, hook):
+        def hooked_method(self, *args, **kwargs):
+            return hook(self, getattr(super(sub, self), name), *args, **kwargs)
+        hooked_method.__name__ = name
+        return hooked_method
+
+    sub = type(cls.__name__, (cls,), {n: method(n, h) for n, h in hooks.items()})
+    sub.__module__ = cls.__module__
+    return sub
+
+
+def sequential_with(*layers, params):
+    """``nn.Sequential(*layers)`` with float32 parameters ``params[i]`` (arrays, in ``parameters()`` order),
+    or ``params(shape)`` drawn per parameter (e.g. ``lambda s: rng.normal(0, 0.5, size=s)``)."""
+    import torch
+    net = torch.nn.Sequential(*layers)
+    with torch.no_grad():
+        for i, p in enumerate(net.parameters()):
+            p.copy_(torch.tensor(params(tuple(p.shape)) if callable(params) else params[i], dtype=torch.float32))
+    return net
+
+
+def float_state(module):
+    """A module's floating-point state (weights AND buffers such as BatchNorm's running statistics) as a
+    list of float64 tensors, in ``state_dict()`` order: what a training step leaves behind."""
+    return [t.detach().double() for t in module.state_dict().values() if t.is_floating_point()]
+
+
+def draw_weights(module, rng):
+    """Grader-set weights for every ``Linear`` and ``BatchNorm1d`` of ``module``, in module order, from the
+    numpy Generator ``rng``: Linear weight N(0, 1/fan_in), bias N(0, 0.1); BatchNorm weight 1 + N(0, 0.3),
+    bias and running mean N(0, 0.3), running variance U(0.5, 2)."""
+    import torch
+    with torch.no_grad():
+        for m in module.modules():
+            if isinstance(m, torch.nn.Linear):
+                m.weight.copy_(torch.tensor(rng.normal(0, 1 / m.in_features ** 0.5, size=tuple(m.weight.shape))))
+                m.bias.copy_(torch.tensor(rng.normal(0, 0.1, size=tuple(m.bias.shape))))
+            elif isinstance(m, torch.nn.BatchNorm1d):
+                for t in (m.weight, m.bias, m.running_mean):
+                    t.copy_(torch.tensor(rng.normal(0, 0.3, size=tuple(t.shape))) + (1.0 if t is m.weight else 0.0))
+                m.running_var.copy_(torch.tensor(rng.uniform(0.5, 2.0, size=tuple(m.running_var.shape))))
+    return module
