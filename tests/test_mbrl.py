@@ -222,3 +222,41 @@ def test_benchmark_loads_only_definition_cells_of_the_solution():
                  "mbrl_loop", "dyna_q", "dagger", "expert", "CEM_PLANNER", "MBRLConfig"):
         assert name in ns, name
     assert "runs" not in ns and "bc_curve" not in ns  # experiment cells are not run
+
+
+def test_mpc_rollout_and_replay_agree_with_the_true_dynamics():
+    from labkit.mbrl.replay import mpc_rollout, replay
+    starts = mbrl.pendulum_obs(np.array([np.pi, 0.3]), np.array([0.0, -1.0]))
+    visited, executed = mpc_rollout(lambda s, t: torch.full((len(s), 1), 3.0 * (-1) ** t, dtype=s.dtype), starts, 5)
+    assert visited.shape == (2, 5, 3) and executed.shape == (2, 5, 1) and float(executed.abs().max()) == 2.0  # clipped
+    off, total = replay(starts, executed.numpy(), visited.numpy())
+    want = mbrl.pendulum_reward(visited.float(), executed.float()).numpy().sum(1)
+    assert off is None and np.allclose(total, want, atol=1e-4)
+    moved = visited.numpy().copy()
+    moved[1, 3, 2] += 0.1
+    assert replay(starts, executed.numpy(), moved)[0] == 3
+
+
+def test_first_action_fit_recovers_mean_and_std_per_iteration_and_start():
+    from labkit.mbrl.replay import first_action_fit
+    rng, n, iters, starts = np.random.default_rng(0), 20, 2, 3
+    eps = [rng.normal(size=n) for _ in range(iters)]
+    true = rng.uniform(0.1, 0.5, (iters, starts, 2))
+    rows, acts = [], []
+    for i in range(iters):
+        for b in range(starts):  # interleaved per iteration, as a batched planner queries them
+            rows += [b] * n
+            acts += list(true[i, b, 0] + true[i, b, 1] * eps[i])
+    fit, why = first_action_fit(rows, np.array(acts)[:, None], lambda: eps, n, iters, starts)
+    assert why == "" and np.allclose(fit, true)
+    assert first_action_fit(rows[:-1], np.array(acts)[:-1, None], lambda: eps, n, iters, starts)[0] is None
+    shuffled = [e[::-1] for e in eps]
+    assert "not mean + std" in first_action_fit(rows, np.array(acts)[:, None], lambda: shuffled, n, iters, starts)[1]
+
+
+def test_toppling_expert_ends_episodes_early_and_uneven_seed_finds_uneven_lengths():
+    from labkit.mbrl.experts import toppling_expert, uneven_seed
+    expert = toppling_expert(0.8)
+    seed = uneven_seed(expert, mbrl.MUJOCO_TASK, 3, range(20), max_steps=30)
+    lengths = mbrl.rollout(expert, mbrl.MUJOCO_TASK, 3, seed=seed, max_steps=30).lengths
+    assert len(set(lengths.tolist())) > 1 and lengths.min() < 30

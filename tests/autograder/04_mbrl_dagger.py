@@ -6,8 +6,8 @@ dynamics, DAgger's rounds in MuJoCo and its distilled pendulum policy in the gra
 """
 import numpy as np
 
-from labkit.grader.authoring import (Check, Recorder, Unusable, array, check, close, fmt, ints, judge, kernel, patched,
-                                     probe, value)
+from labkit.grader.authoring import (FirstStepSpy, Recorder, Unusable, array, close, first_problem, fit_rows, fmt, ints,
+                                     judge, kernel, probe, recorded, records, row_checks, training_call, value)
 
 GRADING_PARAMETERS = {"N_RANDOM_DATA": 300, "MODEL_FIT_STEPS": 300, "N_EVAL": 3, "COMPARE_PLANNERS": False,
                       "MBRL_PLANNERS": ("CEM",), "MBRL_SEEDS": 1, "MBRL_STEPS": 80, "MBRL_EVAL_AT": (80,), "DYNA_SEEDS": 1,
@@ -16,23 +16,9 @@ GRADING_PARAMETERS = {"N_RANDOM_DATA": 300, "MODEL_FIT_STEPS": 300, "N_EVAL": 3,
 CELL_TIMEOUT, NOTEBOOK_TIMEOUT, PROBE_TIMEOUT = 180, 600, 60
 
 
-def table(case, *rows):
-    """One check per ``(what, weight, central, fn)``: ``fn()`` returns a Check or ``(passed, why it failed)``; evidence
-    of the wrong type or shape (Unusable) fails that row alone. Messages start with the case."""
-    out = []
-    for what, weight, central, fn in rows:
-        try:
-            got = fn()
-        except Unusable as exc:
-            got = (False, str(exc))
-        out.append(got if isinstance(got, Check) else check(got[0], what, f"{case}: {got[1]}", weight=weight, central=central))
-    return out
-
-
 @kernel
 def f32(x):
     import torch
-
     return torch.as_tensor(x, dtype=torch.float32)
 
 
@@ -57,7 +43,6 @@ def stats_match(got, ref, ctx):
 @probe("q2_dynamics_model")
 def random_model_on_random_transitions(ns, rng):
     import torch
-
     d, a, h, b = int(rng.integers(2, 5)), int(rng.integers(1, 3)), int(rng.integers(4, 17)), int(rng.integers(5, 30))
     model = ns["DynamicsModel"](obs_dim=d, act_dim=a, hidden=h)
     with torch.no_grad():
@@ -86,9 +71,7 @@ def model_matches(got, ref, ctx):
 @probe("q3_open_loop_rollout")
 def rollouts_of_random_actions(ns, rng):
     import torch
-
     from labkit import mbrl
-
     b, h = int(rng.integers(2, 9)), int(rng.integers(3, 25))
     obs0 = torch.as_tensor(mbrl.pendulum_obs(rng.uniform(-3, 3, b), rng.uniform(-4, 4, b)))
     actions, W = f32(rng.uniform(-2, 2, (b, h, 1))), f32(rng.normal(0, 0.3, (4, 3)))
@@ -106,21 +89,9 @@ def rollouts_match(got, ref, ctx):
 
 # ---------------------------------------------------------------- q4-q5: planners
 @kernel
-class FirstStepSpy:
-    """Dynamics that record, at each call whose rows all sit at start states (a rollout's first step), which start
-    each row belongs to (``rows``) and the first actions tried there (``actions``)."""
-    RUN = {"n_candidates": 40, "n_elites": 8, "n_iters": 3, "alpha": 0.2, "horizon": 6}  # the small CEM run it watches
-
-    def __init__(self, dynamics, starts):
-        self.dynamics, self.starts, self.rows, self.actions = dynamics, starts, [], []
-
-    def __call__(self, obs, act):
-        if obs.ndim == 2 and obs.shape[-1] == self.starts.shape[-1]:
-            gap = (obs[:, None, :] - self.starts[None]).abs().amax(-1)  # (M, B)
-            if bool((gap.amin(1) < 1e-7).all()):
-                self.rows += gap.argmin(1).tolist()
-                self.actions.append(act.detach().reshape(len(obs), -1).clone())
-        return self.dynamics(obs, act)
+def cem_watch():
+    """The small CEM run whose first-step candidates FirstStepSpy records."""
+    return {"n_candidates": 40, "n_elites": 8, "n_iters": 3, "alpha": 0.2, "horizon": 6}
 
 
 @kernel
@@ -129,9 +100,8 @@ def planner_run(ns, rng, name, kwargs):
     true dynamics, and (CEM) a small run from 3 of the states, watched by FirstStepSpy."""
     import numpy as np
     import torch
-
     from labkit import mbrl
-
+    from labkit.mbrl.replay import mpc_rollout
     states = mbrl.pendulum_obs(rng.uniform(-np.pi, np.pi, 12), rng.uniform(-3, 3, 12))
     starts = mbrl.pendulum_obs(np.pi + rng.uniform(-0.5, 0.5, 4), rng.uniform(-0.5, 0.5, 4))  # hanging: must swing up
     seed, (low, high) = int(rng.integers(0, 2**31)), mbrl.action_bounds()
@@ -141,22 +111,17 @@ def planner_run(ns, rng, name, kwargs):
     out = {"states": states, "starts": starts, "seed": seed}
     with torch.inference_mode():
         out["actions"], out["reversed"] = run(states), run(states[::-1].copy())
-        s, visited, executed = torch.as_tensor(starts), [], []
-        for t in range(80):
-            a = run(s.numpy(), t + 1).clamp(low, high)
-            visited.append(s), executed.append(a)
-            s = mbrl.pendulum_dynamics(s, a)
-        out["visited"], out["executed"] = torch.stack(visited, 1), torch.stack(executed, 1)
+        out["visited"], out["executed"] = mpc_rollout(lambda s, t: run(s.numpy(), t + 1), starts, 80)
         if name == "cem":
             spy = FirstStepSpy(mbrl.pendulum_dynamics, torch.as_tensor(states[:3]))
-            run(states[:3], 10_000, dyn=spy, **FirstStepSpy.RUN)
-            out["spy_rows"], out["spy_actions"] = spy.rows, torch.cat(spy.actions) if spy.actions else torch.zeros(0, 1)
+            run(states[:3], 10_000, dyn=spy, **cem_watch())
+            out["spy"] = spy.evidence()
     return out
 
 
 def planner_checks(got, ref, what):
     from labkit import mbrl
-
+    from labkit.mbrl.replay import replay
     states = array(ref, "states")
     name = lambda i: f"state {i} (θ = {np.arctan2(states[i, 1], states[i, 0]):.2f} rad, θ̇ = {states[i, 2]:.2f} rad/s)"  # noqa: E731
     first = lambda k: array(got, k, shape=(len(states), 1))  # noqa: E731
@@ -173,18 +138,14 @@ def planner_checks(got, ref, what):
 
     def closed_loop():  # the executed actions replayed from the hanging starts under the true dynamics
         acts, seen = (array(got, k, shape=array(ref, k).shape) for k in ("executed", "visited"))
-        s, total = f32(array(ref, "starts")), 0.0
-        for t in range(acts.shape[1]):
-            a = f32(acts[:, t]).clamp(-2, 2)
-            if not np.allclose(s.numpy(), seen[:, t], atol=1e-3):
-                return False, f"step {t}: your visited states do not follow the true dynamics under your actions"
-            total, s = total + mbrl.pendulum_reward(s, a).numpy(), mbrl.pendulum_dynamics(s, a)
+        off, total = replay(array(ref, "starts"), acts, seen)
         best = mbrl.pendulum_reward(f32(array(ref, "visited")), f32(array(ref, "executed"))).numpy().sum(1).mean()
-        return total.mean() >= best - 0.2 * abs(best), (f"your mean return {total.mean():.1f}, the reference planner's "
-                                                        f"{best:.1f}: score candidates by the SUM of rewards")
+        return off is None and total.mean() >= best - 0.2 * abs(best), (
+            f"step {off}: your visited states do not follow the true dynamics under your actions" if off is not None else
+            f"your mean return {total.mean():.1f}, the reference planner's {best:.1f}: score candidates by the SUM of rewards")
     return [close(got, ref, "actions", f"{what}: the first action of the best candidate (same generator seed)", rtol=0,
                   atol=1e-4, case="12 grader states, true dynamics, horizon 15", describe=lambda idx: name(idx[0]),
-                  weight=2, central=True)] + table(
+                  weight=2, central=True)] + row_checks(
         f"{what}, 12 grader states", (f"{what}: one action per state, in [-2, 2]", .25, False, box),
         (f"{what}: plans do not depend on the rest of the batch", .5, False, batch_independent),
         (f"{what}: closed-loop MPC from 4 hanging starts (80 steps, true dynamics)", 1, False, closed_loop))
@@ -205,113 +166,52 @@ def cem_plans(ns, rng):
     return planner_run(ns, rng, "cem", {"n_candidates": 200, "n_elites": 20, "n_iters": 3, "alpha": 0.1})
 
 
-def cem_first_steps(ev, B=3):
-    """(iterations, starts, 2): mean and std of the first action's sampling distribution, fit to the spy's first-step
-    candidates as mean + std · eps with the card's eps (redrawn from the run's seed); or None and why not."""
+def cem_first_steps(ev, run):
+    """(iterations, starts, 2): the first action's sampling (mean, std) in the spied run, the card's eps redrawn."""
     import torch
-
-    n, iters, horizon = (FirstStepSpy.RUN[k] for k in ("n_candidates", "n_iters", "horizon"))
-    rows, acts = np.asarray(value(ev, "spy_rows", []), dtype=int), array(ev, "spy_actions")
-    if len(rows) != iters * B * n or acts.shape != (len(rows), 1):
-        return None, f"{len(rows)} candidate rows from the 3 starts in all; expected {iters} iterations × 3 starts × {n}"
-    g = torch.Generator().manual_seed(int(ev["seed"]) + 10_000)
-    eps = [torch.randn(n, horizon, 1, generator=g)[:, 0, 0].double().numpy() for _ in range(iters)]
-    out = np.zeros((iters, B, 2))
-    for i, b in np.ndindex(iters, B):
-        block = slice(i * B * n, (i + 1) * B * n)
-        a = acts[block, 0][rows[block] == b]
-        inside = (a > -2 + 1e-5) & (a < 2 - 1e-5)
-        if len(a) != n or inside.sum() < 3:
-            return None, f"iteration {i + 1}: start {b} got {len(a)} candidates, expected {n}"
-        X = np.stack([np.ones(inside.sum()), eps[i][inside]], 1)
-        out[i, b], *_ = np.linalg.lstsq(X, a[inside], rcond=None)
-        if np.abs(X @ out[i, b] - a[inside]).max() > 1e-4:
-            return None, (f"iteration {i + 1}, start {b}: your candidates are not mean + std · eps with eps = torch.randn("
-                          "n_candidates, horizon, act_dim, generator=generator), one draw per iteration")
-    return out, ""
+    from labkit.mbrl.replay import first_action_fit
+    eps = lambda g: [torch.randn(run["n_candidates"], run["horizon"], 1, generator=g)[:, 0, 0].double().numpy()  # noqa: E731
+                     for _ in range(run["n_iters"])]
+    spy = value(ev, "spy", {})
+    return first_action_fit(np.asarray(value(spy, "rows", []), dtype=int), array(spy, "actions"),
+                            lambda: eps(torch.Generator().manual_seed(int(ev["seed"]) + 10_000)), run["n_candidates"],
+                            run["n_iters"], 3)
 
 
 @judge("q5_cem")
 def cem_checks(got, ref, ctx):
-    run, checks = FirstStepSpy.RUN, planner_checks(got, ref, "CEM")
+    run, checks = cem_watch(), planner_checks(got, ref, "CEM")
     case = f"3 grader states, {run['n_candidates']} candidates, {run['n_elites']} elites, α = {run['alpha']}"
-    (mine, why), (best, _) = cem_first_steps(got), cem_first_steps(ref)
+    (mine, why), (best, _) = cem_first_steps(got, run), cem_first_steps(ref, run)
     if mine is None or best is None:
-        return checks + table(case, ("CEM: the sampling distribution, iteration by iteration", .5, False,
-                                     lambda: (False, why or "no evidence")))
+        return checks + row_checks(case, ("CEM: the sampling distribution, iteration by iteration", .5, False,
+                                          lambda: (False, why or "no evidence")))
     gap, worst = np.abs(mine - best), np.abs(mine - best)[1].argmax(0)  # worst: the start of iteration 2, per statistic
     refit = lambda j, stat: (gap[1, :, j].max() < 1e-4, f"start {worst[j]}: the {stat} of the first action iteration 2 "  # noqa: E731
                              f"samples from is {mine[1, worst[j], j]:.4g}, expected {best[1, worst[j], j]:.4g}")
-    return checks + table(case, ("CEM: the first iteration samples N((low + high)/2, ((high − low)/2)²)", .5, False,
-                                 lambda: (gap[0].max() < 1e-4, f"your first-action (mean, std) per start in iteration 1 "
-                                          f"{fmt(mine[0])}, expected {fmt(best[0])}")),
-                          ("CEM: the mean is refit to the elites (smoothed) after each iteration", 1, True, lambda: refit(0, "mean")),
-                          ("CEM: the std is refit to the elites (smoothed) after each iteration", 1, True, lambda: refit(1, "std")))
+    return checks + row_checks(case, ("CEM: the first iteration samples N((low + high)/2, ((high − low)/2)²)", .5, False,
+                                      lambda: (gap[0].max() < 1e-4, f"your first-action (mean, std) per start in iteration "
+                                               f"1 {fmt(mine[0])}, expected {fmt(best[0])}")),
+                               ("CEM: the mean is refit to the elites (smoothed) after each iteration", 1, True,
+                                lambda: refit(0, "mean")),
+                               ("CEM: the std is refit to the elites (smoothed) after each iteration", 1, True,
+                                lambda: refit(1, "std")))
 
 
 # ---------------------------------------------------------------- q6, q8: loops that fit a model (spied fits)
-@kernel
-def fit_summary(a):
-    """Recorder summary of a fit_model / fit_policy call: the ids of its model, optimizer and generator (0: none), the
-    number of rows, their sums (which rows) and the number of steps."""
-    import numpy as np
-
-    data = [np.asarray(v, dtype=np.float64) for k, v in a.items() if k in ("obs", "act", "actions", "next_obs")]
-    ident = lambda k: id(a[k]) if a.get(k) is not None else 0  # noqa: E731
-    return {"model": id(a.get("model", a.get("policy"))), "optimizer": ident("optimizer"), "generator": ident("generator"),
-            "rows": int(len(data[0])), "sums": [float(x.sum()) for x in data], "steps": int(a["n_steps"])}
-
-
-def records(got, key):
-    """``got[key]`` as a list of dicts (a spy's records), or Unusable."""
-    v = value(got, key)
-    if not isinstance(v, list) or not all(isinstance(c, dict) for c in v):
-        raise Unusable(f"no record of your {key}")
-    return v
-
-
-def fit_rows(got, fn, data, steps, model_key, count=False):
-    """Table rows for the spied ``fn`` calls: ``data()`` → (arrays, rows); fit j gets the first ``rows[j]`` rows of every
-    array, in order, for ``steps[j]`` steps; all fits share one optimizer and one generator and train ``got[model_key]``
-    (``count``: and there are ``len(steps)`` of them)."""
-    def aggregated():
-        (arrays, rows), fits = data(), records(got, "fits")
-        if len(fits) != len(rows):
-            return False, f"{fn} was called {len(fits)} times; expected {len(rows)}, once per (re)fit"
-        for j, (c, m, n) in enumerate(zip(fits, rows, steps)):
-            sums = [float(x[:m].sum()) for x in arrays]
-            if c.get("rows") != m or not np.allclose(c.get("sums", []), sums, rtol=1e-4, atol=1e-3) or c.get("steps") != n:
-                return False, f"fit {j} used {c.get('rows')} rows for {c.get('steps')} steps; expected the first {m} for {n}"
-        return True, ""
-
-    def one_run():
-        fits = records(got, "fits")
-        return ((len(fits) == len(steps) or not count) and all(len({c.get(k) for c in fits}) == 1 and fits[0].get(k) != 0
-                for k in ("optimizer", "generator")) and {c.get("model") for c in fits} == {value(got, model_key)},
-                f"pass the same model, optimizer=… and generator=… to every {fn} call")
-    return [(f"{fn} is called on ALL the data so far at every (re)fit", 1, True, aggregated),
-            ("one model, one Adam and one mini-batch generator for the whole run", .3, False, one_run)]
-
-
 @probe("q6_mbrl_loop", uses=["q1_normalization_stats", "q2_dynamics_model"])
 def loop_with_a_feedback_planner(ns, rng):
     import torch
-
     k1, k2, norms, plans = float(rng.uniform(0.5, 2.0)), float(rng.uniform(0.2, 1.0)), [], []
 
     def feedback(obs, model):  # model-free; notes how many normalisations and fits the model had had when asked
         plans.append([int(len(obs)), len(norms), rec.count("fit_model")])
         return (-k1 * obs[:, 1:2] - k2 * obs[:, 2:3]).clamp(-2, 2)
-
-    def spied(original):
-        def set_normalization(self, stats):
-            norms.append({k: [float(x) for x in torch.as_tensor(v).reshape(-1)] for k, v in stats.items()})
-            return original(self, stats)
-        return set_normalization
     n_random, seed = int(rng.integers(15, 30)), int(rng.integers(0, 10_000))
     cfg = ns["MBRLConfig"](n_random=n_random, n_steps=n_random + 40, refit_every=10, fit_steps_first=300, fit_steps=50,
                            batch_size=64)
-    with Recorder(ns, {"fit_model": fit_summary}) as rec, patched(ns["DynamicsModel"], "set_normalization", spied):
+    summary = lambda self, stats: {k: [float(x) for x in torch.as_tensor(v).reshape(-1)] for k, v in stats.items()}  # noqa: E731
+    with Recorder(ns, {"fit_model": training_call}) as rec, recorded(ns["DynamicsModel"], "set_normalization", norms, summary):
         out = ns["mbrl_loop"](feedback, cfg, seed=seed, eval_at=(n_random, n_random + 40), n_eval=2)
     with torch.no_grad():
         fit = out["model"](f32(out["obs"]), f32(out["actions"]))
@@ -323,23 +223,20 @@ def loop_with_a_feedback_planner(ns, rng):
 @judge("q6_mbrl_loop")
 def loop_checks(got, ref, ctx):
     import gymnasium as gym
-
     from labkit import mbrl
-
     n0, seed, (k1, k2) = ref["n_random"], ref["seed"], ref["gains"]
     n, rows = n0 + 40, [n0 + 10 * j for j in range(5)]  # D's size at the first fit and at the 4 refits
     D = lambda *keys: [array(got, k, shape=(n, 1 if k == "actions" else 3)) for k in keys]  # noqa: E731
 
     def data():
-        obs, act, nxt = D("obs", "actions", "next_obs")
-        random, start = mbrl.collect_random(mbrl.PENDULUM, n0, seed), gym.make(mbrl.PENDULUM).reset(seed=seed + 1_000_000)[0]
-        problems = [msg for ok, msg in [
+        (obs, act, nxt), random = D("obs", "actions", "next_obs"), mbrl.collect_random(mbrl.PENDULUM, n0, seed)
+        return first_problem(
             (np.allclose(obs[:n0], random[0], atol=1e-6) and np.allclose(act[:n0], random[1], atol=1e-6),
              "the first cfg.n_random transitions are not collect_random(mbrl.PENDULUM, cfg.n_random, seed)"),
-            (np.allclose(obs[n0], start, atol=1e-6), f"transition {n0} does not start at env.reset(seed=seed + 1_000_000)"),
+            (np.allclose(obs[n0], gym.make(mbrl.PENDULUM).reset(seed=seed + 1_000_000)[0], atol=1e-6),
+             f"transition {n0} does not start at env.reset(seed=seed + 1_000_000)"),
             (np.allclose(mbrl.pendulum_dynamics(f32(obs), f32(act)).numpy(), nxt, atol=1e-4),
-             "some stored next observations are not the env's step from the stored (obs, action)")] if not ok]
-        return not problems, (problems or [""])[0]
+             "some stored next observations are not the env's step from the stored (obs, action)"))
 
     def planned():
         obs, act = D("obs", "actions")
@@ -348,7 +245,7 @@ def loop_checks(got, ref, ctx):
         return np.allclose(act[n0:], want, atol=1e-4), f"planned step {i + 1}: your action {act[n0 + i, 0]:.4g}, the " \
                                                        f"planner's {want[i, 0]:.4g}"
 
-    def renormalised():
+    def renormalised():  # each (re)fit's statistics, of all of D so far
         (obs, act, nxt), norms = D("obs", "actions", "next_obs"), records(got, "norms")
         if len(norms) != len(rows):
             return False, f"set_normalization was called {len(norms)} time(s); expected 5: the first fit and 4 refits"
@@ -365,28 +262,27 @@ def loop_checks(got, ref, ctx):
         rmse = lambda e: float(np.sqrt(np.mean((array(e, "fit", shape=(n, 3)) - array(ref, "next_obs")) ** 2)))  # noqa: E731
         return rmse(got) <= max(3 * rmse(ref), 0.02), f"your model's RMSE on D {rmse(got):.3g}, the reference's {rmse(ref):.3g}"
 
-    def evaluations():
+    def evaluations():  # the planner calls of the evaluations (2 episodes in lockstep): the fits the model had had
         steps, phases = ints(got, "curve_steps"), []
         for p in value(got, "plans") if isinstance(value(got, "plans"), list) else []:
             if isinstance(p, list) and len(p) == 3 and p[0] == 2 and (not phases or phases[-1] != (p[1], p[2])):
-                phases.append((p[1], p[2]))  # the evaluations (2 episodes in lockstep): the fits the model had had
-        return steps == [n0, n] and phases == [(1, 1), (5, 5)], (
-            f"curve steps {steps}, expected {[n0, n]}" if steps != [n0, n] else f"your evaluations saw a model with "
-            f"(normalisations, fits) {phases}; expected [(1, 1), (5, 5)]: evaluate after the first fit and after the refit")
-    return table(f"cfg.n_random = {n0}, 40 planned steps, refit_every = 10, seed {seed}",
-                 ("the data set D: the random phase, then the real transitions in order", 1, True, data),
-                 ("after the random phase the planner's actions are executed", 1, True, planned),
-                 *fit_rows(got, "fit_model", lambda: (D("obs", "actions", "next_obs"), rows), [300, 50, 50, 50, 50], "model"),
-                 ("the normalisation is recomputed from all of D before every fit", 1, True, renormalised),
-                 ("the returned model fits the data set", .5, False, fitted),
-                 ("evaluations at the steps in eval_at, each after that step's refit", .3, False, evaluations))
+                phases.append((p[1], p[2]))
+        return first_problem((steps == [n0, n], f"curve steps {steps}, expected {[n0, n]}"), (
+            phases == [(1, 1), (5, 5)], f"your evaluations saw a model with (normalisations, fits) {phases}; expected "
+            "[(1, 1), (5, 5)]: evaluate after the first fit and after the refit"))
+    return row_checks(f"cfg.n_random = {n0}, 40 planned steps, refit_every = 10, seed {seed}",
+                      ("the data set D: the random phase, then the real transitions in order", 1, True, data),
+                      ("after the random phase the planner's actions are executed", 1, True, planned),
+                      *fit_rows(got, "fit_model", lambda: (D("obs", "actions", "next_obs"), rows), [300] + [50] * 4, "model"),
+                      ("the normalisation is recomputed from all of D before every fit", 1, True, renormalised),
+                      ("the returned model fits the data set", .5, False, fitted),
+                      ("evaluations at the steps in eval_at, each after that step's refit", .3, False, evaluations))
 
 
 # ---------------------------------------------------------------- q7: Dyna-Q
 @probe("q7_dyna_q")
 def dyna_q_runs(ns, rng):
     from labkit.mbrl.dyna import DynaMazeEnv
-
     alpha, seed = float(rng.uniform(0.1, 0.5)), int(rng.integers(0, 10_000))
     start = [(2, 0), (5, 0), (0, 0), (5, 3), (3, 4)][int(rng.integers(0, 5))]
     run = lambda n_planning, n_episodes, **kw: ns["dyna_q"](DynaMazeEnv(start=start), n_planning=n_planning,  # noqa: E731
@@ -398,7 +294,6 @@ def dyna_q_runs(ns, rng):
 @judge("q7_dyna_q")
 def dyna_q_checks(got, ref, ctx):
     from labkit.mbrl.dyna import DynaMazeEnv, greedy_path_length, shortest_path_length
-
     env, alpha, Q = DynaMazeEnv(start=tuple(ref["start"])), ref["alpha"], lambda k: array(got, k, shape=(54, 4))  # noqa: E731
     shortest = shortest_path_length(env)
 
@@ -418,50 +313,38 @@ def dyna_q_checks(got, ref, ctx):
         return length is not None and length <= shortest + 4 and np.all(steps >= shortest), (
             f"after 15 episodes your greedy path takes {length} steps (None: never reaches the goal), within "
             f"{shortest + 4} expected" + ("" if np.all(steps >= shortest) else f"; an episode of {int(steps.min())} steps"))
-    return table(f"the Dyna Maze from start cell {tuple(ref['start'])} (shortest path {shortest} steps), seed {ref['seed']}",
-                 ("the Q-learning update (one episode, no planning)", 1, True, one_update),
-                 ("planning spreads the reward after every real step", 1, True, spreads),
-                 ("Dyna-Q with 50 planning steps: a near-shortest greedy path after 15 episodes", 1.5, True, planning))
+    return row_checks(f"the Dyna Maze from start cell {tuple(ref['start'])} (shortest path {shortest} steps), seed {ref['seed']}",
+                      ("the Q-learning update (one episode, no planning)", 1, True, one_update),
+                      ("planning spreads the reward after every real step", 1, True, spreads),
+                      ("Dyna-Q with 50 planning steps: a near-shortest greedy path after 15 episodes", 1.5, True, planning))
 
 
 # ---------------------------------------------------------------- q8: DAgger
-@kernel
-def falling_expert(c):
-    """An "expert" that knocks the double pendulum's poles over in 4-7 steps: its episodes end early (padding)."""
-    import numpy as np
-
-    return lambda o: (c * np.sin(40 * np.asarray(o, dtype=np.float64).sum(1, keepdims=True))).astype(np.float32)
-
-
 @probe("q8_dagger", uses=["q5_cem"])  # the notebook's expert (section 7) plans with cem
 def dagger_runs(ns, rng):
-    """DAgger with the LQR expert on InvertedDoublePendulum (fit_policy spied) and with a falling expert; section 7's
+    """DAgger with the LQR expert on InvertedDoublePendulum (fit_policy spied) and with a toppling expert; section 7's
     pendulum run for seed 0 (the reference CEM in the notebook's expert), its policy exported on a (θ, θ̇) grid."""
     import numpy as np
     import torch
-
     from labkit import mbrl
-    from labkit.mbrl.experts import LQRExpert
+    from labkit.mbrl.experts import LQRExpert, toppling_expert, uneven_seed
     from labkit.mbrl.policy_grid import grid_obs
-
     task, mlp = mbrl.MUJOCO_TASK, lambda h: torch.nn.Sequential(torch.nn.Linear(9, h), torch.nn.Tanh(), torch.nn.Linear(h, 1))
     lqr, seed = LQRExpert(task), int(rng.integers(0, 10_000))
     torch.manual_seed(seed)
     net = mlp(32)
-    with Recorder(ns, {"fit_policy": fit_summary}) as rec:
+    with Recorder(ns, {"fit_policy": training_call}) as rec:
         out = ns["dagger"](lqr, net, task, n_rounds=3, rollouts_per_round=2, rollout_steps=40, beta_rampdown=2,
                            fit_steps=150, seed=seed)
-    push = float(rng.uniform(0.6, 1.0))
-    for push_seed in rng.integers(0, 10_000, 20):  # a seed whose 3 episodes end at different steps
-        if len(set(mbrl.rollout(falling_expert(push), task, 3, seed=int(push_seed), max_steps=30).lengths)) > 1:
-            break
-    pushed = ns["dagger"](falling_expert(push), mlp(8), task, n_rounds=1, rollouts_per_round=3, rollout_steps=30,
-                          beta_rampdown=1, fit_steps=2, seed=int(push_seed))
+    push = float(rng.uniform(0.6, 1.0))  # a seed whose 3 episodes end at different steps:
+    push_seed = uneven_seed(toppling_expert(push), task, 3, rng.integers(0, 10_000, 20), max_steps=30)
+    pushed = ns["dagger"](toppling_expert(push), mlp(8), task, n_rounds=1, rollouts_per_round=3, rollout_steps=30,
+                          beta_rampdown=1, fit_steps=2, seed=push_seed)
     test = mbrl.rollout(lqr, task, 2, seed=int(rng.integers(0, 10_000)), max_steps=40)
     with torch.no_grad():
         fit, on_test = net(f32(np.asarray(out["obs"], dtype=np.float32))), net(torch.as_tensor(test.obs[test.alive]))
     ev = {"seed": seed, "obs": out["obs"], "actions": out["actions"], "labels": [int(x) for x in out["labels"]],
-          "push": push, "push_seed": int(push_seed), "push_obs": pushed["obs"], "fit": fit, "fits": rec.calls["fit_policy"],
+          "push": push, "push_seed": push_seed, "push_obs": pushed["obs"], "fit": fit, "fits": rec.calls["fit_policy"],
           "policy": id(net), "test_obs": test.obs[test.alive], "on_test": on_test, "pendulum_grid": None,
           "missing": [k for k in ("expert", "make_policy", "DAGGER_ROUNDS", "POLICY_FIT_STEPS") if k not in ns]}
     if not ev["missing"]:
@@ -477,9 +360,8 @@ def dagger_runs(ns, rng):
 @judge("q8_dagger")
 def dagger_checks(got, ref, ctx):
     from labkit import mbrl
-    from labkit.mbrl.experts import LQRExpert, step_errors
+    from labkit.mbrl.experts import LQRExpert, step_errors, toppling_expert
     from labkit.mbrl.policy_grid import GRID, grid_policy
-
     task, seed = mbrl.MUJOCO_TASK, ref["seed"]
     lqr, zero_rows = LQRExpert(task), lambda x: np.all(np.abs(x) < 1e-12, axis=1)  # noqa: E731 — rollout's padding
     expert_run = mbrl.rollout(lqr, task, 2, seed=seed, max_steps=40)
@@ -500,13 +382,13 @@ def dagger_checks(got, ref, ctx):
         counts, obs, actions = data()
         acts, padded, want = actions(), np.flatnonzero(zero_rows(obs)), lqr(obs)
         i = int(np.abs(acts - want).argmax())
-        if len(padded):
-            return False, (f"round {int(np.searchsorted(counts, padded[0], side='right'))} holds {len(padded)} all-zero "
-                           "rows: the rollout pads episodes that ended early; label traj.obs[traj.alive]")
-        return np.allclose(acts, want, atol=1e-4), f"state {i}: your label {acts[i, 0]:.4g}, the expert's {want[i, 0]:.4g}"
+        return first_problem((not len(padded), f"round {int(np.searchsorted(counts, padded[:1].sum(), side='right'))} "
+                              f"holds {len(padded)} all-zero rows: the rollout pads episodes that ended early; label "
+                              "traj.obs[traj.alive]"), (np.allclose(acts, want, atol=1e-4),
+                             f"state {i}: your label {acts[i, 0]:.4g}, the expert's {want[i, 0]:.4g}"))
 
     def no_padding():
-        traj = mbrl.rollout(falling_expert(ref["push"]), task, 3, seed=ref["push_seed"], max_steps=30)
+        traj = mbrl.rollout(toppling_expert(ref["push"]), task, 3, seed=ref["push_seed"], max_steps=30)
         want, mine = traj.obs[traj.alive], array(got, "push_obs")
         return mine.shape == want.shape and np.allclose(mine, want, atol=1e-4), (
             f"a round-0 expert that knocks the poles over (seed {ref['push_seed']}): its episodes end after "
@@ -541,16 +423,13 @@ def dagger_checks(got, ref, ctx):
         return (mine - rand) >= 0.8 * (best - rand), (f"section 7's run (seed 0, the reference CEM expert) in the grader's "
                                                       f"Pendulum-v1: yours {mine:.0f}, the reference's {best:.0f}, random "
                                                       f"{rand:.0f} (mean of 10 episodes)")
-
-    def fit_data():
-        counts, obs, actions = data()
-        return (obs, actions()), counts
     case = f"InvertedDoublePendulum-v5, LQR expert, 3 rounds of 2 rollouts ≤ 40 steps, β_rampdown = 2, seed {seed}"
-    return table(case, ("round 0", 1, True, round0),
-                 ("every visited state labelled by the expert, and only those", 1, True, labelled),
-                 ("every visited state labelled, and only those (episodes that end early)", 1, True, no_padding),
-                 ("labels: the cumulative number of labels after each round", .3, False, cumulative),
-                 *fit_rows(got, "fit_policy", fit_data, [150] * 3, "policy", count=True),
-                 ("from round β_rampdown on (β = 0) the learner drives", 1, True, learner_round),
-                 ("the policy is fit to the aggregated data", .5, False, fitted),
-                 ("the pendulum policy your dagger distils swings up in the grader's env", 1, False, distilled))
+    return row_checks(case, ("round 0", 1, True, round0),
+                      ("every visited state labelled by the expert, and only those", 1, True, labelled),
+                      ("every visited state labelled, and only those (episodes that end early)", 1, True, no_padding),
+                      ("labels: the cumulative number of labels after each round", .3, False, cumulative),
+                      *fit_rows(got, "fit_policy", lambda: (lambda c, o, a: ((o, a()), c))(*data()), [150] * 3, "policy",
+                                count=True),
+                      ("from round β_rampdown on (β = 0) the learner drives", 1, True, learner_round),
+                      ("the policy is fit to the aggregated data", .5, False, fitted),
+                      ("the pendulum policy your dagger distils swings up in the grader's env", 1, False, distilled))

@@ -35,7 +35,8 @@ _PRIVATE: list = []  # this process's folder for hidden tests that came as text 
 _LOCK = threading.RLock()
 
 
-KIT_KERNEL = ((Path(__file__).resolve().parent.parent / "authoring") / "spies.py").read_text(encoding="utf-8")
+KIT_KERNEL = "\n\n".join(((Path(__file__).resolve().parent.parent / "authoring") / f).read_text(encoding="utf-8")
+                         for f in ("spies.py", "spies_training.py"))  # the kit's kernel-side files
 
 
 @dataclass
