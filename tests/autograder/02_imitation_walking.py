@@ -357,7 +357,7 @@ def dagger_checks(got, ref, ctx):
     rounds = [np.concatenate([o0] + [array(w[4]) for w in walks[:n]]) for n in (0, 2, 4)]
     labels = [np.concatenate([a0] + [expert_labels(array(w[3]), array(w[4])) for w in walks[:n]]) for n in (0, 2, 4)]
     data = [check(f[2] == len(o) and np.allclose(array(f[3]), o, atol=1e-9), "", f"{case}: refit {i} got {f[2]} states, "
-                  f"expected the {len(o)} of round 0" + (f" and rounds 1-{i}" if i else "")) for i, (f, o) in enumerate(zip(fits, rounds))]
+                  f"expected the {len(o)} of round 0" + ("" if i == 0 else " and round 1" if i == 1 else f" and rounds 1-{i}")) for i, (f, o) in enumerate(zip(fits, rounds))]
     lab = [check(array(f[4]).shape == y.shape and np.allclose(array(f[4]), y, atol=1e-6), "", f"{case}: refit {i}'s labels "
                  "are not the stabilised expert's in the visited states (expert_labels(w.steps, w.obs)): the expert labels, "
                  "the learner only acts") for i, (f, y) in enumerate(zip(fits, labels))]

@@ -18,6 +18,10 @@ LOSS = "        loss = torch.mean((net(inputs) - targets) ** 2)"
 CAT = "torch.cat([torch.sin(angle), torch.cos(angle)], dim=1)"
 ANGLE = "    angle = 2 * math.pi * t[:, None] * k / period"
 GAIT = "(lesson_net(x) * q_std + q_mean)"
+ROUND = "        for push in pushes[(r - 1) * walks_per_round:r * walks_per_round]:\n"
+LABEL = "            all_labels.append(expert_labels(w.steps, w.obs, stabilized))"
+REFIT = "        policy = clone_expert(np.concatenate(all_obs), np.concatenate(all_labels), epochs, seed)\n"
+STATS = "    mean, std = y.mean(0), y.std(0).clamp_min(1e-3)"
 
 RELU = {"q1_gait_net": [(L1, L1.replace("LeakyReLU(0.01)", "ReLU()")), (L2, L2.replace("LeakyReLU(0.01)", "ReLU()"))]}
 COS_SIN = {"q3_phase_features": [(CAT, "torch.cat([torch.cos(angle), torch.sin(angle)], dim=1)")]}
@@ -68,6 +72,34 @@ MISTAKES = [
             case=("grader network", "joint"), why="undoes the normalisation the wrong way (÷ std)"),
     Mistake("gait_adds_mean_first", {"q4_walking_gait": [(GAIT, "((lesson_net(x) + q_mean) * q_std)")]},
             case=("grader network", "joint"), why="(y + mean) × std instead of y × std + mean"),
+    # q5: the policy's inputs
+    Mistake("inputs_attitude_unscaled", {"q5_policy_inputs": [("obs[:, 1:] * ATTITUDE_SCALE", "obs[:, 1:]")]},
+            case=("column", "roll"), why="forgets ATTITUDE_SCALE: tilts of a few hundredths reach the network"),
+    Mistake("inputs_phase_raw", {"q5_policy_inputs": [("phase_features(obs[:, 0] * T, T, HARMONICS), ", "obs[:, :1], ")]},
+            case=("observations", "shape"), why="feeds the raw phase instead of its sin/cos features"),
+    # q6: behavioural cloning
+    Mistake("clone_global_stats", {"q6_clone_expert": [(STATS, "    mean, std = y.mean(), y.std().clamp_min(1e-3)")]},
+            case=("per-joint",), why="one mean and std over all joints instead of per joint"),
+    Mistake("clone_targets_unnormalised", {"q6_clone_expert": [("(y - mean) / std, epochs, lr=1e-2, final_lr=1e-5)\n",
+                                                                      "y, epochs, lr=1e-2, final_lr=1e-5)\n")]},
+            case=("targets",), why="fits the raw labels but the policy still de-normalises"),
+    Mistake("clone_lab_lr", {"q6_clone_expert": [("epochs, lr=1e-2, final_lr=1e-5)\n", "epochs, lr=1e-3)\n")]},
+            case=("final_lr",), why="the lab's constant lr 1e-3 instead of the lesson's cosine schedule"),
+    # q7: DAgger
+    Mistake("dagger_learner_labels_itself", {"q7_dagger": [(LABEL, "            all_labels.append(w.action)")]},
+            case=("labels", "expert"), why="labels the visited states with the learner's own actions"),
+    Mistake("dagger_newest_round_only", {"q7_dagger": [(ROUND, "        all_obs, all_labels = [], []\n" + ROUND)]},
+            case=("refit",), why="refits on the newest round's walks only (no aggregation)"),
+    Mistake("dagger_drops_round_zero", {"q7_dagger": [("    all_obs, all_labels = [obs], [labels]\n",
+                                                        "    all_obs, all_labels = [], []\n")]},
+            case=("refit", "round 0"), why="aggregates the learner's rounds but forgets the expert's demonstration"),
+    Mistake("dagger_expert_drives", {"q7_dagger": [("w = walk(policy, push, stabilized, sim)\n",
+                                                     "w = walk(None, push, stabilized, sim)\n")]},
+            case=("expert",), why="the expert acts during data collection (that is behavioural cloning again)"),
+    Mistake("dagger_same_pushes_every_round", {"q7_dagger": [(ROUND, "        for push in pushes[:walks_per_round]:\n")]},
+            case=("pushes",), why="every round walks the same first pushes"),
+    Mistake("dagger_refit_after_every_walk", {"q7_dagger": [(REFIT, ""), (LABEL, LABEL + "\n" + REFIT.replace(
+        "        policy", "            policy").rstrip("\n"))]}, case=("calls",), why="refits after every walk"),
     # two independent mistakes
     Mistake("relu_and_cos_first", {**RELU, **COS_SIN}, case=(),
             why="the issue's case: q1 and q3 wrong, the own gait still walks; q4 keeps full marks"),
@@ -75,4 +107,7 @@ MISTAKES = [
             why="a schedule never stepped and a gait left normalised"),
     Mistake("no_zero_grad_and_no_two_pi", {**NO_ZERO, **NO_2PI}, case=(),
             why="both spoil the own gait: q4 is judged on the stand-in network"),
+    Mistake("unscaled_inputs_and_learner_labels", {"q5_policy_inputs": [("obs[:, 1:] * ATTITUDE_SCALE", "obs[:, 1:]")],
+                                                    "q7_dagger": [(LABEL, "            all_labels.append(w.action)")]},
+            case=(), why="q5 and q7 wrong: q6 and q7's other steps keep their points through the trusted q5/q6"),
 ]
