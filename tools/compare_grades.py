@@ -64,7 +64,10 @@ def python_for(tree: Path, work: Path) -> str:
 
 def grade(tree: Path, subs: Path, out: Path, seed: int, jobs: int, lessons=()) -> bytes:
     shutil.rmtree(out, ignore_errors=True)
-    env = {**os.environ, "PYTHONPATH": str(tree)}
+    # the venv has no share/jupyter of its own: nbconvert's templates are under the base prefix
+    env = {**os.environ, "PYTHONPATH": str(tree),
+           "JUPYTER_PATH": os.pathsep.join(filter(None, [str(Path(sys.base_prefix) / "share" / "jupyter"),
+                                                          os.environ.get("JUPYTER_PATH", "")]))}
     paths = [subs / "solutions", subs / "lessons", subs / "mistakes"]
     if lessons:  # only these lessons' notebooks (of a baseline graded whole)
         paths = [p for p in sorted(subs.glob("*/*/*.ipynb")) + sorted(subs.glob("*/*.ipynb"))
