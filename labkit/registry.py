@@ -22,6 +22,7 @@ COURSE: dict[str, dict] = {
     "03_maze_dqn": {},
     "04_mbrl_dagger": _MUJOCO,
     "05_gan": {},
+    "06_word2vec": {},
 }
 STEMS = tuple(COURSE)
 
