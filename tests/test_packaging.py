@@ -182,7 +182,7 @@ def test_torch_free_instructor_side(version, wheel, tmp_path):
     assert f"instructor side ok on {version}" in out and "torch loaded: False" in out
     labkit = tmp_path / "venv" / "bin" / "labkit"
     run([labkit, "release", "--check", "--root", REPO])
-    run([py, "-c", IMPORT_ALL, "l2reg", "maze", "mbrl", "humanoid", "labkit.grader.backends.dask_cluster"], cwd=tmp_path)
+    run([py, "-c", IMPORT_ALL, "l2reg", "maze", "mbrl", "humanoid", "gan", "w2v", "labkit.grader.backends.dask_cluster"], cwd=tmp_path)
 
 
 def test_declared_ranges_admit_the_lock():
