@@ -60,12 +60,12 @@ MISTAKES = [
     # correct, written differently: full marks
     Mistake("pairs_bounds_by_test_ok", {"q3_context_pairs": [
         (RANGE, "range(i - window, i + window + 1)"), ("if j != i:", "if j != i and 0 <= j < len(s):")]},
-            expect={"q3_context_pairs": 2}, why="an equivalent rewrite of the window bounds"),
+            expect={"q3_context_pairs": 2}, public=False, why="an equivalent rewrite of the window bounds"),
     Mistake("cosine_with_normalize_ok", {"q7_nearest": [(UNIT, "    unit = F.normalize(E, dim=1)")],
                                         "q8_analogy": [(UNIT, "    unit = F.normalize(E, dim=1)")]},
-            expect={"q7_nearest": 2, "q8_analogy": 2}, why="F.normalize instead of dividing by the clamped norm"),
+            expect={"q7_nearest": 2, "q8_analogy": 2}, public=False, why="F.normalize instead of dividing by the clamped norm"),
     # two independent mistakes in two exercises
     Mistake("twice_window_and_power", {"q3_context_pairs": [(RANGE, RANGE.replace("i + window + 1", "i + window"))],
                                        "q4_negative_sampler": [(POW, "dtype=torch.float64) ** 0")]},
-            case=("window",), why="window off by one and uniform noise"),
+            case=(), why="window off by one and uniform noise"),
 ]
