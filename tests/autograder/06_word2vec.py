@@ -34,9 +34,9 @@ def first_difference(mine, want, what="position"):
 def vocab_of_random_corpora(ns, rng):
     names = [str(w) for w in rng.permutation(["fox", "ant", "owl", "cat", "bee", "elk", "yak", "emu", "dog", "gnu"])]
     sentences, m = [[names[i] for i in s] for s in corpus(rng, 10, 12, 9)], int(rng.integers(2, 4))
-    out = {"min_count": m, "n": len(sentences)}
-    for sfx, args in (("", ()), ("_m", (m,))):
-        words, counts = ns["build_vocab"](sentences, *args)
+    out, tie = {"min_count": m, "n": len(sentences)}, [["owl", "cat", "emu"], ["cat", "owl", "yak", "emu"]]
+    for sfx, corpus_, args in (("", sentences, ()), ("_m", sentences, (m,)), ("_tie", tie, ())):  # tie: always tested
+        words, counts = ns["build_vocab"](corpus_, *args)
         out.update({"words" + sfx: [str(w) for w in words], "counts" + sfx: counts})
     out["empty"] = len(ns["build_vocab"]([], 1)[0])
     return out
@@ -45,8 +45,9 @@ def vocab_of_random_corpora(ns, rng):
 @judge("q1_build_vocab")
 def vocab_matches(got, ref, ctx):
     checks = []
-    for sfx, case in (("", "min_count = 1 (the default)"), ("_m", f"min_count = {ref['min_count']}")):
-        case = f"{ref['n']} random sentences (an empty one included), {case}"
+    rand = f"{ref['n']} random sentences (an empty one included), min_count = "
+    for sfx, case in (("", rand + "1 (the default)"), ("_m", rand + str(ref["min_count"])),
+                      ("_tie", "owl cat emu / cat owl yak emu (owl, cat, emu twice each: a tie), min_count = 1")):
         checks += [check(value(got, "words" + sfx) == ref["words" + sfx], f"the words in order ({case})",
                          f"{case}: your words {first_difference(value(got, 'words' + sfx), ref['words' + sfx])}: most "
                          "frequent first, ties alphabetically, words rarer than min_count left out", 2, central=True),
@@ -72,9 +73,9 @@ def subsample_matches(got, ref, ctx):
     keep = {"share": np.minimum(1.0, np.sqrt(t / (counts / counts.sum())))}
     case = f"counts {listing(ref['counts'].tolist(), 8)}, t = {t:.3g}"
     word = lambda i: f"word {i[0]} (count {ref['counts'][i[0]]}, P_keep {keep['share'][i[0]]:.3f})"  # noqa: E731
-    return [check(value(got, "kept") == ref["kept"], "the kept words for a seeded rng", f"{case}, sentences of lengths "
-                  f"{ref['lengths']}: kept sentences {first_difference(value(got, 'kept'), ref['kept'], 'sentence')} "
-                  "(one rng.random(len(sentence)) per sentence, keep where u < P_keep)", 2, central=True),
+    return [check(value(got, "kept") == ref["kept"], "the kept words for a seeded rng", "one rng.random(len(sentence))"
+                  f" per sentence, keep where u < P_keep; {case}, sentences of lengths {ref['lengths']}: kept "
+                  f"sentences {first_difference(value(got, 'kept'), ref['kept'], 'sentence')}", 2, central=True),
             close(got, keep, "share", "the kept share of each word ≈ P_keep = min(1, √(t/f))", rtol=0, atol=0.08,
                   case=f"{case}, every word 2000 times", describe=word, weight=2, central=True)]
 
@@ -106,8 +107,7 @@ def pairs_match(got, ref, ctx):
 
 @probe("q4_negative_sampler")
 def sampler_of_random_counts(ns, rng):
-    import numpy as np
-    import torch
+    import numpy as np, torch  # noqa: E401
     counts, seed = np.concatenate([[3000], rng.integers(1, 300, size=6)]), int(rng.integers(1 << 30))
     s = ns["NegativeSampler"](counts, generator=torch.Generator().manual_seed(seed))
     out, big = {"counts": counts, "probs": s.probs, "draws": s.sample(5, 4)}, s.sample(2000, 100)
