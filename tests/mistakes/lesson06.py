@@ -17,7 +17,8 @@ MISTAKES = [
     Mistake("subsample_inverted", {"q2_subsample": [(KEEP, "    keep = 1.0 - np.minimum(1.0, np.sqrt(t / freq))")]},
             case=("p_keep",), why="keeps a word with the discard probability"),
     Mistake("subsample_global_rng", {"q2_subsample": [("u = rng.random(len(s))", "u = np.random.random(len(s))")]},
-            case=("p_keep",), why="draws from numpy's global generator instead of the rng given"),
+            case=("p_keep",), public=False,   # the public check's repeat-with-the-same-seed test did not flag it
+            why="draws from numpy's global generator instead of the rng given"),
     Mistake("subsample_counts_not_frequencies", {"q2_subsample": [("freq = counts / counts.sum()", "freq = counts")]},
             case=("p_keep",), why="uses raw counts as f(w): every word is thinned to almost nothing"),
     Mistake("window_off_by_one", {"q3_context_pairs": [(RANGE, RANGE.replace("i + window + 1", "i + window"))]},
