@@ -64,7 +64,7 @@ MISTAKES = [
             case=("two calls",), why="the target from the online network, not the target network"),
     # q6: the training loop (the two false passes first)
     Mistake("train_never_syncs", {"q6_train_dqn": [(_SYNC, "")]},
-            case=("never changed",), why="the target network is never copied from q_net"),
+            case=("changed 0 times",), why="the target network is never copied from q_net"),
     Mistake("train_never_explores", {"q6_train_dqn": [(_ACT, "actions = q_values.argmax(axis=1)")]},
             case=("0 times",), why="always greedy: epsilon_greedy is never called"),
     Mistake("train_epsilon_zero", {"q6_train_dqn": [(_ACT, 'actions = epsilon_greedy(q_values, 0.0, info["action_mask"], rng)')]},
@@ -84,7 +84,7 @@ MISTAKES = [
     Mistake("atari_target_in_train_mode", {"q8_atari_update": [("    target_net.eval()\n", "")]},
             case=("running",), why="the target network's running statistics move during the step"),
     Mistake("atari_leaves_train_mode", {"q8_atari_update": [("    q_net.eval()\n    return loss", "    return loss")]},
-            case=("training = True",), why="q_net stays in train mode after the step"),
+            case=("q_net.training", "[True, False]"), why="q_net stays in train mode after the step"),
     # two independent mistakes in two exercises
     Mistake("td_ignores_done_and_train_never_explores", {"q2_td_target": [(_DONE, "return rewards + gamma * best_next")],
                                                      "q6_train_dqn": [(_ACT, "actions = q_values.argmax(axis=1)")]},
