@@ -1,9 +1,13 @@
 """Classic student mistakes (tests/mistakes/lessonNN.py), every lesson's variants graded in ONE run
 (-j 2): a broken exercise keeps at most half its points and its message names the case; every other
 exercise keeps full marks; the public check flags the mistake where the suite says it should.
-Prints the share of each lesson's suite that its public checks catch."""
+Prints the share of each lesson's suite that its public checks catch.
+
+``LABKIT_MISTAKE_SEEDS=2024,7,99`` grades the suite once per run seed and holds every variant to the
+same rules under each (a verdict must not depend on the grader's draws)."""
 from __future__ import annotations
 
+import os
 import re
 
 import nbformat
@@ -12,6 +16,7 @@ from mistakes.make import build, suites
 
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("mistakes")]
 ALL = [(lesson, m) for lesson, ms in suites().items() for m in ms]
+SEEDS = [int(s) for s in os.environ.get("LABKIT_MISTAKE_SEEDS", "2024").split(",") if s.strip()]
 
 
 def _id(item):
@@ -19,15 +24,16 @@ def _id(item):
     return f"{lesson[:2]}-{m.name}"
 
 
-@pytest.fixture(scope="module")
-def graded(tmp_path_factory):
+@pytest.fixture(scope="module", params=SEEDS, ids=lambda s: f"seed{s}")
+def graded(request, tmp_path_factory):
     from conftest import REPO, read_grades
 
     from labkit.grader.pipeline import grade
 
-    tmp = tmp_path_factory.mktemp("mistakes")
+    tmp = tmp_path_factory.mktemp(f"mistakes-{request.param}")
     made = build(tmp / "subs")
-    results = grade([str(tmp / "subs")], tmp / "out", jobs_n=2, seed=2024, root=REPO, progress=False, keep=True)
+    results = grade([str(tmp / "subs")], tmp / "out", jobs_n=2, seed=request.param, root=REPO, progress=False,
+                    keep=True)
     by = {r["student"]: r for r in results}
     caught = {sid: _public_catches(tmp / "out" / "executed" / sid / f"{lesson}.ipynb", m.broken)
               for sid, (lesson, m) in made.items()}

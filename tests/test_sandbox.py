@@ -59,6 +59,17 @@ def test_allowlist_binds_the_runtime_and_labkit_only():
         assert not os.path.exists(os.path.join(a, "solutions")) and not os.path.exists(os.path.join(a, ".git")), a
 
 
+def test_allowlist_names_the_labkit_package_itself_not_a_subfolder():
+    """Where the tree reaches the kernel only through a .pth line (a non-editable or venv install of a
+    checkout), the package folder the grader names must be labkit/ with its __init__.py, or the kernel
+    imports labkit as an empty namespace package."""
+    import labkit
+
+    (named,) = sandbox._python_facts()["labkit"]
+    assert Path(named) == Path(labkit.__file__).resolve().parent
+    assert (Path(named) / "__init__.py").is_file()
+
+
 def test_grading_refuses_without_bubblewrap(tmp_path, monkeypatch):
     """No silent weak mode: the command says what is missing and how to get it."""
     sub = tmp_path / "subs" / "s1" / f"{TOY_LESSON}.ipynb"

@@ -38,6 +38,7 @@ import subprocess
 import sys
 
 HERE = os.path.abspath(__file__)
+LABKIT = os.path.dirname(os.path.dirname(os.path.dirname(HERE)))  # labkit/grader/sandboxed/ -> labkit/
 HOW_TO_GET_IT = ("install bubblewrap (Debian/Ubuntu: apt-get install bubblewrap; Fedora: dnf install bubblewrap), "
                  "or grade inside a container that allows it (docs/isolation.md); or pass --no-sandbox "
                  "to grade without isolation (recorded in grader.log and on every feedback page)")
@@ -68,7 +69,7 @@ def _python_facts() -> dict:
     if out.returncode != 0:
         raise Unavailable(f"could not inspect this Python ({out.stderr.strip()[-300:]})")
     facts = json.loads(out.stdout.splitlines()[-1])
-    facts["labkit"] = [os.path.dirname(os.path.dirname(HERE))]  # this labkit: the one the grader runs
+    facts["labkit"] = [LABKIT]  # this labkit: the one the grader runs
     return facts
 
 
