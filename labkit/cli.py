@@ -49,7 +49,8 @@ def cmd_grade(args) -> int:
     try:
         results = grade_records(args.paths, Path(args.output), jobs_n=args.jobs, seed=args.seed,
                         root=args.root, limits=Limits(sandbox=not args.no_sandbox), keep=args.keep,
-                        progress=not args.quiet, dask=args.dask, hide_names=args.hide_names)
+                        progress=not args.quiet, dask=args.dask, hide_names=args.hide_names,
+                        also_seeds=_seeds(args.also_seeds))
     except (FileNotFoundError, RuntimeError, ValueError) as exc:  # instructor-side: missing or broken solution,
         # --dask, a bad row of OUT/manual.csv (nothing was written)
         print(f"labkit grade: {exc}", file=sys.stderr)
@@ -59,11 +60,24 @@ def cmd_grade(args) -> int:
 
     out, counts = Path(args.output), manual_summary(results)
     extra = ", lms.csv" if (out / "lms.csv").exists() else ""
-    print(f"wrote {out / 'grades.csv'}, results/, feedback/{extra}")
+    print(f"wrote {out / 'grades.csv'}, results/, feedback/, summary.html{extra}")
+    if args.also_seeds:
+        import csv
+
+        moved = [r for r in csv.DictReader((out / "seeds.csv").open()) if r["same"] != "yes"]
+        print(f"seeds.csv: {len(moved)} graded exercise(s) whose points move with the seed"
+              + "".join(f"\n  {r['student']} {r['exercise']}" for r in moved[:20]))
     if counts["answers"]:
         print(f"written answers: {counts['scored']} of {counts['answers']} scored; read them in {out / 'answers'}/, "
               f"score them in {out / 'manual.csv'}, then run this command again")
     return 0
+
+
+def _seeds(text) -> tuple:
+    try:
+        return tuple(int(t) for t in (text or "").split(",") if t.strip())
+    except ValueError:
+        raise SystemExit(f"labkit grade: --also-seeds takes whole numbers separated by commas, not {text!r}")
 
 
 def cmd_gradescope(args) -> int:
@@ -164,6 +178,8 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("-o", "--output", required=True, help="output folder (grades.csv, results/, feedback/)")
     g.add_argument("-j", "--jobs", type=int, default=1, help="kernels in parallel")
     g.add_argument("--seed", type=int, help="seed of the hidden checks' inputs (default: chosen once per OUT)")
+    g.add_argument("--also-seeds", metavar="S,S", help="also redraw every probe under these run seeds (the "
+                   "notebook runs once) and write OUT/seeds.csv: which exercises' points move with the draw")
     g.add_argument("--keep", action="store_true", help="keep executed notebooks in OUT/executed/")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.add_argument("--root", help="course folder (default: the one labkit is installed from)")

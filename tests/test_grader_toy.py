@@ -74,3 +74,28 @@ def test_grader_log_has_cells_probes_and_phases(tmp_path, toy_grade):
 
 def _outcome(result, exercise):
     return next(o for o in result["outcomes"] if o["exercise"] == exercise)
+
+
+def test_also_seeds_redraws_the_probes_and_finds_a_check_that_depends_on_the_draw(tmp_path, toy_grade):
+    """--also-seeds: the notebook runs once, every probe is redrawn under each further seed, and
+    OUT/seeds.csv names the exercise whose points move with the draw (here, add() is wrong only for a
+    negative first number, which the probe draws from its seed). grades.csv is the run seed's."""
+    import csv
+
+    import numpy as np
+
+    from labkit.grader.sandboxed.probe import probe_seed
+
+    sign = {s: np.random.default_rng(probe_seed(s, "q2_add")).normal() < 0 for s in range(200)}
+    neg, pos = next(s for s in sign if sign[s]), next(s for s in sign if not sign[s])
+    sol = toy_solution()
+    write(sol, tmp_path / "s" / "ok" / "01_l2_regularization.ipynb")
+    edge = with_cell(sol, "def add(a, b):\n    return a + b if a >= 0 else -a + b", replace="q2_add")
+    write(edge, tmp_path / "s" / "edge" / "01_l2_regularization.ipynb")
+    rows, res = toy_grade([tmp_path / "s"], seed=pos, also_seeds=(neg,))
+    assert rows["edge"]["q2_add"] == "1"                       # the run seed's draw misses the bug
+    assert [o["points"] for o in res["edge"]["also"][str(neg)] if o["exercise"] == "q2_add"] == [0.5]
+    table = {(r["student"], r["exercise"]): r for r in csv.DictReader((tmp_path / "out" / "seeds.csv").open())}
+    assert table[("edge", "q2_add")]["same"] == "no" and table[("edge", "q1_square")]["same"] == "yes"
+    assert all(table[("ok", ex)]["same"] == "yes" for ex in ("q1_square", "q2_add"))
+    assert "also" not in toy_grade([tmp_path / "s" / "ok"], out=tmp_path / "plain", seed=pos)[1]["ok"]

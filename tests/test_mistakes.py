@@ -3,8 +3,9 @@
 exercise keeps full marks; the public check flags the mistake where the suite says it should.
 Prints the share of each lesson's suite that its public checks catch.
 
-``LABKIT_MISTAKE_SEEDS=2024,7,99`` grades the suite once per run seed and holds every variant to the
-same rules under each (a verdict must not depend on the grader's draws)."""
+Graded under three run seeds (``LABKIT_MISTAKE_SEEDS``, default 2024,7,99): each notebook runs once and
+its probes are redrawn under every further seed (``labkit grade --also-seeds``); every variant is held
+to the same rules under each seed — a verdict must not depend on the grader's draws."""
 from __future__ import annotations
 
 import os
@@ -16,7 +17,7 @@ from mistakes.make import build, suites
 
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("mistakes")]
 ALL = [(lesson, m) for lesson, ms in suites().items() for m in ms]
-SEEDS = [int(s) for s in os.environ.get("LABKIT_MISTAKE_SEEDS", "2024").split(",") if s.strip()]
+SEEDS = [int(s) for s in os.environ.get("LABKIT_MISTAKE_SEEDS", "2024,7,99").split(",") if s.strip()]
 
 
 def _id(item):
@@ -24,16 +25,16 @@ def _id(item):
     return f"{lesson[:2]}-{m.name}"
 
 
-@pytest.fixture(scope="module", params=SEEDS, ids=lambda s: f"seed{s}")
-def graded(request, tmp_path_factory):
+@pytest.fixture(scope="module")
+def graded(tmp_path_factory):
     from conftest import REPO, read_grades
 
     from labkit.grader.pipeline import grade
 
-    tmp = tmp_path_factory.mktemp(f"mistakes-{request.param}")
+    tmp = tmp_path_factory.mktemp("mistakes")
     made = build(tmp / "subs")
-    results = grade([str(tmp / "subs")], tmp / "out", jobs_n=2, seed=request.param, root=REPO, progress=False,
-                    keep=True)
+    results = grade([str(tmp / "subs")], tmp / "out", jobs_n=2, seed=SEEDS[0], root=REPO, progress=False,
+                    keep=True, also_seeds=SEEDS[1:])
     by = {r["student"]: r for r in results}
     caught = {sid: _public_catches(tmp / "out" / "executed" / sid / f"{lesson}.ipynb", m.broken)
               for sid, (lesson, m) in made.items()}
@@ -67,15 +68,18 @@ def test_mistake_costs_only_its_exercise(item, graded):
     sid = _id(item)
     row, result = rows[sid], by[sid]
     assert row["status"] == "graded", result.get("message")
-    outcomes = {o["exercise"]: o for o in result["outcomes"]}
-    for ex, o in outcomes.items():
-        if ex in m.expect:
-            assert o["points"] == m.expect[ex], (ex, o)
-        elif ex in m.broken:
-            assert o["points"] <= o["max_points"] / 2, f"{ex} kept {o['points']}/{o['max_points']}: {o['message']}"
-            for word in m.case:
-                assert word.lower() in o["message"].lower(), f"{ex}: the message does not name {word!r}: {o['message']}"
-        else:
-            assert o["points"] == o["max_points"], f"cascade: correct {ex} lost points: {o['message']}"
+    runs = {SEEDS[0]: result["outcomes"], **{int(k): v for k, v in (result.get("also") or {}).items()}}
+    assert sorted(runs) == sorted(SEEDS), f"graded under seeds {sorted(runs)}, not {SEEDS}"
+    for seed, outs in runs.items():
+        for o in outs:
+            ex, at = o["exercise"], f"seed {seed}: {o['exercise']}"
+            if ex in m.expect:
+                assert o["points"] == m.expect[ex], (at, o)
+            elif ex in m.broken:
+                assert o["points"] <= o["max_points"] / 2, f"{at} kept {o['points']}/{o['max_points']}: {o['message']}"
+                for word in m.case:
+                    assert word.lower() in o["message"].lower(), f"{at}: the message does not name {word!r}: {o['message']}"
+            else:
+                assert o["points"] == o["max_points"], f"cascade ({at}): correct {ex} lost points: {o['message']}"
     if m.public:
         assert caught[sid], f"the public check of {m.broken} does not flag this mistake"

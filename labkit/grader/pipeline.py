@@ -65,6 +65,7 @@ class Run:
     keep: bool = False
     progress: bool = True
     hide_names: bool = False
+    also_seeds: tuple = ()                          # further run seeds the probes are redrawn and judged under
     earlier: dict = field(default_factory=dict)    # key -> Scored: state records of earlier runs in OUT
     found: list = field(default_factory=list)      # Found, in discovery order
     todo: list = field(default_factory=list)       # Found still to grade
@@ -103,7 +104,7 @@ def discover(run: Run) -> None:
                                                 f"{stem}, which this course has no grader for: submit the notebook "
                                                 "of the assignment", stem, notes=first.notes))
         else:
-            found = replace(found, hash=sha(raw, lesson.digest, run.seed, labkit.__version__))
+            found = replace(found, hash=sha(raw, lesson.digest, run.seed, labkit.__version__, *run.also_seeds))
         run.found.append(found)
 
 
@@ -150,9 +151,13 @@ def grade_jobs(run: Run) -> None:
         return
     mask = pool._mask(run.registry.root or run.out, run.out)
     with _pool(run) as backend:
-        refs = _references(run, backend, {f.lesson.stem: f.lesson for f in run.todo}, mask)
+        lessons = {f.lesson.stem: f.lesson for f in run.todo}
+        refs = _references(run, backend, lessons, mask, run.seed)
+        also = {s: _references(run, backend, lessons, mask, s) for s in run.also_seeds}
         futures = {backend.run(Job(_read(f.path) or b"", f.lesson, run.seed, refs[f.lesson.stem], run.limits,
-                                   tuple(mask), f.path.name, f.student, True)): f for f in run.todo}
+                                   tuple(mask), f.path.name, f.student, True,
+                                   tuple((s, also[s][f.lesson.stem]) for s in run.also_seeds))): f
+                   for f in run.todo}
         bar = tqdm(total=len(futures), desc="grading", unit="nb", disable=not run.progress)
         for fut in as_completed(futures):
             f = futures.pop(fut)
@@ -180,6 +185,9 @@ def write_pages(run: Run) -> None:
     lms.write(run.out, rows, [lesson.stem for lesson in lessons])
     from labkit.grader.records import class_page  # OUT/summary.html: the instructor's class page (issue 24)
     class_page.write(run.out, rows)
+    if run.also_seeds:  # OUT/seeds.csv: does any exercise's score move with the grader's draws?
+        from labkit.grader.records import seeds
+        seeds.write(run.out, rows, run.seed, run.also_seeds)
 
 
 STAGES = [open_output, discover, resume, read_manual_scores, record_unreadable, merge_manual_scores, grade_jobs,
@@ -188,13 +196,16 @@ STAGES = [open_output, discover, resume, read_manual_scores, record_unreadable, 
 
 def grade_records(paths: list[str], out: Path, jobs_n: int = 1, seed: int | None = None, root: Path | None = None,
                   limits: Limits | None = None, keep: bool = False, progress: bool = True,
-                  registry: Registry | None = None, dask: str | None = None, hide_names: bool = False) -> list[Scored]:
+                  registry: Registry | None = None, dask: str | None = None, hide_names: bool = False,
+                  also_seeds=()) -> list[Scored]:
     """Grade ``paths`` (files, folders, LMS zips) into ``out``: every stage of :data:`STAGES` in turn.
     ``dask``: a Dask scheduler's address, or ``local:N``, to run the jobs on instead of ``jobs_n`` processes;
-    ``keep``: executed notebooks in OUT/executed; ``hide_names``: the answers pages show no student ids.
+    ``keep``: executed notebooks in OUT/executed; ``hide_names``: the answers pages show no student ids;
+    ``also_seeds``: further run seeds each notebook's probes are redrawn and judged under, in the same
+    executed kernel (OUT/seeds.csv: the points per exercise under each seed; grades.csv is the run seed's).
     Returns every submission's record, manual scores merged, sorted by student and lesson."""
     run = Run(list(paths), Path(out), registry or Registry(Path(root or course_root())), limits or Limits(), seed, jobs_n, dask,
-              keep, progress, hide_names)
+              keep, progress, hide_names, tuple(int(s) for s in also_seeds if int(s) != seed))
     for stage in STAGES:
         stage(run)
     return run.sorted()
@@ -236,19 +247,19 @@ def _pool(run: Run):
     return pool.ProcessPool(run.jobs_n)
 
 
-def _references(run: Run, backend, lessons: dict, mask: list) -> dict:
-    """The solution notebook's evidence per lesson for this seed, cached in OUT/.cache."""
+def _references(run: Run, backend, lessons: dict, mask: list, seed: int) -> dict:
+    """The solution notebook's evidence per lesson for ``seed``, cached in OUT/.cache."""
     refs, futures = {}, {}
     for stem, lesson in sorted(lessons.items()):
-        path = reference.cache_path(run.out, lesson, run.seed)
-        refs[stem] = reference.read(path, lesson, run.seed)
+        path = reference.cache_path(run.out, lesson, seed)
+        refs[stem] = reference.read(path, lesson, seed)
         if refs[stem] is None:
-            futures[backend.run(reference.job(lesson, run.seed, run.limits, mask))] = (lesson, path)
+            futures[backend.run(reference.job(lesson, seed, run.limits, mask))] = (lesson, path)
     for fut in tqdm(as_completed(futures), total=len(futures), desc="reference runs",
                     disable=not (futures and run.progress)):
         lesson, path = futures[fut]
         refs[lesson.stem] = fut.result()  # a broken solution is the instructor's problem: let it raise
-        reference.write(path, lesson, run.seed, refs[lesson.stem])
+        reference.write(path, lesson, seed, refs[lesson.stem])
     return refs
 
 
@@ -296,3 +307,4 @@ def _log_to(out: Path) -> None:
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
     log.addHandler(handler)
     log.setLevel(logging.INFO)
+

@@ -80,19 +80,26 @@ def _grade(loaded, job: Job, limits: Limits, slot: int, log: list) -> Graded:
     from labkit.grader.records.results import Result, Scored
 
     lesson = job.lesson
-    ev = collect(loaded.nb, Path(job.name).name, lesson, job.seed, limits, slot, job.mask)
+    ev = collect(loaded.nb, Path(job.name).name, lesson, job.seed, limits, slot, job.mask,
+                 also=tuple(s for s, _ in job.also))
     log += ev.log
-    hidden, ctx = lesson.hidden(), Context(job.seed, lesson.stem)
-    for ex in redact(ev.messages, _sent_code(lesson, hidden)):
-        log.append(f"probe {ex}: the error text quoted the probe code sent into the kernel; redacted")
-    outcomes = [judge_step.judge(ex, pts, hidden.judge(ex) or _no_judge, ev.messages[ex], job.reference[ex], ctx, log)
-                for ex, pts in lesson.exercises.items()]
+    hidden = lesson.hidden()
+
+    def judged(seed, messages, reference):
+        for ex in redact(messages, _sent_code(lesson, hidden)):
+            log.append(f"probe {ex}: the error text quoted the probe code sent into the kernel; redacted")
+        ctx = Context(seed, lesson.stem)
+        return tuple(judge_step.judge(ex, pts, hidden.judge(ex) or _no_judge, messages[ex], reference[ex], ctx, log)
+                     for ex, pts in lesson.exercises.items())
+
+    outcomes = judged(job.seed, ev.messages, job.reference)
+    also = FrozenMap({s: judged(s, ev.also[s], ref) for s, ref in job.also})  # the same notebook, other draws
     points, max_points = score.total(outcomes)
-    g = Graded(lesson.stem, SubmissionStatus.GRADED, points=points, max_points=max_points, outcomes=tuple(outcomes),
+    g = Graded(lesson.stem, SubmissionStatus.GRADED, points=points, max_points=max_points, outcomes=outcomes,
                cells=tuple(CellProblem(int(k), v) for k, v in sorted(ev.bad_cells.items())),
                questions=tuple(WrittenAnswer(q.name, q.points, q.answered) for q in contract.questions(loaded.nb)),
                notes=tuple(loaded.notes), exercises=FrozenMap(lesson.exercises), seconds=FrozenMap(ev.seconds),
-               log=tuple(log))
+               log=tuple(log), also=also)
     page = feedback_html(ev.executed, Scored(Result.of(g, job.student, job.name, "", None)))
     executed = None
     if job.keep:

@@ -125,6 +125,7 @@ class Job:
     name: str = "submission.ipynb"
     student: str = ""
     keep: bool = False
+    also: tuple = ()    # (seed, reference) pairs: the probes redrawn and judged under further run seeds too
 
 
 @dataclass(frozen=True)
@@ -156,6 +157,7 @@ class Graded:
     log: tuple = ()                    # instructor-side facts for grader.log
     feedback_html: str | None = None   # the feedback page (not part of the state)
     executed: str | None = None        # the executed notebook (JSON text), when the job asked to keep it
+    also: FrozenMap = field(default_factory=frozen_map)        # extra run seed -> outcomes (Job.also)
 
 
 @dataclass(frozen=True)
@@ -181,13 +183,14 @@ class Result:
     seconds: FrozenMap = field(default_factory=frozen_map)
     log: tuple = ()
     answers: FrozenMap = field(default_factory=frozen_map)
+    also: FrozenMap = field(default_factory=frozen_map)   # extra run seed -> outcomes, when the run asked
 
     @classmethod
     def of(cls, g: Graded, student: str, path: str, key: str, hash: str | None, answers=None) -> "Result":
         return cls(student, g.lesson, path, key, hash if g.status == SubmissionStatus.GRADED else None, g.status,
                    message=g.message, points=g.points, max_points=g.max_points, outcomes=g.outcomes, cells=g.cells,
                    questions=g.questions, notes=g.notes, exercises=g.exercises, seconds=g.seconds, log=g.log,
-                   answers=frozen_map(answers))
+                   answers=frozen_map(answers), also=g.also)
 
     @property
     def short(self) -> str:
@@ -235,6 +238,8 @@ class Scored:
                  "cells": [c.to_dict() for c in r.cells], "questions": [q.to_dict() for q in r.questions],
                  "status": r.status.value, "message": r.message, "seconds": dict(r.seconds),
                  "answers": dict(r.answers)}
+        if r.also:  # only in runs graded under further seeds, so every other state file reads as before
+            state["also"] = {str(seed): [o.to_dict() for o in outs] for seed, outs in r.also.items()}
         if self.manual is not None:
             state["auto"] = {"points": r.points, "max_points": r.max_points}
             state["manual"] = {q: m.to_dict() for q, m in self.manual.items()}
@@ -252,7 +257,9 @@ class Scored:
                         questions=tuple(WrittenAnswer(**q) for q in d.get("questions", [])),
                         notes=tuple(d.get("notes", [])), exercises=frozen_map(d.get("exercises")),
                         seconds=frozen_map(d.get("seconds")), log=tuple(d.get("log", [])),
-                        answers=frozen_map(d.get("answers")))
+                        answers=frozen_map(d.get("answers")),
+                        also=frozen_map({int(k): tuple(Outcome.from_dict(o) for o in v)
+                                         for k, v in (d.get("also") or {}).items()}))
         manual = None
         if "auto" in d:
             manual = frozen_map({q: ManualScore(float(m["points"]), float(m["max_points"]), m.get("comment", ""))

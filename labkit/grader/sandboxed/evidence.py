@@ -23,12 +23,15 @@ class Evidence:
     bad_cells: dict           # cell index -> problem
     seconds: dict = field(default_factory=dict)
     log: list = field(default_factory=list)   # instructor-side facts for grader.log
+    also: dict = field(default_factory=dict)  # extra run seed -> messages, when asked (collect's ``also``)
 
 
-def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mask: list | tuple = ()) -> Evidence:
+def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mask: list | tuple = (),
+            also: tuple = ()) -> Evidence:
     """Run ``nb`` (file name ``name``) for ``lesson`` (a :class:`labkit.grader.records.lessons.Lesson`) and probe each
     of its exercises. While one is probed, the solution's cells of those it uses (``lesson.trusted``,
-    ``USES`` of the hidden tests) are bound in the kernel."""
+    ``uses`` of the hidden tests) are bound in the kernel. ``also``: further run seeds whose probes are
+    redrawn in the same executed kernel (the cells do not depend on the run seed; only probe inputs do)."""
     hidden = lesson.hidden()
     limits = lesson.limits(limits)
     guard = f"__labkit_guard_{new_nonce()}"
@@ -36,52 +39,61 @@ def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mas
     t0 = time.monotonic()
     sandbox = Sandbox.create(name, nbformat.writes(prepared), limits, slot, list(mask), env=lesson.env)
     session = Session(prepared, sandbox, limits)
-    messages, bad, facts = {}, {}, list(sandbox.notes)  # --no-sandbox is recorded in grader.log
-    helpers = hidden.kernel_helpers
+    messages, bad, facts, also_messages = {}, {}, list(sandbox.notes), {}  # --no-sandbox is recorded in grader.log
     try:
         executed, bad = session.run_notebook(bad)  # the run the feedback page shows
         t1 = time.monotonic()
         facts += _cell_facts(executed, bad)
-        probes = []
-        for ex in lesson.exercises:
-            fn = hidden.probe(ex)
-            if fn is None:
-                messages[ex] = {"ok": False, "kind": "error", "type": "GraderError",
-                                "message": f"no hidden probe for {ex} (instructor: declare one with @probe({ex!r}))"}
-            else:
-                probes.append(Probe(ex, fn, new_nonce(), trusted_for(ex, hidden.uses(ex), lesson.trusted),
-                                    hidden.probe_source(ex)))
-        rest = []
-        for batch in batches(probes, hidden.uses):
-            if rest:  # a batch stopped: what is left goes one probe at a time, as below
-                rest += batch
-                continue
-            if session.client is None:
-                facts.append("re-running the notebook in a new kernel for the remaining probes")
-                _, bad = session.run_notebook(bad)
-            rest = _probe_batch(session, batch, seed, limits, guard, helpers, messages, facts)
-        for probe in rest:  # one at a time: a probe that kills the kernel or hangs costs only itself
-            if session.client is None:  # a previous probe killed the kernel: run the notebook again
-                facts.append("re-running the notebook in a new kernel for the remaining probes")
-                _, bad = session.run_notebook(bad)
-            tp = time.monotonic()
-            state, detail, outputs = session.run_code(
-                batch_code([probe], seed, limits.evidence_bytes, guard, helpers, None), limits.probe_timeout, limits.evidence_bytes + 100_000)
-            if state == "ok":
-                m = read_channel(outputs, probe.nonce, limits.evidence_bytes) or {"ok": False, "kind": "no-evidence"}
-            else:
-                m = {"ok": False, "kind": state, "message": detail}
-                session.stop()
-            messages[probe.exercise] = m
-            facts.append(_fact(probe.exercise, m, time.monotonic() - tp))
-        messages = {ex: messages[ex] for ex in lesson.exercises}  # notebook order
+        messages, bad = _probe_all(session, lesson, hidden, seed, limits, guard, bad, facts)
+        for extra in also:  # the same executed kernel, its probes redrawn under another run seed
+            facts.append(f"probes redrawn under seed {extra}")
+            also_messages[extra], bad = _probe_all(session, lesson, hidden, extra, limits, guard, bad, facts)
         t2 = time.monotonic()
     finally:
         session.stop()
         sandbox.cleanup()
     seconds = {"cells": t1 - t0, "probes": t2 - t1}
     facts.append("phases: " + ", ".join(f"{k} {v:.1f} s" for k, v in seconds.items()))
-    return Evidence(messages, executed, bad, seconds, facts)
+    return Evidence(messages, executed, bad, seconds, facts, also_messages)
+
+
+def _probe_all(session, lesson, hidden, seed: int, limits: Limits, guard: str, bad: dict, facts: list):
+    """Every exercise's evidence under run seed ``seed``, in notebook order: batched where the ``uses``
+    allow it, then one at a time once a batch stopped (a probe that kills the kernel or hangs costs only
+    itself; the notebook is run again in a new kernel for those left)."""
+    messages, helpers, probes = {}, hidden.kernel_helpers, []
+    for ex in lesson.exercises:
+        fn = hidden.probe(ex)
+        if fn is None:
+            messages[ex] = {"ok": False, "kind": "error", "type": "GraderError",
+                            "message": f"no hidden probe for {ex} (instructor: declare one with @probe({ex!r}))"}
+        else:
+            probes.append(Probe(ex, fn, new_nonce(), trusted_for(ex, hidden.uses(ex), lesson.trusted),
+                                hidden.probe_source(ex)))
+    rest = []
+    for batch in batches(probes, hidden.uses):
+        if rest:  # a batch stopped: what is left goes one probe at a time, as below
+            rest += batch
+            continue
+        if session.client is None:
+            facts.append("re-running the notebook in a new kernel for the remaining probes")
+            _, bad = session.run_notebook(bad)
+        rest = _probe_batch(session, batch, seed, limits, guard, helpers, messages, facts)
+    for probe in rest:  # one at a time: a probe that kills the kernel or hangs costs only itself
+        if session.client is None:  # a previous probe killed the kernel: run the notebook again
+            facts.append("re-running the notebook in a new kernel for the remaining probes")
+            _, bad = session.run_notebook(bad)
+        tp = time.monotonic()
+        state, detail, outputs = session.run_code(
+            batch_code([probe], seed, limits.evidence_bytes, guard, helpers, None), limits.probe_timeout, limits.evidence_bytes + 100_000)
+        if state == "ok":
+            m = read_channel(outputs, probe.nonce, limits.evidence_bytes) or {"ok": False, "kind": "no-evidence"}
+        else:
+            m = {"ok": False, "kind": state, "message": detail}
+            session.stop()
+        messages[probe.exercise] = m
+        facts.append(_fact(probe.exercise, m, time.monotonic() - tp))
+    return {ex: messages[ex] for ex in lesson.exercises}, bad
 
 
 def _probe_batch(session, batch: list, seed: int, limits: Limits, guard: str, helpers: str, messages: dict,
