@@ -263,6 +263,29 @@ def train_follows_the_steps(ns):
 
 
 @public_check("q4_train")
+def backward_of_the_summed_cost(ns):
+    """one SGD step (lr = 1, one mini-batch) moves every model by the gradient of its own cost"""
+    import copy
+    import dataclasses
+
+    import torch
+    import torch.nn.functional as F
+
+    cfg, stack, model = _tiny_problem(ns, epochs=1)
+    cfg, m = dataclasses.replace(cfg, batch_size=stack.x.shape[1]), stack.x.shape[1]  # one batch: all m points
+    start = copy.deepcopy(model)
+    ns["train"](model, stack, cfg, progress=False, optimizer=torch.optim.SGD(model.parameters(), lr=1.0))
+    bce = F.binary_cross_entropy_with_logits(start(stack.x), stack.y, reduction="none").mean(1)
+    pen = stack.lam / (2 * m) * sum(w.pow(2).flatten(1).sum(1) for w in start.penalised(cfg.include_biases))
+    grads = torch.autograd.grad((bce + pen).sum(), list(start.parameters()))
+    moved = [(a - b).detach() for a, b in zip(start.parameters(), model.parameters())]
+    ratio = sum(float((d * g).sum()) for d, g in zip(moved, grads)) / sum(float(g.pow(2).sum()) for g in grads)
+    expect(abs(ratio - 1) < 1e-3, f"one SGD step with lr = 1 moved the {len(stack.kinds)} models by {ratio:.4g} "
+           "times the gradient of the summed cost; expected 1 — backward the SUM of the K costs (their mean "
+           f"divides every model's gradient by K = {len(stack.kinds)}; Adam hides this factor, SGD shows it)")
+
+
+@public_check("q4_train")
 def cost_is_data_plus_penalty(ns):
     """with a learning rate of 0, the recorded cost is the data cost plus J_L2"""
     import numpy as np

@@ -62,7 +62,7 @@ MISTAKES = [
         ("penalised = model.penalised(cfg.include_biases)", "penalised = list(model.parameters())")]},
             case=("model", "include_biases"), why="penalises the biases whatever cfg.include_biases says"),
     Mistake("train_mean_of_costs", {"q4_train": [("cost.sum().backward()", "cost.mean().backward()")]},
-            case=("SGD",), public=False, why="backward of the mean of the K costs: each model's gradient divided by K"),
+            case=("SGD",), why="backward of the mean of the K costs: each model's gradient divided by K"),
     # q5: the experiment
     Mistake("heldout_on_training_set", {"q5_run_experiment": [
         (HELD, "        heldout = ((model(stack.x) > 0).float() == stack.y).float().mean(dim=1)")]},
