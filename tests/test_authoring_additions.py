@@ -79,3 +79,23 @@ def test_known_policies_win_lose_as_documented():
         again = known_policies(maze, np.random.default_rng(2))
         obs = torch.rand(4, maze.size)
         assert torch.equal(nets["network"](obs), again["network"](obs))   # drawn from rng alone
+
+
+def test_step_checks_want_python_floats_then_each_network():
+    from labkit.grader.authoring import step_checks
+    ref = {"loss": [0.5, 0.25], "net": [np.zeros(2)]}
+    nets = [("net", "net after the step", 2, " — a hint")]
+    ok = step_checks(ref, ref, "two calls", ("the loss", 1, True), ["W"], nets)
+    assert [c.passed for c in ok] == [True, True] and (ok[1].weight, ok[1].central) == (2, True)
+    bad = step_checks({"loss": [np.float32(0.5), 0.25], "net": [np.ones(2)]}, ref, "two calls", ("the loss", 1, True),
+                      ["W"], nets)
+    assert not bad[0].passed and "expected Python float(s)" in bad[0].message and bad[0].weight == 1
+    assert not bad[1].passed and bad[1].message.endswith(" — a hint") and "W[0]" in bad[1].message
+
+
+def test_sample_mazes_start_with_the_report_maze_and_are_labelled():
+    from labkit.maze import maze_label, sample_mazes
+    a, b = sample_mazes(np.random.default_rng(3), 2, 4, 9), sample_mazes(np.random.default_rng(3), 2, 4, 9)
+    assert np.array_equal(a[0], MAZE_7X7) and len(a) == 3 and all(np.array_equal(x, y) for x, y in zip(a, b))
+    assert maze_label(a[0], 0) == "the report's 7x7 maze"
+    assert maze_label(a[1], 1) == f"maze 2 (a random {a[1].shape[0]}x{a[1].shape[1]} maze)"

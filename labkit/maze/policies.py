@@ -89,3 +89,19 @@ def tensor_input_net(*layers):
             return torch.as_tensor(obs, dtype=torch.float32)
 
     return torch.nn.Sequential(ToTensor(), *layers)
+
+
+def sample_mazes(rng, n: int, low: int, high: int) -> list:
+    """The report's 7x7 maze, then ``n`` random mazes of ``low`` … ``high - 1`` rows and columns drawn from the numpy
+    Generator ``rng`` (rows, columns, seed per maze): the mazes a set of checks runs on."""
+    from labkit.maze.env import MAZE_7X7, random_maze
+    return [MAZE_7X7] + [random_maze(int(rng.integers(low, high)), int(rng.integers(low, high)),
+                                     seed=int(rng.integers(10**6))) for _ in range(n)]
+
+
+def maze_label(maze, i: int) -> str:
+    """A maze in words for a message: "the report's 7x7 maze", else "maze 3 (a random 5x6 maze)" (``i`` from 0)."""
+    from labkit.maze.env import MAZE_7X7
+    maze = np.asarray(maze)
+    same = maze.shape == MAZE_7X7.shape and np.array_equal(maze, MAZE_7X7)
+    return "the report's 7x7 maze" if same else f"maze {i + 1} (a random {maze.shape[0]}x{maze.shape[1]} maze)"

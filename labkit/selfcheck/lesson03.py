@@ -181,70 +181,27 @@ def each_step_uses_only_its_own_gradient(ns):
            "the first call were still there (clear them before backward)")
 
 
-class _LoopSpy:
-    """Wraps the notebook's epsilon_greedy, dqn_update and ReplayMemory while train_dqn runs; counts
-    what the loop does (the public twin of the grader's spy)."""
-
-    def __init__(self, ns):
-        self.ns, self.saved = ns, {}
-        self.epsilons, self.eps_calls, self.changes, self.updates, self.wins, self.wins_final = set(), 0, [], 0, 0, 0
-
-    def __enter__(self):
-        import numpy as np
-        import torch
-
-        ns, spy = self.ns, self
-        self.saved = {n: ns[n] for n in ("epsilon_greedy", "dqn_update", "ReplayMemory")}
-        explore, update, last = self.saved["epsilon_greedy"], self.saved["dqn_update"], [None]
-
-        def epsilon_greedy(q_values, epsilon, action_mask, rng):
-            spy.eps_calls += 1
-            spy.epsilons.add(float(epsilon))
-            return explore(q_values, epsilon, action_mask, rng)
-
-        def dqn_update(q_net, target_net, optimizer, batch, gamma):
-            now = [p.detach().clone() for p in target_net.parameters()]
-            if last[0] is not None and not all(torch.equal(a, b) for a, b in zip(now, last[0])):
-                spy.changes.append(spy.updates)
-            last[0] = now
-            spy.updates += 1
-            return update(q_net, target_net, optimizer, batch, gamma)
-
-        class ReplayMemory(self.saved["ReplayMemory"]):
-            def remember(self, obs, actions, rewards, next_obs, dones):
-                r = np.asarray(torch.as_tensor(rewards, dtype=torch.float64))
-                won = (np.asarray(torch.as_tensor(dones, dtype=torch.float64)) > 0) & (r == 1.0)
-                spy.wins += int(won.sum())
-                spy.wins_final += int((np.asarray(torch.as_tensor(next_obs, dtype=torch.float64))[won, -1] == 0.5).sum())
-                super().remember(obs, actions, rewards, next_obs, dones)
-
-        ns.update(epsilon_greedy=epsilon_greedy, dqn_update=dqn_update, ReplayMemory=ReplayMemory)
-        return self
-
-    def __exit__(self, *exc):
-        self.ns.update(self.saved)
-        return False
-
-
 @public_check("q6_train_dqn")
 def solves_a_small_maze(ns):
     """trains on a random 4x4 maze until the greedy rat wins from every cell, with the card's steps"""
-    from labkit.maze import random_maze
+    from labkit.maze import TrainingWatch, random_maze
 
     maze = random_maze(4, seed=1)
     cfg = ns["DQNConfig"](max_updates=3000)
-    with _LoopSpy(ns) as spy:
+    with TrainingWatch(ns) as watch:
         q_net, history = ns["train_dqn"](maze, cfg, seed=0)
-    expect(spy.eps_calls > 0 and spy.epsilons == {cfg.epsilon},
+    f = watch.f
+    expect(f["eps_calls"] > 0 and f["epsilons"] == [cfg.epsilon],
            f"the rats should act with epsilon_greedy(..., cfg.epsilon, ...) at every step (it was called "
-           f"{spy.eps_calls} times, with ε in {sorted(spy.epsilons)})")
-    gaps = {b - a for a, b in zip(spy.changes, spy.changes[1:])}
-    expect(spy.updates <= cfg.sync_every or (spy.changes and gaps <= {cfg.sync_every}),
+           f"{f['eps_calls']} times, with ε in {sorted(f['epsilons'])})")
+    changes = f["syncs"] if not f["same_object"] else list(range(f["updates"]))   # q_net itself changes every step
+    gaps = {b - a for a, b in zip(changes, changes[1:])}
+    expect(f["updates"] <= cfg.sync_every or (changes and gaps <= {cfg.sync_every}),
            f"the target network should be a copy of q_net refreshed every cfg.sync_every = {cfg.sync_every} "
-           f"gradient steps; in {spy.updates} steps it changed {len(spy.changes)} times"
+           f"gradient steps; in {f['updates']} steps it changed {len(changes)} times"
            + (f", {sorted(gaps)} steps apart" if gaps else ""))
-    expect(spy.wins > 0 and spy.wins_final == spy.wins,
-           f"of {spy.wins} winning transitions remembered, {spy.wins_final} show the rat on the cheese in s': "
+    expect(f["wins_stored"] > 0 and f["wins_final"] == f["wins_stored"],
+           f"of {f['wins_stored']} winning transitions remembered, {f['wins_final']} show the rat on the cheese in s': "
            "for a rat whose game just ended, remember info['final_obs'], not the start of its next game")
     expect(isinstance(history, dict) and {"rows", "solved", "updates", "seconds"} <= set(history),
            "return (q_net, history) with history keys rows, solved, updates, seconds")

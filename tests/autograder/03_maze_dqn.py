@@ -1,14 +1,12 @@
 """Hidden checks of lesson 03 (maze DQN), on the authoring kit. Instructor-only: never shipped.
-
-Each exercise is judged alone (``uses``: q5 runs on the reference td_target, q8 on the reference dqn_update, q6 on the
-reference q1–q5); judges redraw the probes' inputs from ``ctx.rng`` to name the case. q6 trains the student's DQN
-under ``TrainSpy`` (the loop steps its card names); the judge plays the exported Q-values in its own MazeEnv."""
+Each exercise is judged alone (``uses``: q5 on the reference td_target, q8 on the reference dqn_update, q6 on the
+reference q1–q5); judges redraw the probes' inputs from ``ctx.rng``. q6 trains the student's DQN watched
+(``labkit.maze.TrainingWatch``: the loop steps its card names); the judge plays the exported Q-values in its own MazeEnv."""
 import numpy as np
 
-from labkit.grader.authoring import (Unusable, array, check, close, draw_weights, float_state, fmt, guard, hooked,
-                                     judge, keep, kernel, list_or, listing, number_or, probe, same_tensors,
-                                     sequential_with, swapped, table_checks, value)
-from labkit.maze import MAZE_7X7, MazeEnv
+from labkit.grader.authoring import (Unusable, array, check, close, draw_weights, float_state, fmt, guard, judge, kernel,
+                                     list_or, listing, number_or, probe, sequential_with, step_checks, table_checks, value)
+from labkit.maze import MazeEnv, maze_label, sample_mazes
 
 GRADING_PARAMETERS = {"MAX_UPDATES": 6000, "LOG_EVERY": 10, "ABLATION_SEEDS": 1, "ABLATION_UPDATES": 200,
                       "UNSEEN_MAZES": 1, "ATARI_STEPS": 0}   # about 20 s of notebook on an idle 2-core laptop
@@ -19,7 +17,6 @@ BN_LAYERS = ["first Linear's weight", "first Linear's bias", "BatchNorm's weight
              "BatchNorm's running mean", "BatchNorm's running variance", "last Linear's weight", "last Linear's bias"]
 
 
-# --- grader-drawn inputs: the probe (in the kernel) and the judge (here) draw them alike -------------------------
 @kernel
 def td_cases(rng):
     """q2's three (network parameters, batch, γ) cases, as NumPy."""
@@ -42,20 +39,13 @@ def eps_inputs(rng):
 
 
 @kernel
-def mazes(rng, n, low, high):
-    """The report's 7x7 maze, then n random mazes of low … high - 1 rows and columns."""
-    from labkit.maze import MAZE_7X7, random_maze
-    return [MAZE_7X7] + [random_maze(int(rng.integers(low, high)), int(rng.integers(low, high)),
-                                     seed=int(rng.integers(10**6))) for _ in range(n)]
-
-
-@kernel
 def q6_runs(rng):
     """q6's (maze, training seed, DQNConfig fields): a random maze, then the report's 7x7 (every field passed, so an
     edited default cannot change what is judged)."""
+    from labkit.maze import sample_mazes
     cfg = {"n_rats": 32, "hidden": 128, "lr": 5e-3, "gamma": 0.95, "epsilon": 0.1, "memory_factor": 32,
            "batch_size": 256, "updates_per_step": 2, "sync_every": 10, "check_every": 20, "max_updates": 8000}
-    return [(maze, int(rng.integers(1000)), cfg) for maze in mazes(rng, 1, 5, 8)[::-1]]
+    return [(maze, int(rng.integers(1000)), cfg) for maze in sample_mazes(rng, 1, 5, 8)[::-1]]
 
 
 @kernel
@@ -65,17 +55,6 @@ def random_batch(rng, b, n_actions, draw_obs):
     f32 = lambda a: torch.tensor(a, dtype=torch.float32)  # noqa: E731
     return (f32(draw_obs()), torch.tensor(rng.integers(0, n_actions, b), dtype=torch.int64), f32(rng.normal(size=b)),
             f32(draw_obs()), f32(rng.random(b) < 0.3))
-
-
-@kernel
-def after_step(loss, q_net, target):
-    """What a DQN step leaves: its loss, and both networks' floating-point state (weights, running statistics)."""
-    return {"loss": loss, "q_net": float_state(q_net), "target": float_state(target)}
-
-
-def maze_name(maze, i):
-    same = maze.shape == MAZE_7X7.shape and np.array_equal(maze, MAZE_7X7)
-    return "the report's 7x7 maze" if same else f"maze {i + 1} (a random {maze.shape[0]}x{maze.shape[1]} maze)"
 
 
 # --- q1: the replay memory -----------------------------------------------------------------------------------------
@@ -131,10 +110,9 @@ def memory_keeps_the_newest(got, ref, ctx):
         part, kept = array(got, "part"), np.sort(array(ref, "full_rewards"))
         repeats = sum(len(row) - len(set(row.tolist())) for row in part)
         counts = np.array([(part == r).sum() for r in kept], dtype=float)
-        n_draws, k = part.shape
-        p, case = k / len(kept), f"300 calls of sample({k}) from a full memory of {cap}"
-        expected, sd = n_draws * p, np.sqrt(n_draws * p * (1 - p)) + 1e-9
-        inside = bool(np.isin(part, kept).all())
+        (n_draws, k), case = part.shape, f"300 calls of sample({part.shape[1]}) from a full memory of {cap}"
+        expected, sd, inside = n_draws * k / len(kept), np.sqrt(n_draws * k / len(kept) * (1 - k / len(kept))) + 1e-9, \
+            bool(np.isin(part, kept).all())
         uniform = inside and bool(np.all(np.abs(counts - expected) <= 5 * sd)) and k == max(2, len(kept) // 3)
         return [check(repeats == 0, "sample(k) draws k distinct transitions", f"{case}: {repeats} repeated "
                       "transitions, expected 0 (draw without replacement)", central=True),
@@ -247,56 +225,38 @@ def actions_follow_epsilon(got, ref, ctx):
 def wins_of_known_policies(ns, rng):
     """Grader-drawn mazes, each with a shortest-path policy, three perturbed copies and a random network."""
     import numpy as np
-    from labkit.maze import known_policies
-    return {f"{m}_{name}": np.asarray(ns["greedy_wins"](net, maze)) for m, maze in enumerate(mazes(rng, 2, 4, 9))
+    from labkit.maze import known_policies, sample_mazes
+    return {f"{m}_{name}": np.asarray(ns["greedy_wins"](net, maze)) for m, maze in enumerate(sample_mazes(rng, 2, 4, 9))
             for name, net in known_policies(maze, rng).items()}
 
 
 @judge("q4_greedy_wins")
 def wins_match(got, ref, ctx):
-    drawn = mazes(ctx.rng("q4_greedy_wins"), 2, 4, 9)
+    drawn, word = sample_mazes(ctx.rng("q4_greedy_wins"), 2, 4, 9), lambda won: "won" if won else "lost"  # noqa: E731
     names = {"shortest": "the shortest-path policy", "network": "the random network's policy"}
 
     def problem(key):       # '' when your won / lost of each cell is right, else where and how it differs
         m, policy = int(key.split("_")[0]), key.split("_", 1)[1]
-        label = names.get(policy) or f"perturbed policy #{int(policy.removeprefix('perturbed')) + 1}"
-        where = f"{maze_name(drawn[m], m)}, {label}"
+        where = f"{maze_label(drawn[m], m)}, " + (names.get(policy) or
+                                                 f"perturbed policy #{int(policy.removeprefix('perturbed')) + 1}")
         want = array(ref, key)
         try:
             wins = array(got, key, shape=want.shape).astype(bool)
         except Unusable as exc:
             return f"{where}: {exc}"
         bad = np.flatnonzero(wins != want.astype(bool))
-        word = lambda won: "won" if won else "lost"  # noqa: E731
         return bad.size and f"{where}, cell {MazeEnv(drawn[m]).free_cells[bad[0]]}: your value {word(wins[bad[0]])}, " \
             f"expected {word(want[bad[0]])} ({bad.size} of {len(wins)} cells differ)"
 
-    checks = []
-    for kind, words, weight in [("shortest", "a shortest-path policy", 1), ("perturbed", "shortest-path policies with "
-                                "a few random cells (loops, wall bumps)", 2), ("network", "a random network's policy", 1)]:
-        bad = [p for p in map(problem, sorted(k for k in ref if k.split("_", 1)[1].startswith(kind))) if p]
-        checks.append(check(not bad, f"won / lost per free cell under {words}", "; ".join(bad[:2]), weight=weight,
-                            central=True))
-    return checks
+    def policies(kind):
+        return [p for p in map(problem, sorted(k for k in ref if k.split("_", 1)[1].startswith(kind))) if p]
+    return [check(not bad, f"won / lost per free cell under {words}", "; ".join(bad[:2]), weight=weight, central=True)
+            for words, bad, weight in [("a shortest-path policy", policies("shortest"), 1), ("shortest-path policies "
+                                       "with a few random cells (loops, wall bumps)", policies("perturbed"), 2),
+                                       ("a random network's policy", policies("network"), 1)]]
 
 
 # --- q5 and q8: one DQN step ---------------------------------------------------------------------------------------
-def step_checks(got, ref, case, loss, names, nets, describe=None):
-    """The step's loss (a Python float, or a list of them like the reference's) close to the reference's (``loss`` =
-    (property, weight, central)), then each network's tensors after the step (``nets`` = [(key, property, weight,
-    hint)])."""
-    (what, weight, central), v = loss, value(got, "loss")
-    like_ref = isinstance(v, list) and all(isinstance(x, float) for x in v) if isinstance(ref["loss"], list) \
-        else isinstance(v, float)
-    if like_ref:
-        first = close(got, ref, "loss", what, rtol=1e-4, atol=1e-6, case=case, describe=describe, weight=weight,
-                      central=central)
-    else:
-        first = check(False, what, f"{case}: your loss {v!r}, expected Python float(s) (float(loss))", weight=weight)
-    return [first] + [same_tensors(got, ref, key, what, names=names, case=case, weight=weight, central=True,
-                                   suffix=hint) for key, what, weight, hint in nets]
-
-
 @probe("q5_dqn_update", uses=["q2_td_target"])
 def two_update_steps(ns, rng):
     import torch
@@ -311,7 +271,7 @@ def two_update_steps(ns, rng):
                                                                        lambda: rng.normal(size=(b, n_obs))), gamma)
         losses.append(loss if isinstance(loss, float) else None)
         sizes.append(b)
-    return {**after_step(losses, q_net, target), "sizes": sizes}
+    return {"loss": losses, "q_net": float_state(q_net), "target": float_state(target), "sizes": sizes}
 
 
 @judge("q5_dqn_update")
@@ -336,8 +296,8 @@ def one_batchnorm_step(ns, rng):
     batch = random_batch(rng, b, n_actions, lambda: rng.integers(0, 256, size=(b, 128)))
     loss = ns["atari_update"](q_net, target, torch.optim.SGD(q_net.parameters(), lr=float(rng.uniform(0.001, 0.05))),
                               batch, float(rng.uniform(0.9, 0.999)))
-    return {**after_step(loss if isinstance(loss, float) else None, q_net, target), "b": b,
-            "modes": [bool(q_net.training), bool(target.training)]}
+    return {"loss": loss if isinstance(loss, float) else None, "q_net": float_state(q_net),
+            "target": float_state(target), "b": b, "modes": [bool(q_net.training), bool(target.training)]}
 
 
 @judge("q8_atari_update")
@@ -352,87 +312,15 @@ def atari_update_matches(got, ref, ctx):
                f"(q_net.training, target.training) = {value(got, 'modes')}, expected [False, False]", central=True)]
 
 
-# --- q6: the training loop, spied on, replayed here ----------------------------------------------------------------
-@kernel
-class TrainSpy(swapped):
-    """While the student's train_dqn runs, wraps what it looks up in the notebook's globals (the reference
-    dqn_update, epsilon_greedy, greedy_wins and ReplayMemory bound for this probe, labkit's MazeVectorEnv) and
-    records plain facts about the loop's steps in ``f``."""
-
-    def __init__(self, ns):
-        import numpy as np
-        import torch
-        f = self.f = dict.fromkeys(("updates", "n_syncs", "sync_equal", "same_object", "batch_max", "eps_calls",
-                                    "eps_rows", "steps", "followed", "wins_stored", "wins_final"), 0)
-        f.update(syncs=[], gammas=[], epsilons=[], capacities=[], checks=[], per_step=[], solved_at=None)
-        old, spy = {n: ns[n] for n in ("dqn_update", "epsilon_greedy", "greedy_wins", "ReplayMemory", "MazeVectorEnv")}, self
-        self.last, self.pending, self.mark, self.rats = None, [], 0, None
-
-        def dqn_update(q_net, target_net, optimizer, batch, gamma):
-            t = [p.detach().clone() for p in target_net.parameters()]
-            if target_net is q_net:
-                f["same_object"] += 1
-            elif spy.last is not None and (len(t) != len(spy.last) or not all(map(torch.equal, t, spy.last))):
-                f["n_syncs"] += 1       # the target changed since the previous step: a copy of q_net?
-                f["sync_equal"] += all(torch.equal(a, b.detach()) for a, b in zip(t, q_net.parameters()))
-                keep(f["syncs"], f["updates"], 400, distinct=False)
-            spy.last, f["batch_max"] = t, max(f["batch_max"], int(len(batch[1])))
-            keep(f["gammas"], float(gamma), 5)
-            f["updates"] += 1
-            return old["dqn_update"](q_net, target_net, optimizer, batch, gamma)
-
-        def epsilon_greedy(q_values, epsilon, action_mask, rng):
-            actions = old["epsilon_greedy"](q_values, epsilon, action_mask, rng)
-            f["eps_calls"], f["eps_rows"] = f["eps_calls"] + 1, f["eps_rows"] + int(len(actions))
-            keep(f["epsilons"], float(epsilon), 5)
-            spy.pending.append(np.asarray(actions).reshape(-1).copy())   # one call per rat is fine too
-            return actions
-
-        def greedy_wins(q_net, maze):
-            won = old["greedy_wins"](q_net, maze)
-            keep(f["checks"], f["updates"], 400, distinct=False)
-            if f["solved_at"] is None and bool(np.asarray(won).all()):
-                f["solved_at"] = f["updates"]
-            return won
-
-        def memory(self, call, capacity, obs_size):
-            f["capacities"].append([int(capacity), int(obs_size)])
-            call(capacity, obs_size)
-
-        def remember(self, call, obs, actions, rewards, next_obs, dones):
-            r, d, nxt = (np.asarray(torch.as_tensor(x, dtype=torch.float64)) for x in (rewards, dones, next_obs))
-            won = (d > 0) & (r == 1.0)            # a win: s' must show the rat on the cheese (the last cell)
-            f["wins_stored"] += int(won.sum())
-            f["wins_final"] += int((nxt[won, -1] == 0.5).sum()) if nxt.ndim == 2 else 0
-            call(obs, actions, rewards, next_obs, dones)
-
-        def rats(self, call, *args, **kwargs):
-            call(*args, **kwargs)
-            spy.rats = self if spy.rats is None else spy.rats   # the first one built: the rats
-
-        def step(self, call, actions):
-            if self is spy.rats:                  # not another env (an evaluation of the student's own)
-                chosen = np.concatenate(spy.pending) if spy.pending else None
-                f["steps"] += 1
-                f["followed"] += int(chosen is not None and np.array_equal(np.asarray(actions).reshape(-1), chosen))
-                if f["steps"] > 1 and f["updates"] > 0:      # updates since the previous step (not a warm-up)
-                    keep(f["per_step"], f["updates"] - spy.mark, 10)
-                spy.pending, spy.mark = [], f["updates"]     # each step needs its own epsilon_greedy call(s)
-            return call(actions)
-
-        super().__init__(ns, {"dqn_update": dqn_update, "epsilon_greedy": epsilon_greedy, "greedy_wins": greedy_wins,
-                              "ReplayMemory": hooked(old["ReplayMemory"], __init__=memory, remember=remember),
-                              "MazeVectorEnv": hooked(old["MazeVectorEnv"], __init__=rats, step=step)})
-
-
+# --- q6: the training loop, watched (labkit.maze.TrainingWatch), replayed here ---------------------------------------
 @probe("q6_train_dqn", uses=["q1_replay_memory", "q2_td_target", "q3_epsilon_greedy", "q4_greedy_wins", "q5_dqn_update"])
 def train_on_two_mazes(ns, rng):
     import numpy as np
     import torch
-    from labkit.maze import MazeEnv
+    from labkit.maze import MazeEnv, TrainingWatch
     out = {}
     for i, (maze, seed, cfg) in enumerate(q6_runs(rng)):
-        with TrainSpy(ns) as spy:
+        with TrainingWatch(ns) as spy:
             q_net, history = ns["train_dqn"](maze, ns["DQNConfig"](**cfg), seed=seed)
         env, h = MazeEnv(maze), history if isinstance(history, dict) else {}
         with torch.no_grad():
@@ -454,7 +342,7 @@ LOOP = {"sync": ("the target network is a copy of q_net, refreshed every sync_ev
 
 
 def loop_problems(f, h, cfg, n_cells):
-    """{step of LOOP: what went wrong} for the steps that one run's spy facts ``f`` and history ``h`` contradict."""
+    """{step of LOOP: what went wrong} for the steps that one run's watched facts ``f`` and history ``h`` contradict."""
     num, lst = (lambda k: number_or(f, k)), (lambda k: list_or(f, k))  # noqa: E731
     U, C, E, steps, syncs, per_step, gammas = (num("updates"), cfg["sync_every"], cfg["check_every"], num("steps"),
                                                lst("syncs"), sorted(lst("per_step")), lst("gammas"))
@@ -498,31 +386,30 @@ def loop_problems(f, h, cfg, n_cells):
 def greedy_rat_wins(got, key, maze, name):
     """The grader's own games: the full MazeEnv rules, greedy on the exported Q-values from each free cell."""
     env, what = MazeEnv(maze), f"greedy rat wins from every free cell of {name}"
-    cells = env.free_cells
     try:
-        q = array(got, key, shape=(len(cells), 4))
+        q = array(got, key, shape=(len(env.free_cells), 4))
     except Unusable as exc:
         return check(False, what, f"{name}: {exc}", weight=2, central=True)
     if not np.isfinite(q).all():
         return check(False, what, f"{name}: the Q-values contain NaN or inf", weight=2, central=True)
-    lost, index = [], {cell: i for i, cell in enumerate(cells)}
-    for cell in cells:
+    lost = []
+    for i, cell in enumerate(env.free_cells):
         env.reset(options={"start": cell})
         terminated, info = False, {}
         while not terminated:
-            _, _, terminated, _, info = env.step(int(np.argmax(q[index[env.agent]])))
+            _, _, terminated, _, info = env.step(int(np.argmax(q[env.free_cells.index(env.agent)])))
         lost += [] if info["status"] == "win" else [cell]
-    return check(not lost, what, f"{name}: after training the greedy policy loses from {len(lost)} of {len(cells)} "
-                 f"cells, e.g. {listing(lost, 3)}; expected 0", weight=2, central=True)
+    return check(not lost, what, f"{name}: after training the greedy policy loses from {len(lost)} of "
+                 f"{len(env.free_cells)} cells, e.g. {listing(lost, 3)}; expected 0", weight=2, central=True)
 
 
 @judge("q6_train_dqn")
 def trained_rat_and_loop(got, ref, ctx):
     checks, problems = [], {}
     for i, (maze, _, cfg) in enumerate(q6_runs(ctx.rng("q6_train_dqn"))):
-        checks.append(greedy_rat_wins(got, f"q{i}", maze, maze_name(maze, i)))
+        checks.append(greedy_rat_wins(got, f"q{i}", maze, maze_label(maze, i)))
         for step, message in loop_problems(value(got, f"spy{i}"), value(got, f"history{i}"), cfg, maze.size).items():
-            problems.setdefault(step, f"{maze_name(maze, i)}: {message}")
+            problems.setdefault(step, f"{maze_label(maze, i)}: {message}")
     return checks + table_checks(LOOP, problems)
 
 

@@ -12,7 +12,8 @@
 * :mod:`~labkit.grader.authoring.compare` — safe evidence readers (``value``, ``ints``, ``floats``,
   ``number``; ``number_or``/``list_or`` return a default instead of raising), ``same_tensors`` (lists
   of tensors / state dicts, naming the first difference), ``all_of``, ``first_failure``, ``at``,
-  ``listing``, ``table_checks`` (a table of loop steps + the problems a spy found → checks).
+  ``listing``, ``table_checks`` (a table of loop steps + the problems a spy found → checks), ``step_checks``
+  (an optimisation step's returned loss and the networks' tensors after it).
 * :mod:`~labkit.grader.authoring.spies` — the spies. That file is sent as text with every probe and
   defined in the probe's scope: in a probe, call ``OptimizerSpy(...)`` by name. Importing the names
   here only documents and lints them. Besides the spies (``keep``: first few distinct values;
@@ -29,7 +30,7 @@
 ``docs/authoring.md`` explains each with a worked example.
 """
 from labkit.grader.authoring.compare import (all_of, at, first_failure, floats, ints, list_or, listing, number,
-                                             number_or, same_tensors, table_checks, value)
+                                             number_or, same_tensors, step_checks, table_checks, value)
 from labkit.grader.authoring.declare import judge, kernel, probe
 from labkit.grader.authoring.loops import first_problem, fit_rows, records, row_checks
 from labkit.grader.authoring.spies import (EnvRecorder, OptimizerSpy, Recorder, draw_weights, float_state,
@@ -43,4 +44,4 @@ __all__ = ["probe", "judge", "kernel", "Check", "Context", "Unusable", "array", 
            "OptimizerSpy", "Recorder", "swapped", "patched", "optimizer_lrs", "EnvRecorder", "params_of",
            "grad_norm", "number_or", "list_or", "table_checks", "keep", "hooked", "sequential_with", "float_state",
            "draw_weights", "row_checks", "records", "fit_rows", "training_call", "recorded", "FirstStepSpy",
-           "first_problem"]
+           "first_problem", "step_checks"]

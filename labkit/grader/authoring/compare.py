@@ -134,4 +134,23 @@ def same_tensors(got, ref, key, what: str, names=None, case: str = "", rtol: flo
     return check(True, what, weight=weight, central=central)
 
 
-__all__ = ["value", "number_or", "list_or", "table_checks", "ints", "floats", "number", "at", "listing", "first_failure", "all_of", "same_tensors"]
+def step_checks(got, ref, case, loss, names, nets, describe=None) -> list[Check]:
+    """The checks of an optimisation step (or several): first the loss it returned, ``got["loss"]``, which must be
+    a Python float (or a list of them, when ``ref["loss"]`` is a list) close to the reference's — ``loss =
+    (property, weight, central)`` —, then one ``same_tensors`` check (central) per network after the step, ``nets =
+    [(key, property, weight, hint)]`` with ``names`` the tensors' names and ``hint`` appended to a failure:
+    ``step_checks(got, ref, "a batch of 12", ("the loss", 1, True), ["W", "b"], [("net", "net after the step", 2, "")])``.
+    ``describe(index)`` names a loss in a list ("call 2")."""
+    (what, weight, central), v = loss, value(got, "loss")
+    like_ref = isinstance(v, list) and all(isinstance(x, float) for x in v) if isinstance(ref["loss"], list) \
+        else isinstance(v, float)
+    if like_ref:
+        first = close(got, ref, "loss", what, rtol=1e-4, atol=1e-6, case=case, describe=describe, weight=weight,
+                      central=central)
+    else:
+        first = check(False, what, f"{case}: your loss {v!r}, expected Python float(s) (float(loss))", weight=weight)
+    return [first] + [same_tensors(got, ref, key, what, names=names, case=case, weight=weight, central=True,
+                                   suffix=hint) for key, what, weight, hint in nets]
+
+
+__all__ = ["value", "number_or", "list_or", "table_checks", "ints", "floats", "number", "at", "listing", "first_failure", "all_of", "same_tensors", "step_checks"]

@@ -1,0 +1,109 @@
+"""Watching a DQN training run on the maze (lesson 03, ``train_dqn``): which steps of the loop happened.
+
+``with TrainingWatch(ns) as watch: train_dqn(...)`` wraps, in the notebook's globals ``ns``, what the loop looks
+up (``dqn_update``, ``epsilon_greedy``, ``greedy_wins``, ``ReplayMemory``, ``MazeVectorEnv``) and records plain
+facts in ``watch.f`` (counts and short lists, no tensors): every call goes through to the original unchanged and
+the originals are put back after the block. It is domain instrumentation, not an exercise solution: what a card
+says the loop does, made observable (the grader's q6 probe reads these facts). Imports nothing from the grader.
+"""
+from __future__ import annotations
+
+FACTS = ("updates", "n_syncs", "sync_equal", "same_object", "batch_max", "eps_calls", "eps_rows", "steps", "followed",
+         "wins_stored", "wins_final")
+
+
+def _keep(values, v, cap, distinct=True):
+    if len(values) < cap and not (distinct and v in values):
+        values.append(v)
+
+
+class TrainingWatch:
+    """Facts ``f`` about one ``train_dqn`` run (keys :data:`FACTS`, all 0 at first, and lists):
+
+    * ``updates`` (dqn_update calls), ``batch_max`` (largest batch), ``gammas`` (first distinct γ);
+    * target copies, seen at each update as a change of the target's parameters since the previous one:
+      ``n_syncs``, ``sync_equal`` (changes to a copy of q_net), ``syncs`` (the update counts they came after),
+      ``same_object`` (updates whose target was q_net itself);
+    * ``eps_calls``, ``eps_rows``, ``epsilons``; ``steps`` of the first MazeVectorEnv built (the rats),
+      ``followed`` (steps that sent exactly epsilon_greedy's actions since the previous step), ``per_step``
+      (distinct update counts between two steps, after the first update);
+    * ``checks`` (update counts at each greedy_wins call), ``solved_at`` (the first all-True one);
+    * ``capacities`` ([capacity, obs_size] of each ReplayMemory), ``wins_stored`` (remembered transitions with
+      done and reward 1), ``wins_final`` (of those, s' shows the rat on the cheese: the last cell is 0.5)."""
+
+    def __init__(self, ns):
+        self.ns, self.saved = ns, {}
+        self.f = dict.fromkeys(FACTS, 0)
+        self.f.update(syncs=[], gammas=[], epsilons=[], capacities=[], checks=[], per_step=[], solved_at=None)
+        self.last, self.pending, self.mark, self.rats = None, [], 0, None
+
+    def __enter__(self):
+        import numpy as np
+        import torch
+        f, spy, old = self.f, self, {n: self.ns[n] for n in ("dqn_update", "epsilon_greedy", "greedy_wins",
+                                                             "ReplayMemory", "MazeVectorEnv")}
+
+        def dqn_update(q_net, target_net, optimizer, batch, gamma):
+            t = [p.detach().clone() for p in target_net.parameters()]
+            if target_net is q_net:
+                f["same_object"] += 1
+            elif spy.last is not None and (len(t) != len(spy.last) or not all(map(torch.equal, t, spy.last))):
+                f["n_syncs"] += 1       # the target changed since the previous step: a copy of q_net?
+                f["sync_equal"] += all(torch.equal(a, b.detach()) for a, b in zip(t, q_net.parameters()))
+                _keep(f["syncs"], f["updates"], 400, distinct=False)
+            spy.last, f["batch_max"] = t, max(f["batch_max"], int(len(batch[1])))
+            _keep(f["gammas"], float(gamma), 5)
+            f["updates"] += 1
+            return old["dqn_update"](q_net, target_net, optimizer, batch, gamma)
+
+        def epsilon_greedy(q_values, epsilon, action_mask, rng):
+            actions = old["epsilon_greedy"](q_values, epsilon, action_mask, rng)
+            f["eps_calls"], f["eps_rows"] = f["eps_calls"] + 1, f["eps_rows"] + int(len(actions))
+            _keep(f["epsilons"], float(epsilon), 5)
+            spy.pending.append(np.asarray(actions).reshape(-1).copy())   # one call per rat is fine too
+            return actions
+
+        def greedy_wins(q_net, maze):
+            won = old["greedy_wins"](q_net, maze)
+            _keep(f["checks"], f["updates"], 400, distinct=False)
+            if f["solved_at"] is None and bool(np.asarray(won).all()):
+                f["solved_at"] = f["updates"]
+            return won
+
+        class ReplayMemory(old["ReplayMemory"]):
+            def __init__(self, capacity, obs_size):
+                f["capacities"].append([int(capacity), int(obs_size)])
+                super().__init__(capacity, obs_size)
+
+            def remember(self, obs, actions, rewards, next_obs, dones):
+                r, d, nxt = (np.asarray(torch.as_tensor(x, dtype=torch.float64)) for x in (rewards, dones, next_obs))
+                won = (d > 0) & (r == 1.0)            # a win: s' must show the rat on the cheese (the last cell)
+                f["wins_stored"] += int(won.sum())
+                f["wins_final"] += int((nxt[won, -1] == 0.5).sum()) if nxt.ndim == 2 else 0
+                super().remember(obs, actions, rewards, next_obs, dones)
+
+        class MazeVectorEnv(old["MazeVectorEnv"]):
+            def __init__(self, *args, **kwargs):
+                super().__init__(*args, **kwargs)
+                spy.rats = self if spy.rats is None else spy.rats   # the first one built: the rats
+
+            def step(self, actions):
+                if self is spy.rats:                  # not another env (an evaluation of the student's own)
+                    chosen = np.concatenate(spy.pending) if spy.pending else None
+                    f["steps"] += 1
+                    f["followed"] += int(chosen is not None and np.array_equal(np.asarray(actions).reshape(-1), chosen))
+                    if f["steps"] > 1 and f["updates"] > 0:      # updates since the previous step (not a warm-up)
+                        _keep(f["per_step"], f["updates"] - spy.mark, 10)
+                    spy.pending, spy.mark = [], f["updates"]     # each step needs its own epsilon_greedy call(s)
+                return super().step(actions)
+
+        for cls, base in ((ReplayMemory, old["ReplayMemory"]), (MazeVectorEnv, old["MazeVectorEnv"])):
+            cls.__name__, cls.__qualname__, cls.__module__ = base.__name__, base.__name__, base.__module__
+        self.saved = old
+        self.ns.update(dqn_update=dqn_update, epsilon_greedy=epsilon_greedy, greedy_wins=greedy_wins,
+                       ReplayMemory=ReplayMemory, MazeVectorEnv=MazeVectorEnv)
+        return self
+
+    def __exit__(self, *exc):
+        self.ns.update(self.saved)
+        return False
