@@ -30,7 +30,7 @@ from distributed import WorkerPlugin
 
 import labkit
 from labkit.grader.backends import uid_slots
-from labkit.grader.backends.pool import warm_up
+from labkit.grader.backends.pool import ExecutorBackend, warm_up
 
 PLUGIN = "labkit-grader"
 
@@ -79,22 +79,15 @@ def _facts(sandboxed: bool) -> dict:
 
 
 # ------------------------------------------------------------------------------ head side
-class DaskPool:
-    """The pipeline's backend over a Dask client: ``run(job)`` -> a ``concurrent.futures`` future, as
+class DaskPool(ExecutorBackend):
+    """The pipeline's backend over a Dask client (a worker claims a uid slot per job), as
     :class:`labkit.grader.backends.pool.ProcessPool`."""
+
+    _job = staticmethod(run)
 
     def __init__(self, client):
         self.client = client
         self._ex = client.get_executor(pure=False)  # two identical notebooks are still two jobs
-
-    def run(self, job):
-        return self._ex.submit(run, job)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self._ex.shutdown(wait=True)
 
 
 @contextmanager

@@ -67,19 +67,30 @@ def run(job):
     return job_function.run(job, _slot["n"])
 
 
-class ProcessPool:
-    """``jobs_n`` spawned worker processes; ``run(job)`` -> a ``concurrent.futures`` future."""
+class ExecutorBackend:
+    """What the pipeline needs of a backend: ``run(job)`` -> a ``concurrent.futures`` future of the job's
+    answer, and a ``with`` block that waits for the jobs at its end. ``self._ex``: the executor; ``_job``:
+    the function a worker runs (the job function, reached in the way this backend gets its uid slot)."""
 
-    def __init__(self, jobs_n: int):
-        ctx = mp.get_context("spawn")
-        self._ex = ProcessPoolExecutor(max_workers=max(1, jobs_n), mp_context=ctx, initializer=init,
-                                       initargs=(ctx.Value("i", 0),))
+    _ex = None
+    _job = None
 
     def run(self, job):
-        return self._ex.submit(run, job)
+        return self._ex.submit(type(self)._job, job)
 
     def __enter__(self):
         return self
 
     def __exit__(self, *exc):
         self._ex.shutdown(wait=True)
+
+
+class ProcessPool(ExecutorBackend):
+    """``jobs_n`` spawned worker processes, each holding one uid slot for its lifetime."""
+
+    _job = staticmethod(run)
+
+    def __init__(self, jobs_n: int):
+        ctx = mp.get_context("spawn")
+        self._ex = ProcessPoolExecutor(max_workers=max(1, jobs_n), mp_context=ctx, initializer=init,
+                                       initargs=(ctx.Value("i", 0),))
