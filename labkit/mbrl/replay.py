@@ -1,6 +1,7 @@
 """Trusted re-runs of planner evidence on the pendulum: a closed-loop MPC run under the true dynamics, replaying
 executed actions from their starts, and recovering the first action's sampling distribution of a sampling
-planner (CEM) from the candidates it tried. Plain domain code: nothing here plans or fits a model."""
+planner (CEM) from the candidates it tried (``cem_first_actions``: with the card's draws). Plain domain code: nothing
+here plans or fits a model."""
 from __future__ import annotations
 
 import numpy as np
@@ -58,3 +59,27 @@ def first_action_fit(rows, actions, eps, n_candidates: int, n_iters: int, n_star
             return None, (f"iteration {i + 1}, start {b}: your candidates are not mean + std · eps with eps = torch.randn("
                           "n_candidates, horizon, act_dim, generator=generator), one draw per iteration")
     return out, ""
+
+
+def cem_first_actions(spy: dict, seed: int, n_candidates: int, n_iters: int, horizon: int, n_starts: int = 3, **_):
+    """``first_action_fit`` of a CEM run from ``n_starts`` states whose generator was seeded ``seed``, watched by a
+    first-step spy (``spy``: its ``rows`` and ``actions``): the card's eps (one ``torch.randn(n_candidates, horizon, 1,
+    generator=…)`` per iteration) redrawn. Extra keyword arguments (the run's other settings) are ignored."""
+    rows = np.asarray(spy.get("rows", []), dtype=int)
+    actions = np.asarray(spy["actions"], dtype=np.float64) if "actions" in spy else np.zeros((0, 1))
+    def eps():
+        g = torch.Generator().manual_seed(seed)
+        return [torch.randn(n_candidates, horizon, 1, generator=g)[:, 0, 0].double().numpy() for _ in range(n_iters)]
+    return first_action_fit(rows, actions, eps, n_candidates, n_iters, n_starts)
+
+
+def sampling_refit(mine, best, fmt=str) -> list[tuple[bool, str]]:
+    """Two ``first_action_fit`` results (yours, the reference's) compared: ``(passed, why)`` for the first iteration's
+    (mean, std), then for iteration 2's mean and its std (the refit to the elites), naming the worst start; ``fmt``
+    writes an array in a message."""
+    gap = np.abs(mine - best)
+    worst = gap[1].argmax(0)  # the start of iteration 2 that is furthest off, per statistic
+    refit = [(gap[1, :, j].max() < 1e-4, f"start {worst[j]}: the {stat} of the first action iteration 2 samples from is "
+              f"{mine[1, worst[j], j]:.4g}, expected {best[1, worst[j], j]:.4g}") for j, stat in enumerate(("mean", "std"))]
+    return [(gap[0].max() < 1e-4, f"your first-action (mean, std) per start in iteration 1 {fmt(mine[0])}, expected "
+             f"{fmt(best[0])}"), *refit]

@@ -1,0 +1,136 @@
+"""The grader-drawn cases of lesson 04's exercises, run on the function passed in (the student's, when grading):
+a planner on pendulum states and in closed-loop MPC (``planner_cases``), the MBRL loop with a feedback planner
+(``loop_case``), DAgger on InvertedDoublePendulum with the LQR expert and a toppling one (``dagger_cases``), section 7's
+distilled pendulum policy on the (θ, θ̇) grid (``distilled_grid``). Each draws its inputs from a numpy Generator and
+returns plain data; spies are the caller's (``watch``). Nothing here plans, fits a model or imitates.
+"""
+from __future__ import annotations
+
+import contextlib
+
+import numpy as np
+import torch
+
+from labkit.mbrl.core import (MUJOCO_TASK, PENDULUM, action_bounds, pendulum_dynamics, pendulum_obs, pendulum_reward,
+                              rollout)
+from labkit.mbrl.experts import LQRExpert, toppling_expert, uneven_seed
+from labkit.mbrl.policy_grid import grid_obs
+from labkit.mbrl.replay import mpc_rollout
+
+
+CEM_WATCH = {"n_candidates": 40, "n_elites": 8, "n_iters": 3, "alpha": 0.2, "horizon": 6}  # planner_cases' spied run
+
+
+def _f32(x):
+    return torch.as_tensor(x, dtype=torch.float32)
+
+
+def _entered(contexts) -> contextlib.ExitStack:
+    """One context that enters every one of ``contexts`` (the caller's spies) and leaves them in reverse order."""
+    stack = contextlib.ExitStack()
+    for c in contexts:
+        stack.enter_context(c)
+    return stack
+
+
+def planner_cases(planner, rng, spy=None, **kwargs) -> dict:
+    """The cases a pendulum planner ``planner(obs, dynamics, reward_fn, horizon=15, low=…, high=…, generator=…,
+    **kwargs)`` is judged on, drawn from the numpy Generator ``rng``: its first actions on 12 random states
+    (``actions``) and on the same batch reversed (``reversed``), and closed-loop MPC for 80 steps from 4 hanging starts
+    (``visited``, ``executed``), all with the true dynamics; run k's generator is seeded ``seed + k`` (the batches:
+    k = 0, MPC step t: k = t + 1). With ``spy``: once more from the first 3 states with the dynamics
+    ``spy(pendulum_dynamics, starts)`` and the settings ``CEM_WATCH`` (k = 10 000); ``.evidence()`` comes back as ``spy``."""
+    states = pendulum_obs(rng.uniform(-np.pi, np.pi, 12), rng.uniform(-3, 3, 12))
+    starts = pendulum_obs(np.pi + rng.uniform(-0.5, 0.5, 4), rng.uniform(-0.5, 0.5, 4))  # hanging: must swing up
+    seed, (low, high) = int(rng.integers(0, 2**31)), action_bounds()
+
+    def run(s, k=0, dyn=pendulum_dynamics, **kw):
+        return planner(torch.as_tensor(s), dyn, pendulum_reward, low=low, high=high,
+                       generator=torch.Generator().manual_seed(seed + k), **{"horizon": 15, **kwargs, **kw})
+    out = {"states": states, "starts": starts, "seed": seed}
+    with torch.inference_mode():
+        out["actions"], out["reversed"] = run(states), run(states[::-1].copy())
+        out["visited"], out["executed"] = mpc_rollout(lambda s, t: run(s.numpy(), t + 1), starts, 80)
+        if spy is not None:
+            watched = spy(pendulum_dynamics, torch.as_tensor(states[:3]))
+            run(states[:3], 10_000, dyn=watched, **CEM_WATCH)
+            out["spy"] = watched.evidence()
+    return out
+
+
+def loop_case(mbrl_loop, config, rng, watch=(), note=list) -> dict:
+    """The case an MBRL loop ``mbrl_loop(planner, cfg, seed, eval_at, n_eval)`` is judged on, drawn from ``rng``: a
+    model-free feedback planner a = clip(−k1 · sin θ − k2 · θ̇, −2, 2) (gains ``gains``), ``config(n_random=…,
+    n_steps=n_random + 40, refit_every=10, fit_steps_first=300, fit_steps=50, batch_size=64)`` with n_random in
+    15..29, evaluations at n_random and n_random + 40 with 2 episodes; run inside the contexts ``watch`` (spies).
+    Each planner call records ``[batch size, *note()]`` in ``plans``. Returns D (``obs``, ``actions``, ``next_obs``),
+    the returned model's predictions on D (``fit``), its ``id`` (``model``), the curve's steps (``curve_steps``)."""
+    k1, k2, plans = float(rng.uniform(0.5, 2.0)), float(rng.uniform(0.2, 1.0)), []
+
+    def feedback(obs, model):  # model-free; notes what ``note`` says about the model when asked
+        plans.append([int(len(obs)), *note()])
+        return (-k1 * obs[:, 1:2] - k2 * obs[:, 2:3]).clamp(-2, 2)
+    n_random, seed = int(rng.integers(15, 30)), int(rng.integers(0, 10_000))
+    cfg = config(n_random=n_random, n_steps=n_random + 40, refit_every=10, fit_steps_first=300, fit_steps=50,
+                 batch_size=64)
+    with _entered(watch):
+        out = mbrl_loop(feedback, cfg, seed=seed, eval_at=(n_random, n_random + 40), n_eval=2)
+    with torch.no_grad():
+        fit = out["model"](_f32(out["obs"]), _f32(out["actions"]))
+    return {"gains": [k1, k2], "n_random": n_random, "seed": seed, "obs": out["obs"], "actions": out["actions"],
+            "next_obs": out["next_obs"], "fit": fit, "curve_steps": [int(c[0]) for c in out["curve"]], "plans": plans,
+            "model": id(out["model"])}
+
+
+def dyna_cases(dyna_q, rng) -> dict:
+    """The runs a Dyna-Q ``dyna_q(env, n_planning, n_episodes, seed, alpha=…)`` is judged on, in the Dyna Maze from a
+    start cell drawn from ``rng`` (with a drawn alpha and seed): one episode without planning (``Q0``, that alpha),
+    2 episodes with 50 planning steps (``Q2``) and 15 (``Q``, ``steps``)."""
+    from labkit.mbrl.dyna import DynaMazeEnv
+
+    alpha, seed = float(rng.uniform(0.1, 0.5)), int(rng.integers(0, 10_000))
+    start = [(2, 0), (5, 0), (0, 0), (5, 3), (3, 4)][int(rng.integers(0, 5))]
+    run = lambda n_planning, n_episodes, **kw: dyna_q(DynaMazeEnv(start=start), n_planning=n_planning,  # noqa: E731
+                                                      n_episodes=n_episodes, seed=seed, **kw)
+    (Q0, _), (Q2, _), (Q, steps) = run(0, 1, alpha=alpha), run(50, 2), run(50, 15)
+    return {"start": list(start), "alpha": alpha, "seed": seed, "Q0": Q0, "Q2": Q2, "Q": Q, "steps": steps}
+
+
+def dagger_cases(dagger, rng, watch=()) -> dict:
+    """The cases a DAgger ``dagger(expert, policy, env_id, n_rounds, rollouts_per_round, rollout_steps,
+    beta_rampdown, fit_steps, seed)`` is judged on, drawn from the numpy Generator ``rng``. The LQR expert on
+    InvertedDoublePendulum-v5 (3 rounds of 2 rollouts ≤ 40 steps, β_rampdown = 2, 150 fit steps; a 9-32-1 tanh MLP
+    made after ``torch.manual_seed(seed)``; inside the contexts ``watch``): ``obs``, ``actions``,
+    ``labels``, the policy's actions on ``obs`` (``fit``) and on the states of 2 LQR test episodes (``test_obs``,
+    ``on_test``), its ``id`` (``policy``). A toppling expert (gain ``push``): one round of 3 rollouts ≤ 30 steps from
+    ``push_seed``, a seed whose episodes end at different steps, so the rollout pads them: its ``obs`` (``push_obs``)."""
+    task = MUJOCO_TASK
+    mlp = lambda h: torch.nn.Sequential(torch.nn.Linear(9, h), torch.nn.Tanh(), torch.nn.Linear(h, 1))  # noqa: E731
+    lqr, seed = LQRExpert(task), int(rng.integers(0, 10_000))
+    torch.manual_seed(seed)
+    net = mlp(32)
+    with _entered(watch):
+        out = dagger(lqr, net, task, n_rounds=3, rollouts_per_round=2, rollout_steps=40, beta_rampdown=2,
+                     fit_steps=150, seed=seed)
+    push = float(rng.uniform(0.6, 1.0))
+    push_seed = uneven_seed(toppling_expert(push), task, 3, rng.integers(0, 10_000, 20), max_steps=30)
+    pushed = dagger(toppling_expert(push), mlp(8), task, n_rounds=1, rollouts_per_round=3, rollout_steps=30,
+                    beta_rampdown=1, fit_steps=2, seed=push_seed)
+    test = rollout(lqr, task, 2, seed=int(rng.integers(0, 10_000)), max_steps=40)
+    with torch.no_grad():
+        fit = net(torch.as_tensor(np.asarray(out["obs"], dtype=np.float32), dtype=torch.float32))
+        on_test = net(torch.as_tensor(test.obs[test.alive]))
+    return {"seed": seed, "obs": out["obs"], "actions": out["actions"], "labels": [int(x) for x in out["labels"]],
+            "push": push, "push_seed": push_seed, "push_obs": pushed["obs"], "fit": fit, "policy": id(net),
+            "test_obs": test.obs[test.alive], "on_test": on_test}
+
+
+def distilled_grid(dagger, expert, make_policy, n_rounds: int, fit_steps: int):
+    """Section 7's DAgger run for seed 0 on Pendulum-v1 (``torch.manual_seed(0)``, ``make_policy()``, 2 rollouts of
+    50 steps a round, β_rampdown = 2), its policy exported on the grid: ``policy(grid_obs())``, a tensor."""
+    torch.manual_seed(0)
+    policy = make_policy()
+    dagger(expert, policy, PENDULUM, n_rounds, rollouts_per_round=2, rollout_steps=50, beta_rampdown=2,
+           fit_steps=fit_steps, seed=0)
+    with torch.no_grad():
+        return policy(torch.as_tensor(grid_obs()))

@@ -1,0 +1,171 @@
+"""Diagnoses of a run from the domain's own code: replay it under the true dynamics, in MuJoCo, in the maze or in
+Pendulum-v1 and say what went wrong. Each returns ``(passed, why)``: ``why`` names the case and the value in the
+lesson's terms (the grader prefixes the case). Plain domain code: nothing here plans, fits a model or implements an
+exercise; the runs and the reference's figures are passed in.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from labkit.mbrl.core import (MUJOCO_TASK, PENDULUM, collect_random, evaluate, pendulum_dynamics, pendulum_reward,
+                              random_policy, rollout)
+
+
+def _f32(x):
+    return torch.as_tensor(x, dtype=torch.float32)
+
+
+def _first(*conditions) -> tuple[bool, str]:
+    problems = [msg for ok, msg in conditions if not ok]
+    return not problems, (problems or [""])[0]
+
+
+def state_name(states, i: int) -> str:
+    """Pendulum state ``i`` of ``states`` (n, 3) in words: its index, θ and θ̇."""
+    return f"state {i} (θ = {np.arctan2(states[i, 1], states[i, 0]):.2f} rad, θ̇ = {states[i, 2]:.2f} rad/s)"
+
+
+def same_plans(actions, unreversed, states) -> tuple[bool, str]:
+    """A planner's first actions on a batch of ``states`` and (``unreversed``) on the reversed batch, put back in order:
+    the same, so a start's plan does not depend on the rest of the batch."""
+    i = int(np.argmax(np.abs(actions - unreversed).ravel()))
+    return np.allclose(actions, unreversed, atol=1e-4), (
+        f"{state_name(states, i)}: first action {actions[i, 0]:.4g}, {unreversed[i, 0]:.4g} with the batch reversed: draw "
+        "one (n_candidates, horizon, act_dim) tensor for all starts")
+
+
+def closed_loop(starts, executed, visited, ref_visited, ref_executed) -> tuple[bool, str]:
+    """MPC from the pendulum ``starts``: do the ``visited`` states follow the true dynamics under the ``executed``
+    actions, and is the return within 20% of the reference planner's run (``ref_visited``, ``ref_executed``)?"""
+    from labkit.mbrl.replay import replay
+
+    off, total = replay(starts, executed, visited)
+    best = pendulum_reward(_f32(ref_visited), _f32(ref_executed)).numpy().sum(1).mean()
+    return off is None and total.mean() >= best - 0.2 * abs(best), (
+        f"step {off}: your visited states do not follow the true dynamics under your actions" if off is not None else
+        f"your mean return {total.mean():.1f}, the reference planner's {best:.1f}: score candidates by the SUM of rewards")
+
+
+def loop_data(obs, act, nxt, n_random: int, seed: int) -> tuple[bool, str]:
+    """An MBRL loop's data set on Pendulum-v1: ``collect_random(PENDULUM, n_random, seed)``, then real transitions from
+    ``env.reset(seed=seed + 1_000_000)``, every stored next observation the env's step from the stored (obs, action)."""
+    import gymnasium as gym
+
+    random = collect_random(PENDULUM, n_random, seed)
+    return _first(
+        (np.allclose(obs[:n_random], random[0], atol=1e-6) and np.allclose(act[:n_random], random[1], atol=1e-6),
+         "the first cfg.n_random transitions are not collect_random(mbrl.PENDULUM, cfg.n_random, seed)"),
+        (np.allclose(obs[n_random], gym.make(PENDULUM).reset(seed=seed + 1_000_000)[0], atol=1e-6),
+         f"transition {n_random} does not start at env.reset(seed=seed + 1_000_000)"),
+        (np.allclose(pendulum_dynamics(_f32(obs), _f32(act)).numpy(), nxt, atol=1e-4),
+         "some stored next observations are not the env's step from the stored (obs, action)"))
+
+
+def feedback_executed(obs, act, n_random: int, gains) -> tuple[bool, str]:
+    """After the random phase, every executed action is the feedback planner's clip(−k1 · sin θ − k2 · θ̇, −2, 2)."""
+    want = np.clip(-gains[0] * obs[n_random:, 1:2] - gains[1] * obs[n_random:, 2:3], -2, 2)
+    i = int(np.abs(act[n_random:] - want).argmax())
+    return np.allclose(act[n_random:], want, atol=1e-4), (f"planned step {i + 1}: your action {act[n_random + i, 0]:.4g}, "
+                                                          f"the planner's {want[i, 0]:.4g}")
+
+
+def evaluated_after_refits(steps, plans, n_random: int, n: int) -> tuple[bool, str]:
+    """``loop_case``'s run: the curve's ``steps`` are [n_random, n], and the planner calls of the evaluations (batches of
+    2 episodes; ``plans`` rows [batch, normalisations, fits]) saw the model after its first fit, then after the refit."""
+    phases = [(p[1], p[2]) for p in (plans if isinstance(plans, list) else [])
+              if isinstance(p, list) and len(p) == 3 and p[0] == 2]
+    phases = [p for i, p in enumerate(phases) if not i or phases[i - 1] != p]
+    return _first((steps == [n_random, n], f"curve steps {steps}, expected {[n_random, n]}"), (
+        phases == [(1, 1), (5, 5)], f"your evaluations saw a model with (normalisations, fits) {phases}; expected "
+        "[(1, 1), (5, 5)]: evaluate after the first fit and after the refit"))
+
+
+def model_fits(mine, best, next_obs) -> tuple[bool, str]:
+    """Predictions on D of your model and the reference's against D's next observations: an RMSE within 3× the
+    reference's (at least 0.02)."""
+    rmse = lambda pred: float(np.sqrt(np.mean((pred - next_obs) ** 2)))  # noqa: E731
+    return rmse(mine) <= max(3 * rmse(best), 0.02), f"your model's RMSE on D {rmse(mine):.3g}, the reference's {rmse(best):.3g}"
+
+
+# ---------------------------------------------------------------- Dyna-Q on the maze
+def one_update(Q0, alpha: float) -> tuple[bool, str]:
+    """One episode of Q-learning without planning (rewards 0 until the goal): exactly one Q value, alpha."""
+    nz = np.flatnonzero(Q0)
+    return len(nz) == 1 and abs(Q0.flat[nz[0]] - alpha) < 1e-9, (
+        f"α = {alpha:.3f}, n_planning = 0: one episode left {len(nz)} nonzero values in your Q; expected one, α: "
+        "rewards are 0 until the goal and max Q[s'] = 0 at a terminal s'")
+
+
+def spreads(Q2, want: int) -> tuple[bool, str]:
+    """After 2 episodes with 50 planning steps: at least min(10, want) nonzero Q values (the reference has want)."""
+    k = np.count_nonzero(Q2)
+    return k >= min(10, want), (f"after 2 episodes with n_planning = 50 your Q has {k} nonzero values, the "
+                                f"reference's {want}: replay n_planning stored (s, a) pairs after EVERY real step")
+
+
+def near_shortest(Q, steps, env) -> tuple[bool, str]:
+    """After 15 episodes: a greedy path within 4 steps of the shortest, and no episode shorter than the shortest path."""
+    from labkit.mbrl.dyna import greedy_path_length, shortest_path_length
+
+    length, shortest = greedy_path_length(Q, env), shortest_path_length(env)
+    return length is not None and length <= shortest + 4 and np.all(steps >= shortest), (
+        f"after 15 episodes your greedy path takes {length} steps (None: never reaches the goal), within "
+        f"{shortest + 4} expected" + ("" if np.all(steps >= shortest) else f"; an episode of {int(steps.min())} steps"))
+
+
+# ---------------------------------------------------------------- DAgger on InvertedDoublePendulum and Pendulum-v1
+def _zero_rows(x):  # the rows rollout pads after an episode ended
+    return np.all(np.abs(x) < 1e-12, axis=1)
+
+
+def labelled(counts, obs, acts, expert) -> tuple[bool, str]:
+    """No padded (all-zero) rows among the labelled states ``obs``, and every label ``acts`` the expert's."""
+    padded, want = np.flatnonzero(_zero_rows(obs)), expert(obs)
+    i = int(np.abs(acts - want).argmax())
+    return _first((not len(padded), f"round {int(np.searchsorted(counts, padded[:1].sum(), side='right'))} holds "
+                   f"{len(padded)} all-zero rows: the rollout pads episodes that ended early; label traj.obs[traj.alive]"),
+                  (np.allclose(acts, want, atol=1e-4), f"state {i}: your label {acts[i, 0]:.4g}, the expert's {want[i, 0]:.4g}"))
+
+
+def only_visited(gain: float, seed: int, mine) -> tuple[bool, str]:
+    """DAgger's round 0 with ``toppling_expert(gain)``, whose 3 episodes (≤ 30 steps, from ``seed``) end early: ``mine`` must be
+    exactly the visited states (no padding)."""
+    from labkit.mbrl.experts import toppling_expert
+
+    traj = rollout(toppling_expert(gain), MUJOCO_TASK, 3, seed=seed, max_steps=30)
+    want = traj.obs[traj.alive]
+    return mine.shape == want.shape and np.allclose(mine, want, atol=1e-4), (
+        f"a round-0 expert that knocks the poles over (seed {seed}): its episodes end after "
+        f"{traj.lengths.tolist()} steps, {len(want)} states; you labelled {len(mine)}"
+        + (f", {int(_zero_rows(mine).sum())} of them all zeros" if mine.ndim == 2 else "") + "; label traj.obs[traj.alive]")
+
+
+def learner_drives(seg, expert) -> tuple[bool, str]:
+    """Round 2's states ``seg`` (one MuJoCo run, replayed step by step): fewer than half follow the expert's action."""
+    from labkit.mbrl.experts import step_errors
+
+    errors = step_errors(MUJOCO_TASK, expert, seg)
+    share = float(np.mean(errors < 1e-5)) if len(errors) else 1.0
+    return len(seg) >= 5 and share < 0.5, f"round 2: {share:.0%} of its {len(seg)} steps follow the expert's action"
+
+
+def imitates(mine, best, expert, test_obs) -> tuple[bool, str]:
+    """A policy's actions ``(on its data, its data, on expert test states)`` against the expert's: the squared error
+    within 3× the reference's ``best`` (and at least 1e-3 on its data, 2e-3 on ``test_obs``)."""
+    mse = lambda e: float(np.mean((e[0] - expert(e[1])) ** 2))  # noqa: E731
+    test = lambda e: float(np.mean((e[2] - expert(test_obs)) ** 2))  # noqa: E731
+    return mse(mine) <= max(3 * mse(best), 1e-3) and test(mine) <= max(3 * test(best), 2e-3), (
+        f"your policy's squared error to the expert {mse(mine):.3g} on its data, {test(mine):.3g} on expert test "
+        f"states; the reference's {mse(best):.3g} and {test(best):.3g}")
+
+
+def swings_up(mine, best, seed: int) -> tuple[bool, str]:
+    """Pendulum policies on the (θ, θ̇) grid: ``mine`` recovers 80% of the gap from random to ``best`` (10 episodes)."""
+    from labkit.mbrl.policy_grid import grid_policy
+
+    R = lambda p: evaluate(p, n_episodes=10, seed=seed).mean()  # noqa: E731
+    mine, best, rand = R(grid_policy(mine)), R(grid_policy(best)), R(random_policy(seed=seed))
+    return (mine - rand) >= 0.8 * (best - rand), (f"section 7's run (seed 0, the reference CEM expert) in the grader's "
+                                                  f"Pendulum-v1: yours {mine:.0f}, the reference's {best:.0f}, random "
+                                                  f"{rand:.0f} (mean of 10 episodes)")

@@ -1,0 +1,56 @@
+"""Lesson 04's grading cases and diagnoses (labkit.mbrl.cases, labkit.mbrl.diagnose): they run any planner passed
+in, say what is wrong in the lesson's terms, and pass an honest run — checked here with stand-ins, no notebook."""
+import numpy as np
+import torch
+
+from labkit import mbrl
+from labkit.mbrl import diagnose
+from labkit.mbrl.cases import planner_cases
+from labkit.mbrl.dyna import DynaMazeEnv
+
+
+def test_planner_cases_call_the_planner_with_the_true_dynamics_and_record_the_closed_loop():
+    seen = []
+
+    def hold(obs, dynamics, reward_fn, horizon, low, high, generator, n_candidates):
+        seen.append((len(obs), horizon, n_candidates, dynamics is mbrl.pendulum_dynamics))
+        return torch.full((len(obs), 1), 0.5)
+    ev = planner_cases(hold, np.random.default_rng(0), n_candidates=7)
+    assert seen[0] == (12, 15, 7, True) and len(seen) == 2 + 80
+    assert ev["visited"].shape == (4, 80, 3) and ev["executed"].shape == (4, 80, 1)
+    ok, why = diagnose.closed_loop(ev["starts"], ev["executed"].numpy(), ev["visited"].numpy(), ev["visited"].numpy(),
+                                   ev["executed"].numpy())
+    assert ok, why
+    moved = ev["visited"].numpy().copy()
+    moved[0, 5, 2] += 0.5
+    assert "step 5" in diagnose.closed_loop(ev["starts"], ev["executed"].numpy(), moved, moved, ev["executed"].numpy())[1]
+
+
+def test_same_plans_names_the_state_that_depends_on_the_batch():
+    states = mbrl.pendulum_obs(np.array([0.0, 1.0, 2.0]), np.zeros(3))
+    a = np.array([[0.1], [0.2], [0.3]])
+    assert diagnose.same_plans(a, a.copy(), states)[0]
+    b = a.copy()
+    b[2] = -1.0
+    ok, why = diagnose.same_plans(a, b, states)
+    assert not ok and why.startswith("state 2 (θ = 2.00 rad")
+
+
+def test_dyna_diagnoses_pass_an_honest_q_and_name_the_numbers():
+    Q0 = np.zeros((54, 4))
+    Q0[3, 1] = 0.25
+    assert diagnose.one_update(Q0, 0.25)[0] and not diagnose.one_update(Q0, 0.3)[0]
+    assert "has 3 nonzero values" in diagnose.spreads(np.eye(54, 4) * [1, 1, 1, 0], 30)[1]
+    env = DynaMazeEnv()
+    ok, why = diagnose.near_shortest(np.zeros((54, 4)), np.full(15, 20), env)
+    assert not ok and "None" in why
+
+
+def test_feedback_and_evaluations_diagnoses():
+    obs = mbrl.pendulum_obs(np.linspace(0, 3, 10), np.linspace(-1, 1, 10))
+    act = np.clip(-1.0 * obs[:, 1:2] - 0.5 * obs[:, 2:3], -2, 2)
+    assert diagnose.feedback_executed(obs, act, 4, [1.0, 0.5])[0]
+    assert "planned step 1" in diagnose.feedback_executed(obs, act + 1, 4, [1.0, 0.5])[1]
+    plans = [[1, 1, 1]] * 3 + [[2, 1, 1]] * 4 + [[1, 5, 5]] + [[2, 5, 5]] * 4
+    assert diagnose.evaluated_after_refits([4, 9], plans, 4, 9)[0]
+    assert "(1, 1), (5, 5)" in diagnose.evaluated_after_refits([4, 9], plans[:7], 4, 9)[1]
