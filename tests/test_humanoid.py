@@ -151,6 +151,22 @@ def test_gait_dataset_and_yardsticks(expert):
     assert abs(wrap_jump_deg(ramp, data.period) - 2.0) < 0.02
 
 
+def test_gait_measures_and_the_lesson_scheme(expert):
+    """The grader's yardsticks (q4) on the expert's own cycle, then on a kicked one; the stand-in's recipe."""
+    from labkit.humanoid.data import gait_dataset, gait_measures, lesson_scheme
+
+    exact = lambda t: np.array([expert.joint_targets(expert.cycle_start + s) for s in t])  # noqa: E731
+    grid, control, ends = np.linspace(0, 1, 37, endpoint=False), np.arange(100) * 0.01, np.array([1 - 1e-6, 0.0])
+    rmse, jump, walk, ratio = gait_measures(grid, exact(grid), exact(control), exact(ends))
+    assert rmse < 1e-9 and jump < 0.01 and not walk.fell and abs(ratio - 1) < 0.02
+    rmse, jump, walk, ratio = gait_measures(grid, exact(grid) + np.radians(1.0), exact(control), exact(ends) + [[0.1], [0]])
+    assert abs(rmse - 1.0) < 1e-6 and abs(jump - np.degrees(0.1)) < 1e-3
+    calls = []
+    net, mean, std = lesson_scheme(lambda n: calls.append(("net", n)) or "net", lambda *a, **k: calls.append((a[3], k)),
+                                   lambda t: t[:, None], gait_dataset(expert), 1, epochs=7)
+    assert net == "net" and calls == [("net", 1), (7, {"lr": 1e-2, "final_lr": 1e-5})] and mean.shape == std.shape == (20,)
+
+
 @pytest.mark.slow
 def test_grading_mode_keeps_w2s_effect(tmp_path, monkeypatch):
     """w2's model answer (and the feedback page) in grading mode: under the test pushes the time-indexed
