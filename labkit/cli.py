@@ -113,7 +113,7 @@ def cmd_mutants(args) -> int:
     out = Path(args.output or f"mutants-{lesson}")
     try:
         data = run(lesson, out, jobs=args.jobs, max_per_exercise=args.max, seed=args.seed, root=args.root,
-                   progress=not args.quiet)
+                   progress=not args.quiet, sample=args.sample)
     except (ValueError, FileNotFoundError, RuntimeError) as exc:
         print(f"labkit mutants: {exc}", file=sys.stderr)
         return 2
@@ -203,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
     mu.add_argument("-j", "--jobs", type=int, default=2, help="kernels in parallel")
     mu.add_argument("--max", type=int, help="at most this many mutants per exercise (a seeded sample)")
     mu.add_argument("--seed", type=int, default=0, help="seed of the sample and of the hidden checks' inputs")
+    mu.add_argument("--sample", type=int, metavar="N", help="at most N mutants of the whole lesson (a seeded "
+                    "sample, after --max; CI grades --sample 3 --seed 0 of every lesson)")
     mu.add_argument("--root", help="course folder (default: the one labkit is installed from)")
     mu.add_argument("--quiet", action="store_true", help="no progress bars")
     mu.set_defaults(fn=cmd_mutants)

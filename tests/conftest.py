@@ -69,3 +69,12 @@ def toy_grade(tmp_path):
         return read_grades(out), {r["student"]: r for r in results}
 
     return run
+
+
+@pytest.fixture(scope="session")
+def course_run(tmp_path_factory):
+    """Every lesson's solution, student version, mistake variants and mutant sample, graded in ONE run
+    under three seeds (tests/course_run.py). Tests that use it belong to xdist_group("course")."""
+    from course_run import grade_course
+
+    return grade_course(tmp_path_factory.mktemp("course"))

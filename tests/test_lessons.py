@@ -1,32 +1,28 @@
-"""Every finished lesson, graded for real: the solution earns full marks, the student version zero
-with every exercise not-implemented and no grader error (grading-mode budgets)."""
+"""Every finished lesson, graded for real in the one course run (tests/course_run.py): the solution
+earns full marks under every run seed, the student version zero with every exercise not-implemented
+and no grader error (grading-mode budgets); the graded solution exports as a lab report."""
 from __future__ import annotations
 
 import pytest
-from conftest import REPO, read_grades, require
+from conftest import require
+from course_run import lessons
 
-from labkit import contract
-from labkit.grader.pipeline import grade
-
-LESSONS = [s for s in contract.LESSONS if (REPO / "solutions" / f"{s}.ipynb").exists()]
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("course")]
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("lesson", LESSONS)
-def test_solution_full_marks_lesson_zero(lesson, tmp_path):
-    out = tmp_path / "out"
-    results = grade([str(REPO / "solutions" / f"{lesson}.ipynb"), str(REPO / "lessons" / f"{lesson}.ipynb")],
-                    out, jobs_n=2, seed=7, root=REPO, progress=False, keep=True)
-    rows = read_grades(out)
-    by = {r["student"]: r for r in results}
-    sol, les = rows["solutions"], rows["lessons"]
+@pytest.mark.parametrize("lesson", lessons())
+def test_solution_full_marks_lesson_zero(lesson, course_run, tmp_path):
+    out = course_run.out
+    sol, les = course_run.rows[("solutions", lesson)], course_run.rows[("lessons", lesson)]
     assert sol["status"] == "graded" and float(sol["max_points"]) > 0
-    failing = [o for o in by["solutions"]["outcomes"] if o["status"] != "passed"]
-    assert not failing, failing
+    for seed, outs in course_run.outcomes_by_seed("solutions", lesson).items():
+        failing = [o for o in outs if o["status"] != "passed"]
+        assert not failing, (seed, failing)
     assert sol["points"] == sol["max_points"]
     assert les["status"] == "graded" and float(les["points"]) == 0
-    assert {o["status"] for o in by["lessons"]["outcomes"]} == {"not-implemented"}, by["lessons"]["outcomes"]
-    assert not by["solutions"]["cells"], by["solutions"]["cells"]
+    for seed, outs in course_run.outcomes_by_seed("lessons", lesson).items():
+        assert {o["status"] for o in outs} == {"not-implemented"}, (seed, outs)
+    assert not course_run.states[("solutions", lesson)]["cells"], course_run.states[("solutions", lesson)]["cells"]
     for student in ("solutions", "lessons"):
         assert (out / "results" / student / f"{lesson}.json").exists()
         assert (out / "feedback" / student / f"{lesson}.html").stat().st_size > 10_000

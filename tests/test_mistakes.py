@@ -1,50 +1,37 @@
-"""Classic student mistakes (tests/mistakes/lessonNN.py), every lesson's variants graded in ONE run
-(-j 2): a broken exercise keeps at most half its points and its message names the case; every other
-exercise keeps full marks; the public check flags the mistake where the suite says it should.
-Prints the share of each lesson's suite that its public checks catch.
-
-Graded under three run seeds (``LABKIT_MISTAKE_SEEDS``, default 2024,7,99): each notebook runs once and
-its probes are redrawn under every further seed (``labkit grade --also-seeds``); every variant is held
-to the same rules under each seed — a verdict must not depend on the grader's draws."""
+"""Classic student mistakes (tests/mistakes/lessonNN.py), graded in the one course run
+(tests/course_run.py: -j 2, three run seeds): under EVERY seed a broken exercise keeps at most half its
+points and its message names the case; every other exercise keeps full marks; the public check flags
+the mistake where the suite says it should. Prints the share of each lesson's suite that its public
+checks catch. A verdict must not depend on the grader's draws: the seeds only redraw the probes."""
 from __future__ import annotations
 
-import os
 import re
 
 import nbformat
 import pytest
-from mistakes.make import build, suites
+from course_run import lessons
+from mistakes.make import student_of, suites
 
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("mistakes")]
-ALL = [(lesson, m) for lesson, ms in suites().items() for m in ms]
-SEEDS = [int(s) for s in os.environ.get("LABKIT_MISTAKE_SEEDS", "2024,7,99").split(",") if s.strip()]
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("course")]
+ALL = [(lesson, m) for lesson, ms in suites().items() if lesson in lessons() for m in ms]
 
 
 def _id(item):
     lesson, m = item
-    return f"{lesson[:2]}-{m.name}"
+    return student_of(lesson, m)
 
 
 @pytest.fixture(scope="module")
-def graded(tmp_path_factory):
-    from conftest import REPO, read_grades
-
-    from labkit.grader.pipeline import grade
-
-    tmp = tmp_path_factory.mktemp("mistakes")
-    made = build(tmp / "subs")
-    results = grade([str(tmp / "subs")], tmp / "out", jobs_n=2, seed=SEEDS[0], root=REPO, progress=False,
-                    keep=True, also_seeds=SEEDS[1:])
-    by = {r["student"]: r for r in results}
-    caught = {sid: _public_catches(tmp / "out" / "executed" / sid / f"{lesson}.ipynb", m.broken)
-              for sid, (lesson, m) in made.items()}
+def caught(course_run):
+    """student -> whether the public check of every broken exercise shows a ✗ (printed per lesson)."""
+    found = {sid: _public_catches(course_run.out / "executed" / sid / f"{lesson}.ipynb", m.broken)
+             for sid, (lesson, m) in course_run.mistakes.items()}
     lines = ["public checks catch (share of each lesson's mistakes):"]
-    for lesson in sorted({lesson for lesson, _ in made.values()}):
-        ids = [sid for sid, (les, _) in made.items() if les == lesson]
-        lines.append(f"  {lesson}: {sum(caught[s] for s in ids)}/{len(ids)}")
+    for lesson in sorted({lesson for lesson, _ in course_run.mistakes.values()}):
+        ids = [sid for sid, (les, _) in course_run.mistakes.items() if les == lesson]
+        lines.append(f"  {lesson}: {sum(found[s] for s in ids)}/{len(ids)}")
     print("\n".join(lines))
-    (tmp / "out" / "public_catch.txt").write_text("\n".join(lines) + "\n")
-    return read_grades(tmp / "out"), by, caught
+    return found
 
 
 def _public_catches(executed, broken) -> bool:
@@ -62,14 +49,13 @@ def _public_catches(executed, broken) -> bool:
 
 
 @pytest.mark.parametrize("item", ALL, ids=_id)
-def test_mistake_costs_only_its_exercise(item, graded):
-    rows, by, caught = graded
+def test_mistake_costs_only_its_exercise(item, course_run, caught):
     lesson, m = item
     sid = _id(item)
-    row, result = rows[sid], by[sid]
-    assert row["status"] == "graded", result.get("message")
-    runs = {SEEDS[0]: result["outcomes"], **{int(k): v for k, v in (result.get("also") or {}).items()}}
-    assert sorted(runs) == sorted(SEEDS), f"graded under seeds {sorted(runs)}, not {SEEDS}"
+    row = course_run.rows[(sid, lesson)]
+    assert row["status"] == "graded", course_run.states[(sid, lesson)].get("message")
+    runs = course_run.outcomes_by_seed(sid, lesson)
+    assert sorted(runs) == sorted(course_run.seeds), f"graded under seeds {sorted(runs)}, not {course_run.seeds}"
     for seed, outs in runs.items():
         for o in outs:
             ex, at = o["exercise"], f"seed {seed}: {o['exercise']}"

@@ -1,28 +1,53 @@
-"""``labkit mutants`` on a small fixed sample of every lesson (issue 25): no mutant of one exercise docks
-another (a cascade is a grader bug), and the sample's killed share stays at or above what the table in
-docs/mutants.md records for it (FLOORS: measured with the same sample and seed)."""
+"""``labkit mutants`` (issue 25). Every lesson's fixed mutant sample (``labkit mutants NN --sample 3
+--seed 0``) is graded in the one course run (tests/course_run.py): no mutant of one exercise docks
+another under any seed (a cascade is a grader bug), and each lesson's killed share stays at or above
+FLOORS, measured on the same sample (probably-equivalent mutants are not separated out here, so the
+floors count them as survivors). One small end-to-end run of the command's own pipeline (grading,
+equivalence re-collection, report) on lesson 01."""
 from __future__ import annotations
 
 import pytest
 from conftest import REPO
+from course_run import lessons
 
 from labkit import contract
-from labkit.mutants.run import run
+from labkit.mutants.run import classify, run, table
 
-pytestmark = [pytest.mark.slow]
-SAMPLE, SEED = 2, 0          # two mutants per exercise, the same ones every run
-FLOORS = {                   # lesson -> killed / counted of that sample, as measured (docs/mutants.md)
-    "01_l2_regularization": 8 / 9,
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("course")]
+FLOORS = {                   # lesson -> killed / graded of its CI sample, as measured (docs/mutants.md)
+    "01_l2_regularization": 3 / 3,
+    "02_imitation_walking": 3 / 3,
+    "03_maze_dqn": 3 / 3,
+    "04_mbrl_dagger": 3 / 3,
+    "05_gan": 3 / 3,
+    "06_word2vec": 3 / 3,
 }
-LESSONS = [s for s in contract.LESSONS if (REPO / "solutions" / f"{s}.ipynb").exists() and s in FLOORS]
 
 
-@pytest.mark.parametrize("lesson", LESSONS)
-def test_mutant_sample_is_caught_without_cascades(lesson, tmp_path):
-    data = run(lesson, tmp_path / "mutants", jobs=2, max_per_exercise=SAMPLE, seed=SEED, root=REPO, progress=False)
-    assert not data["cascades"], data["cascades"]
-    assert not [m for m in data["mutants"] if m["verdict"] == "not-graded"], "every mutant is graded"
-    share = data["killed"] / max(data["counted"], 1)
-    assert share >= FLOORS[lesson], (f"{lesson}: {data['killed']}/{data['counted']} killed, below the recorded "
-                                     f"{FLOORS[lesson]:.2f}; survivors in {tmp_path / 'mutants' / 'mutants.md'}")
-    assert (tmp_path / "mutants" / "mutants.md").read_text().startswith(f"# Mutants of {lesson}")
+@pytest.mark.parametrize("lesson", lessons())
+def test_mutant_sample_is_caught_without_cascades(lesson, course_run):
+    made = course_run.mutants[lesson]
+    points = {e.name: e.points for e in contract.exercises(contract.read(REPO / "solutions" / f"{lesson}.ipynb"))}
+    results = classify(made, course_run.out, points)
+    assert len(made) >= 1 and not [r for r in results if r.verdict == "not-graded"], "every mutant is graded"
+    for sid, m in made.items():  # no cascade under any seed
+        for seed, outs in course_run.outcomes_by_seed(sid, lesson).items():
+            docked = {o["exercise"]: o["points"] for o in outs if o["exercise"] != m.exercise and o["points"] < o["max_points"]}
+            assert not docked, f"seed {seed}: a mutant of {m.exercise} ({m.what}) docked {docked}"
+    killed = sum(r.verdict == "killed" for r in results)
+    print(f"{lesson}: {killed}/{len(results)} of the CI mutant sample killed; "
+          + "; ".join(f"{r.student} {r.verdict}" for r in results))
+    assert killed / len(results) >= FLOORS[lesson] - 1e-9, (
+        f"{lesson}: {killed}/{len(results)} killed, below the recorded {FLOORS[lesson]:.2f}: "
+        + "; ".join(f"{r.mutant.what} {r.verdict}" for r in results))
+
+
+def test_mutants_command_grades_classifies_and_reports(tmp_path):
+    data = run("01_l2_regularization", tmp_path / "mutants", jobs=2, seed=0, root=REPO, progress=False, sample=3)
+    assert data["counted"] + sum(t["equivalent"] for t in data["table"]) == len(data["mutants"]) == 3
+    assert not data["cascades"] and data["killed"] == data["counted"], data["mutants"]
+    assert {t["exercise"] for t in data["table"]} == set(contract.LESSONS and [
+        e.name for e in contract.exercises(contract.read(REPO / "solutions" / "01_l2_regularization.ipynb"))])
+    text = (tmp_path / "mutants" / "mutants.md").read_text()
+    assert text.startswith("# Mutants of 01_l2_regularization") and "| exercise | made |" in text
+    assert table([], ["q1_l2_penalty"])[0]["share_killed"] is None

@@ -34,8 +34,9 @@ class Result:
     docked: dict = field(default_factory=dict)   # other exercise -> points lost (a cascade)
 
 
-def make(solution, max_per_exercise: int | None, seed: int) -> list[Mutant]:
-    """The mutants of every exercise cell, sampled to at most ``max_per_exercise`` each (seeded)."""
+def make(solution, max_per_exercise: int | None, seed: int, sample: int | None = None) -> list[Mutant]:
+    """The mutants of every exercise cell, sampled to at most ``max_per_exercise`` each (seeded), then
+    to at most ``sample`` for the whole lesson (seeded: a fixed sample, e.g. the one CI grades)."""
     out = []
     for ex in contract.exercises(solution):
         ms = mutants(ex.name, solution.cells[ex.index].source)
@@ -43,10 +44,14 @@ def make(solution, max_per_exercise: int | None, seed: int) -> list[Mutant]:
             keep = sorted(random.Random(f"{seed}:{ex.name}").sample(range(len(ms)), max_per_exercise))
             ms = [ms[i] for i in keep]
         out += ms
+    if sample is not None and len(out) > sample:
+        keep = sorted(random.Random(f"{seed}:sample").sample(range(len(out)), sample))
+        out = [out[i] for i in keep]
     return out
 
 
-def write_notebooks(solution, lesson: str, ms: list[Mutant], folder: Path) -> dict[str, Mutant]:
+def write_notebooks(solution, lesson: str, ms: list[Mutant], folder: Path, prefix: str = "") -> dict[str, Mutant]:
+    """Each mutant as ``folder/<prefix>mNNN-<exercise>/<lesson>.ipynb``; returns student id -> mutant."""
     import copy
 
     index = {e.name: e.index for e in contract.exercises(solution)}
@@ -54,7 +59,7 @@ def write_notebooks(solution, lesson: str, ms: list[Mutant], folder: Path) -> di
     for i, m in enumerate(ms):
         nb = copy.deepcopy(solution)
         nb.cells[index[m.exercise]].source = m.source
-        sid = f"m{i:03d}-{m.exercise}"
+        sid = f"{prefix}m{i:03d}-{m.exercise}"
         path = folder / sid / f"{lesson}.ipynb"
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(contract.dumps(nb), encoding="utf-8")
@@ -183,7 +188,7 @@ def report(stem: str, results: list[Result], solution, out: Path, seed: int) -> 
 
 
 def run(stem: str, out: Path, jobs: int = 2, max_per_exercise: int | None = None, seed: int = 0,
-        root: Path | None = None, progress: bool = True) -> dict:
+        root: Path | None = None, progress: bool = True, sample: int | None = None) -> dict:
     """Make, grade, classify and report the mutants of lesson ``stem``; returns the report's data."""
     from labkit.grader.pipeline import grade
     from labkit.grader.records.lessons import Registry
@@ -196,7 +201,7 @@ def run(stem: str, out: Path, jobs: int = 2, max_per_exercise: int | None = None
         raise ValueError(f"no lesson {stem!r} in this course (solution, hidden tests and registry row needed)")
     solution = contract.read(root / "solutions" / f"{stem}.ipynb")
     out = Path(out)
-    ms = make(solution, max_per_exercise, seed)
+    ms = make(solution, max_per_exercise, seed, sample)
     made = write_notebooks(solution, stem, ms, out / "notebooks")
     grading = out / "grading"
     grade([str(out / "notebooks")], grading, jobs_n=jobs, seed=seed, root=root, keep=True, progress=progress,

@@ -1,0 +1,76 @@
+"""ONE grading run of everything the course's slow tests grade, shared by test_lessons, test_mistakes
+and test_mutants (the ``course_run`` fixture in conftest.py).
+
+It grades, together, with ``-j 2`` and under three run seeds (the notebook runs once, the probes are
+redrawn under the other two: ``labkit grade --also-seeds``):
+
+* every lesson's solution (student ``solutions``) and student version (student ``lessons``);
+* every classic-mistake variant of ``tests/mistakes/`` (student ``NN-name``);
+* a fixed sample of every lesson's mutants (``MUTANT_SAMPLE`` per lesson, chosen with ``MUTANT_SEED``,
+  as ``labkit mutants NN --sample 3 --seed 0`` chooses them).
+
+One reference run per lesson and seed instead of one per test module, and one pool kept busy: that
+is what keeps CI under its time budget. ``LABKIT_MISTAKES=03`` (or ``03,04``) grades only those
+lessons' notebooks, for authoring one lesson; ``LABKIT_MISTAKE_SEEDS=2024,7,99`` sets the seeds.
+"""
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+from mistakes.make import build
+
+from labkit import contract
+
+REPO = Path(__file__).resolve().parent.parent
+SEEDS = [int(s) for s in os.environ.get("LABKIT_MISTAKE_SEEDS", "2024,7,99").split(",") if s.strip()]
+MUTANT_SAMPLE, MUTANT_SEED = 3, 0
+
+
+def lessons() -> list[str]:
+    """The lessons graded: every finished one, or those named in ``LABKIT_MISTAKES``."""
+    only = [s.strip() for s in os.environ.get("LABKIT_MISTAKES", "").split(",") if s.strip()]
+    return [s for s in contract.LESSONS if (REPO / "solutions" / f"{s}.ipynb").exists()
+            and (not only or s[:2] in only)]
+
+
+@dataclass
+class CourseRun:
+    out: Path                 # the grading run's OUT (executed notebooks kept under OUT/executed)
+    rows: dict                # (student, lesson) -> grades.csv row
+    states: dict              # (student, lesson) -> state record (outcomes; "also": outcomes per extra seed)
+    mistakes: dict            # student -> (lesson, Mistake)
+    mutants: dict             # lesson -> {student: Mutant}
+    seeds: list
+
+    def outcomes_by_seed(self, student: str, lesson: str) -> dict:
+        """seed -> that seed's outcome dicts of one graded notebook."""
+        s = self.states[(student, lesson)]
+        return {self.seeds[0]: s["outcomes"], **{int(k): v for k, v in (s.get("also") or {}).items()}}
+
+
+def grade_course(tmp: Path) -> CourseRun:
+    from labkit.grader.pipeline import grade
+    from labkit.mutants.run import make, write_notebooks
+
+    stems = lessons()
+    subs = tmp / "subs"
+    for folder in ("solutions", "lessons"):
+        (subs / folder).mkdir(parents=True)
+        for stem in stems:
+            shutil.copy(REPO / folder / f"{stem}.ipynb", subs / folder / f"{stem}.ipynb")
+    made = build(subs / "mistakes")
+    mutants = {}
+    for stem in stems:
+        solution = contract.read(REPO / "solutions" / f"{stem}.ipynb")
+        sample = make(solution, None, MUTANT_SEED, MUTANT_SAMPLE)
+        mutants[stem] = write_notebooks(solution, stem, sample, subs / "mutants", prefix=f"{stem[:2]}-")
+    out = tmp / "out"
+    states = grade([str(subs / f) for f in ("solutions", "lessons", "mistakes", "mutants")], out, jobs_n=2,
+                   seed=SEEDS[0], also_seeds=SEEDS[1:], root=REPO, progress=False, keep=True)
+    with open(out / "grades.csv", newline="") as f:
+        rows = {(r["student"], r["lesson"]): r for r in csv.DictReader(f)}
+    return CourseRun(out, rows, {(s["student"], s["lesson"]): s for s in states}, made, mutants, SEEDS)
