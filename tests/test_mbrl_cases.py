@@ -54,3 +54,26 @@ def test_feedback_and_evaluations_diagnoses():
     plans = [[1, 1, 1]] * 3 + [[2, 1, 1]] * 4 + [[1, 5, 5]] + [[2, 5, 5]] * 4
     assert diagnose.evaluated_after_refits([4, 9], plans, 4, 9)[0]
     assert "(1, 1), (5, 5)" in diagnose.evaluated_after_refits([4, 9], plans[:7], 4, 9)[1]
+
+
+def test_priced_maze_reads_update_counts_and_counts_within_tells_uniform_from_frequency_weighted():
+    from labkit.grader.authoring.stats import counts_within
+    from labkit.mbrl.dyna import PricedMazeEnv, planning_replays, uniform_replays
+    prices, rng = np.random.default_rng(0).uniform(1, 2, (54, 4)), np.random.default_rng(1)
+    for weighted in (False, True):  # a planner that replays uniformly over distinct pairs, or one entry per visit
+        env, Q, seen = PricedMazeEnv(prices, max_episode_steps=100), np.zeros((54, 4)), []
+        s, _ = env.reset(seed=0)
+        for t in range(100):
+            a = 1 if t % 3 else 2  # mostly into the wall below the start: one pair visited again and again
+            s2, r, *_ = env.step(a)
+            Q[s, a] += 0.01 * (r - Q[s, a])
+            if weighted or (s, a) not in seen:
+                seen.append((s, a))
+            for _ in range(10):
+                ps, pa = seen[rng.integers(len(seen))]
+                Q[ps, pa] += 0.01 * (prices[ps, pa] - Q[ps, pa])
+            s = s2
+        picks = planning_replays(Q, env.visits, prices, 0.01)
+        assert picks.sum() == 1000 and picks.min() >= 0
+        ok, worst, z = counts_within(picks, *uniform_replays(env.visits, 10, (54, 4)))
+        assert ok != weighted, (weighted, worst, z)

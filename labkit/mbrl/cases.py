@@ -19,10 +19,27 @@ from labkit.mbrl.replay import mpc_rollout
 
 
 CEM_WATCH = {"n_candidates": 40, "n_elites": 8, "n_iters": 3, "alpha": 0.2, "horizon": 6}  # planner_cases' spied run
+PRICED = {"n_planning": 10, "alpha": 0.01, "max_episode_steps": 100}  # dyna_cases' run in the priced maze (γ = 0)
+LOOP_EPISODE = 15  # loop_case: the loop's own env (mbrl.make_env) ends an episode after this many steps
+OUT_OF_BOX = 7  # loop_case: the feedback planner's 1st, 8th, 15th, … call of the loop returns 3.0 (to be clipped to 2)
 
 
 def _f32(x):
     return torch.as_tensor(x, dtype=torch.float32)
+
+
+@contextlib.contextmanager
+def _short_episodes(steps: int):
+    """``mbrl.make_env`` makes envs whose episodes end after ``steps`` steps while the block runs (so a loop's resets
+    after an episode end are exercised); other envs (``collect_random``, ``evaluate``) are unchanged."""
+    import labkit.mbrl as package
+
+    original = package.make_env
+    package.make_env = lambda env_id=PENDULUM, seed=None, **kw: original(env_id, seed, **{"max_episode_steps": steps, **kw})
+    try:
+        yield
+    finally:
+        package.make_env = original
 
 
 def _entered(contexts) -> contextlib.ExitStack:
@@ -60,20 +77,26 @@ def planner_cases(planner, rng, spy=None, **kwargs) -> dict:
 
 def loop_case(mbrl_loop, config, rng, watch=(), note=list) -> dict:
     """The case an MBRL loop ``mbrl_loop(planner, cfg, seed, eval_at, n_eval)`` is judged on, drawn from ``rng``: a
-    model-free feedback planner a = clip(−k1 · sin θ − k2 · θ̇, −2, 2) (gains ``gains``), ``config(n_random=…,
+    model-free feedback planner a = clip(−k1 · sin θ − k2 · θ̇, −2, 2) (gains ``gains``; every ``OUT_OF_BOX``-th
+    call of the loop, from the first, it returns 3.0, outside the action box), ``config(n_random=…,
     n_steps=n_random + 40, refit_every=10, fit_steps_first=300, fit_steps=50, batch_size=64)`` with n_random in
-    15..29, evaluations at n_random and n_random + 40 with 2 episodes; run inside the contexts ``watch`` (spies).
+    15..29 but never a multiple of 10 (so (n − n_random) % 10 and n % 10 differ), evaluations at n_random and
+    n_random + 40 with 2 episodes; the loop's env (``mbrl.make_env``) ends its episodes after ``LOOP_EPISODE`` steps, so
+    the resets with seed + 1_000_000 + k happen; run inside the contexts ``watch`` (spies).
     Each planner call records ``[batch size, *note()]`` in ``plans``. Returns D (``obs``, ``actions``, ``next_obs``),
     the returned model's predictions on D (``fit``), its ``id`` (``model``), the curve's steps (``curve_steps``)."""
     k1, k2, plans = float(rng.uniform(0.5, 2.0)), float(rng.uniform(0.2, 1.0)), []
 
     def feedback(obs, model):  # model-free; notes what ``note`` says about the model when asked
         plans.append([int(len(obs)), *note()])
+        singles = sum(p[0] == 1 for p in plans)  # the loop's own calls (evaluations plan for 2 episodes at once)
+        if len(obs) == 1 and singles % OUT_OF_BOX == 1:
+            return torch.full((1, 1), 3.0)  # outside the action box: the loop must clip it
         return (-k1 * obs[:, 1:2] - k2 * obs[:, 2:3]).clamp(-2, 2)
-    n_random, seed = int(rng.integers(15, 30)), int(rng.integers(0, 10_000))
+    n_random, seed = int(rng.choice([k for k in range(15, 30) if k % 10])), int(rng.integers(0, 10_000))
     cfg = config(n_random=n_random, n_steps=n_random + 40, refit_every=10, fit_steps_first=300, fit_steps=50,
                  batch_size=64)
-    with _entered(watch):
+    with _entered(watch), _short_episodes(LOOP_EPISODE):
         out = mbrl_loop(feedback, cfg, seed=seed, eval_at=(n_random, n_random + 40), n_eval=2)
     with torch.no_grad():
         fit = out["model"](_f32(out["obs"]), _f32(out["actions"]))
@@ -85,15 +108,20 @@ def loop_case(mbrl_loop, config, rng, watch=(), note=list) -> dict:
 def dyna_cases(dyna_q, rng) -> dict:
     """The runs a Dyna-Q ``dyna_q(env, n_planning, n_episodes, seed, alpha=…)`` is judged on, in the Dyna Maze from a
     start cell drawn from ``rng`` (with a drawn alpha and seed): one episode without planning (``Q0``, that alpha),
-    2 episodes with 50 planning steps (``Q2``) and 15 (``Q``, ``steps``)."""
-    from labkit.mbrl.dyna import DynaMazeEnv
+    2 episodes with 50 planning steps (``Q2``) and 15 (``Q``, ``steps``); then one episode in a ``PricedMazeEnv`` with
+    drawn ``prices`` and γ = 0 (settings ``PRICED``): its ``priced_Q`` and real steps ``visits`` [s, a]."""
+    from labkit.mbrl.dyna import DynaMazeEnv, PricedMazeEnv
 
     alpha, seed = float(rng.uniform(0.1, 0.5)), int(rng.integers(0, 10_000))
     start = [(2, 0), (5, 0), (0, 0), (5, 3), (3, 4)][int(rng.integers(0, 5))]
     run = lambda n_planning, n_episodes, **kw: dyna_q(DynaMazeEnv(start=start), n_planning=n_planning,  # noqa: E731
                                                       n_episodes=n_episodes, seed=seed, **kw)
     (Q0, _), (Q2, _), (Q, steps) = run(0, 1, alpha=alpha), run(50, 2), run(50, 15)
-    return {"start": list(start), "alpha": alpha, "seed": seed, "Q0": Q0, "Q2": Q2, "Q": Q, "steps": steps}
+    prices = rng.uniform(1, 2, (DynaMazeEnv().observation_space.n, 4))
+    priced = PricedMazeEnv(prices, start=start, max_episode_steps=PRICED["max_episode_steps"])
+    Qp, _ = dyna_q(priced, n_planning=PRICED["n_planning"], n_episodes=1, alpha=PRICED["alpha"], gamma=0.0, seed=seed)
+    return {"start": list(start), "alpha": alpha, "seed": seed, "Q0": Q0, "Q2": Q2, "Q": Q, "steps": steps,
+            "prices": prices, "priced_Q": Qp, "visits": [list(v) for v in priced.visits]}
 
 
 def dagger_cases(dagger, rng, watch=()) -> dict:

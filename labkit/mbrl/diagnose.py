@@ -47,9 +47,10 @@ def closed_loop(starts, executed, visited, ref_visited, ref_executed) -> tuple[b
         f"your mean return {total.mean():.1f}, the reference planner's {best:.1f}: score candidates by the SUM of rewards")
 
 
-def loop_data(obs, act, nxt, n_random: int, seed: int) -> tuple[bool, str]:
+def loop_data(obs, act, nxt, n_random: int, seed: int, episode: int = 200) -> tuple[bool, str]:
     """An MBRL loop's data set on Pendulum-v1: ``collect_random(PENDULUM, n_random, seed)``, then real transitions from
-    ``env.reset(seed=seed + 1_000_000)``, every stored next observation the env's step from the stored (obs, action)."""
+    ``env.reset(seed=seed + 1_000_000)``, and after the k-th end of an episode (every ``episode`` steps) from
+    ``env.reset(seed=seed + 1_000_000 + k)``; every stored next observation the env's step from the stored (obs, action)."""
     import gymnasium as gym
 
     random = collect_random(PENDULUM, n_random, seed)
@@ -58,16 +59,25 @@ def loop_data(obs, act, nxt, n_random: int, seed: int) -> tuple[bool, str]:
          "the first cfg.n_random transitions are not collect_random(mbrl.PENDULUM, cfg.n_random, seed)"),
         (np.allclose(obs[n_random], gym.make(PENDULUM).reset(seed=seed + 1_000_000)[0], atol=1e-6),
          f"transition {n_random} does not start at env.reset(seed=seed + 1_000_000)"),
+        *((np.allclose(obs[n_random + k * episode], gym.make(PENDULUM).reset(seed=seed + 1_000_000 + k)[0], atol=1e-6),
+           f"your env's episodes end after {episode} steps: transition {n_random + k * episode}, after episode {k} "
+           f"ended, does not start at env.reset(seed=seed + 1_000_000 + {k})") for k in range(1, (len(obs) - n_random - 1)
+                                                                                   // episode + 1)),
         (np.allclose(pendulum_dynamics(_f32(obs), _f32(act)).numpy(), nxt, atol=1e-4),
          "some stored next observations are not the env's step from the stored (obs, action)"))
 
 
 def feedback_executed(obs, act, n_random: int, gains) -> tuple[bool, str]:
-    """After the random phase, every executed action is the feedback planner's clip(−k1 · sin θ − k2 · θ̇, −2, 2)."""
+    """After the random phase, every executed action is ``cases.loop_case``'s feedback planner's, clipped to [-2, 2]:
+    clip(−k1 · sin θ − k2 · θ̇, −2, 2), and 2 where it returned 3.0 (planned steps 1, 1 + OUT_OF_BOX, …)."""
+    from labkit.mbrl.cases import OUT_OF_BOX
+
     want = np.clip(-gains[0] * obs[n_random:, 1:2] - gains[1] * obs[n_random:, 2:3], -2, 2)
+    want[::OUT_OF_BOX] = 2.0
     i = int(np.abs(act[n_random:] - want).argmax())
     return np.allclose(act[n_random:], want, atol=1e-4), (f"planned step {i + 1}: your action {act[n_random + i, 0]:.4g}, "
-                                                          f"the planner's {want[i, 0]:.4g}")
+                                                          f"the planner's {want[i, 0]:.4g}" + (
+                                                              " (it planned 3.0: clip to the action box)" if i % OUT_OF_BOX == 0 else ""))
 
 
 def evaluated_after_refits(steps, plans, n_random: int, n: int) -> tuple[bool, str]:
@@ -112,6 +122,24 @@ def near_shortest(Q, steps, env) -> tuple[bool, str]:
     return length is not None and length <= shortest + 4 and np.all(steps >= shortest), (
         f"after 15 episodes your greedy path takes {length} steps (None: never reaches the goal), within "
         f"{shortest + 4} expected" + ("" if np.all(steps >= shortest) else f"; an episode of {int(steps.min())} steps"))
+
+
+def replayed_uniformly(Q, visits, prices, within) -> tuple[bool, str]:
+    """A Dyna-Q episode in a ``PricedMazeEnv`` (``cases.PRICED``): do the planning replays of each pair, read off
+    ``Q``, look like uniform draws over the distinct pairs seen so far? ``within(counts, mean, variance)`` → (passed,
+    worst cell, its z) is the judge's statistic (the kit's ``counts_within``)."""
+    from labkit.mbrl.cases import PRICED
+    from labkit.mbrl.dyna import planning_replays, uniform_replays
+
+    visits = [(int(s), int(a)) for s, a in visits]
+    picks = planning_replays(Q, visits, prices, PRICED["alpha"])
+    mean, var = uniform_replays(visits, PRICED["n_planning"], np.shape(prices))
+    ok, (s, a), z = within(picks, mean, var)
+    return ok, (f"a maze where every (s, a) pays its own reward (γ = 0, α = {PRICED['alpha']}, {PRICED['n_planning']} "
+                f"planning steps after each of {len(visits)} real steps): pair (s, a) = ({s}, {a}), visited "
+                f"{visits.count((s, a))} times, was replayed {picks[s, a]:.0f} times; uniform draws over the distinct pairs "
+                f"seen so far replay it {mean[s, a]:.1f} ± {np.sqrt(var[s, a]):.1f} times (z = {z:.1f}): draw every stored "
+                "pair equally often, however often it was visited")
 
 
 # ---------------------------------------------------------------- DAgger on InvertedDoublePendulum and Pendulum-v1

@@ -5,7 +5,8 @@ A 6×9 grid with a few walls; the agent starts at S = (2, 0) and must reach G = 
 1 on reaching G (the episode terminates), 0 otherwise; with γ < 1 the shortest path is optimal.
 Observations are the cell index ``row * width + col`` (``Discrete(54)``), so a tabular Q and a
 tabular model fit. The Dyna-Q learner is the student's exercise; this module only provides the
-maze, its shortest path (BFS) and a greedy-policy evaluation.
+maze, its shortest path (BFS), a greedy-policy evaluation, and a priced maze (every (s, a) pays its own reward) in
+which how often a learner updated and replayed each pair can be read off its Q.
 """
 from __future__ import annotations
 
@@ -91,3 +92,49 @@ def greedy_path_length(Q: np.ndarray, env: DynaMazeEnv, limit: int = 200) -> int
         if cell == env.goal:
             return step
     return None
+
+
+class PricedMazeEnv(DynaMazeEnv):
+    """The Dyna Maze where each (s, a) pays its own reward ``prices[s, a]`` (every step, the goal still ends the
+    episode) and the real steps are recorded in ``visits`` as (s, a). With γ = 0 each tabular update of a pair moves
+    its Q a fraction α towards its price, so how often every pair was updated can be read off Q (``update_counts``)."""
+
+    def __init__(self, prices, start=START, max_episode_steps: int = 5000):
+        super().__init__(start=start, max_episode_steps=max_episode_steps)
+        self.prices, self.visits = np.asarray(prices, dtype=np.float64), []
+
+    def step(self, action):
+        s = self.index(self.cell)
+        s2, _, terminated, truncated, info = super().step(action)
+        self.visits.append((s, int(action)))
+        return s2, float(self.prices[s, int(action)]), terminated, truncated, info
+
+
+def update_counts(Q, prices, alpha: float) -> np.ndarray:
+    """How many updates ``Q[s, a] += α (prices[s, a] − Q[s, a])`` from 0 leave ``Q`` (γ = 0), rounded: (n_states,
+    n_actions). A value that no number of such updates gives (above the price, negative) reads as -1."""
+    frac = np.asarray(Q, dtype=np.float64) / prices
+    ok = (frac >= 0) & (frac < 1)
+    return np.where(ok, np.rint(np.log1p(-np.clip(frac, 0, 1 - 1e-15)) / np.log1p(-alpha)), -1)
+
+
+def uniform_replays(visits, n_planning: int, shape) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and variance of how often each (s, a) is replayed when every real step (``visits``, in order) is followed
+    by ``n_planning`` draws uniform over the DISTINCT pairs seen so far (the current one included): (shape, shape)."""
+    seen, mean, var = [], np.zeros(shape), np.zeros(shape)
+    for s, a in visits:
+        if (s, a) not in seen:
+            seen.append((s, a))
+        q, rows, cols = 1.0 / len(seen), *zip(*seen)
+        mean[rows, cols] += n_planning * q
+        var[rows, cols] += n_planning * q * (1 - q)
+    return mean, var
+
+
+def planning_replays(Q, visits, prices, alpha: float) -> np.ndarray:
+    """How often planning replayed each (s, a) in a ``PricedMazeEnv`` run with γ = 0: the updates read off ``Q``
+    (``update_counts``) minus the real steps ``visits``."""
+    real = np.zeros(np.shape(prices))
+    for s, a in visits:
+        real[s, a] += 1
+    return update_counts(Q, prices, alpha) - real

@@ -165,7 +165,7 @@ def tiny_loop(ns):
 
 @public_check("q6_mbrl_loop")
 def loop_refits_on_all_data(ns):
-    """every refit renormalises from ALL of D and fits on ALL of D"""
+    """every refit, refit_every steps after the random phase, renormalises from ALL of D and fits on ALL of D"""
     import numpy as np
     import torch
 
@@ -181,16 +181,18 @@ def loop_refits_on_all_data(ns):
             normalised.append(float(torch.as_tensor(stats["input_mean"])[0]))
             return super().set_normalization(stats)
 
-    cfg = ns["MBRLConfig"](n_random=10, n_steps=20, refit_every=5, fit_steps_first=5, fit_steps=2, batch_size=8)
+    # n_random = 12 is not a multiple of refit_every = 5: refits after steps 17 and 22, not 15 and 20
+    cfg = ns["MBRLConfig"](n_random=12, n_steps=22, refit_every=5, fit_steps_first=5, fit_steps=2, batch_size=8)
     ns["fit_model"], ns["DynamicsModel"] = watched_fit, WatchedModel
     try:
         out = ns["mbrl_loop"](lambda obs, model: torch.full((len(obs), 1), 0.5), cfg, seed=3)
     finally:
         ns["fit_model"], ns["DynamicsModel"] = fit_model, Model
-    expect(fitted == [10, 15, 20], f"fit_model saw {fitted} transitions; expected [10, 15, 20]: the first fit on the "
-           "cfg.n_random random ones, then each refit on ALL of D so far (aggregation, Alg. 5)")
+    expect(fitted == [12, 17, 22], f"n_random = 12, refit_every = 5: fit_model saw {fitted} transitions; expected "
+           "[12, 17, 22]: the first fit on the cfg.n_random random ones, then a refit whenever (n − cfg.n_random) % "
+           "cfg.refit_every == 0 (every refit_every steps AFTER the random phase), each on ALL of D so far (Alg. 5)")
     first = lambda m: float(np.mean(np.asarray(out["obs"])[:m, 0]))  # noqa: E731
-    expect(len(normalised) == 3 and all(abs(v - first(m)) < 1e-4 for v, m in zip(normalised, [10, 15, 20])),
+    expect(len(normalised) == 3 and all(abs(v - first(m)) < 1e-4 for v, m in zip(normalised, [12, 17, 22])),
            f"set_normalization was called {len(normalised)} time(s); expected before each of the 3 fits, with the "
            "statistics of all of D at that moment (recompute normalization_stats at every refit)")
 
@@ -226,6 +228,28 @@ def planning_spreads_the_reward(ns):
     expect(Q5.max() > Q0.max() + 1e-6, f"the largest Q value is {Q5.max():.3f} with planning and {Q0.max():.3f} without: "
            "planning replays the stored step into the goal too, so that pair's Q[s, a] must move further towards r = 1; "
            "each planning update changes the Q of the REPLAYED pair (not of the real step)")
+
+
+@public_check("q7_dyna_q")
+def planning_draws_pairs_uniformly(ns):
+    """planning replays every stored (s, a) equally often, however often the real steps visited it"""
+    import numpy as np
+
+    from labkit.mbrl.dyna import PricedMazeEnv, planning_replays, uniform_replays
+
+    # every (s, a) pays its own reward and gamma = 0: each update moves Q[s, a] a fraction alpha towards its price,
+    # so how often each pair was updated (real steps + planning) can be read off Q
+    prices = np.random.default_rng(0).uniform(1, 2, (54, 4))
+    env = PricedMazeEnv(prices, max_episode_steps=100)
+    Q, _ = ns["dyna_q"](env, n_planning=10, n_episodes=1, alpha=0.01, gamma=0.0, seed=1)
+    picks = planning_replays(Q, env.visits, prices, 0.01)
+    mean, var = uniform_replays(env.visits, 10, prices.shape)
+    z = np.where(mean >= 5, np.abs(picks - mean) / np.sqrt(np.maximum(var, 1e-12)), 0.0)
+    s, a = np.unravel_index(int(np.nanargmax(z)), z.shape)
+    expect(np.nanmax(z) <= 6, f"pair (s, a) = ({s}, {a}) was visited {env.visits.count((s, a))} times and replayed "
+           f"{picks[s, a]:.0f} times by planning; uniform draws over the distinct pairs seen so far replay it "
+           f"{mean[s, a]:.1f} ± {np.sqrt(var[s, a]):.1f} times: draw each stored pair equally often (keep one list of "
+           "distinct pairs, or draw from the model's keys), not one entry per real step")
 
 
 @public_check("q8_dagger")

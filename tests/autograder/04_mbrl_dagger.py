@@ -1,5 +1,4 @@
-"""Hidden checks of lesson 04 (model-based RL and DAgger), on the kit; instructor-only. Each exercise is judged alone;
-spies check the steps a card names; cases and domain re-runs come from labkit.mbrl (cases, replay, diagnose)."""
+"""Lesson 04's hidden checks (instructor-only), on the kit; cases and domain re-runs: labkit.mbrl.cases, diagnose, replay."""
 import numpy as np
 
 from labkit.grader.authoring import (FirstStepSpy, Recorder, Unusable, array, close, fit_rows, fmt, ints, judge, kernel,
@@ -23,7 +22,9 @@ def stats_of_random_transitions(ns, rng):
     n, d, a = int(rng.integers(20, 80)), int(rng.integers(2, 5)), int(rng.integers(1, 3))
     obs, act = f32(rng.normal(0, 2, (n, d))), f32(rng.uniform(-2, 2, (n, a)))
     got = ns["normalization_stats"](obs, act, obs + f32(rng.normal(0.3, 0.5, (n, d))))
-    return {"n": n, "d": d, "a": a, **{k: got[k] for k in ("input_mean", "input_std", "delta_mean", "delta_std") if k in got}}
+    still = ns["normalization_stats"](obs, act, obs)  # next_obs = obs: every target 0, its std is eps alone
+    return {"n": n, "d": d, "a": a, "still": still.get("delta_std") if isinstance(still, dict) else None,
+            **{k: got[k] for k in ("input_mean", "input_std", "delta_mean", "delta_std") if k in got}}
 
 
 @judge("q1_normalization_stats")
@@ -32,7 +33,9 @@ def stats_match(got, ref, ctx):
     col = lambda idx: f"column {idx[0]} (" + (f"observation {idx[0]})" if idx[0] < d else f"action {idx[0] - d})")  # noqa: E731
     return [close(got, ref, f"{part}_{stat}", f"{stat} of {of[part]}", rtol=1e-5, atol=1e-6, central=True,
                   case=f"{ref['n']} random transitions ({d}-dim observations, {ref['a']}-dim actions)",
-                  describe=col if part == "input" else None) for part in of for stat in ("mean", "std")]
+                  describe=col if part == "input" else None) for part in of for stat in ("mean", "std")] + [
+        close(got, ref, "still", "eps added to every std (a constant column)", rtol=1e-3, atol=0, weight=.5, central=True,
+              case=f"{ref['n']} transitions with next_obs = obs (every target 0, so delta_std is eps alone)")]
 
 
 @probe("q2_dynamics_model")
@@ -45,10 +48,9 @@ def random_model_on_random_transitions(ns, rng):
     model.set_normalization({"input_mean": f32(rng.normal(0, 1, d + a)), "input_std": f32(rng.uniform(0.5, 2, d + a)),
                              "delta_mean": f32(rng.normal(0, 0.3, d)), "delta_std": f32(rng.uniform(0.1, 1, d))})
     obs, act = f32(rng.normal(0, 1, (b, d))), f32(rng.normal(0, 1, (b, a)))
-    nxt = obs + f32(rng.normal(0, 0.5, (b, d)))
     with torch.no_grad():
         return {"b": b, "d": d, "normalized_delta": model.normalized_delta(obs, act), "forward": model(obs, act),
-                "loss": model.loss(obs, act, nxt), "one_row": model(obs[:1], act[:1])}
+                "loss": model.loss(obs, act, obs + f32(rng.normal(0, 0.5, (b, d)))), "one_row": model(obs[:1], act[:1])}
 
 
 @judge("q2_dynamics_model")
@@ -155,13 +157,14 @@ def renormalised(obs, act, nxt, rows, norms):
 
 @judge("q6_mbrl_loop")
 def loop_checks(got, ref, ctx):
+    from labkit.mbrl.cases import LOOP_EPISODE
     from labkit.mbrl.diagnose import evaluated_after_refits, feedback_executed, loop_data, model_fits
     n0, seed = ref["n_random"], ref["seed"]
     n, rows = n0 + 40, [n0 + 10 * j for j in range(5)]  # D's size at the first fit and at the 4 refits
     D = lambda *keys: [array(got, k, shape=(n, 1 if k == "actions" else 3)) for k in keys]  # noqa: E731
     return row_checks(f"cfg.n_random = {n0}, 40 planned steps, refit_every = 10, seed {seed}",
                       ("the data set D: the random phase, then the real transitions in order", 1, True,
-                       lambda: loop_data(*D("obs", "actions", "next_obs"), n0, seed)),
+                       lambda: loop_data(*D("obs", "actions", "next_obs"), n0, seed, LOOP_EPISODE)),
                       ("after the random phase the planner's actions are executed", 1, True,
                        lambda: feedback_executed(*D("obs", "actions"), n0, ref["gains"])),
                       *fit_rows(got, "fit_model", lambda: (D("obs", "actions", "next_obs"), rows), [300] + [50] * 4, "model"),
@@ -181,7 +184,8 @@ def dyna_q_runs(ns, rng):
 
 @judge("q7_dyna_q")
 def dyna_q_checks(got, ref, ctx):
-    from labkit.mbrl.diagnose import near_shortest, one_update, spreads
+    from labkit.grader.authoring.stats import counts_within
+    from labkit.mbrl.diagnose import near_shortest, one_update, replayed_uniformly, spreads
     from labkit.mbrl.dyna import DynaMazeEnv, shortest_path_length
     env, Q = DynaMazeEnv(start=tuple(ref["start"])), lambda k: array(got, k, shape=(54, 4))  # noqa: E731
     return row_checks(f"the Dyna Maze from start cell {tuple(ref['start'])} (shortest path {shortest_path_length(env)} "
@@ -190,7 +194,9 @@ def dyna_q_checks(got, ref, ctx):
                       ("planning spreads the reward after every real step", 1, True,
                        lambda: spreads(Q("Q2"), np.count_nonzero(array(ref, "Q2")))),
                       ("Dyna-Q with 50 planning steps: a near-shortest greedy path after 15 episodes", 1.5, True,
-                       lambda: near_shortest(Q("Q"), array(got, "steps", shape=(15,)), env)))
+                       lambda: near_shortest(Q("Q"), array(got, "steps", shape=(15,)), env)),
+                      ("planning draws every stored (s, a) uniformly, not by how often it was visited", 1, True,
+                       lambda: replayed_uniformly(Q("priced_Q"), value(got, "visits", []), ref["prices"], counts_within)))
 
 
 @probe("q8_dagger", uses=["q5_cem"])  # the notebook's expert (section 7) plans with cem
@@ -199,11 +205,9 @@ def dagger_runs(ns, rng):
     from labkit.mbrl.cases import dagger_cases, distilled_grid
     rec, names = Recorder(ns, {"fit_policy": training_call}), ("dagger", "expert", "make_policy", "DAGGER_ROUNDS",
                                                                "POLICY_FIT_STEPS")
-    ev = {**dagger_cases(ns["dagger"], rng, watch=(rec,)), "fits": rec.calls["fit_policy"], "pendulum_grid": None,
+    ev = {**dagger_cases(ns["dagger"], rng, watch=(rec,)), "fits": rec.calls["fit_policy"],
           "missing": [k for k in names[1:] if k not in ns]}
-    if not ev["missing"]:
-        ev["pendulum_grid"] = distilled_grid(*(ns[k] for k in names))
-    return ev
+    return {**ev, "pendulum_grid": None if ev["missing"] else distilled_grid(*(ns[k] for k in names))}
 
 
 @judge("q8_dagger")

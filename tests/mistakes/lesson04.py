@@ -23,12 +23,17 @@ NORMALISE_ONCE = {Q6: [("        model.set_normalization(normalization_stats(*te
                        ("    refit(cfg.fit_steps_first)\n",
                         "    model.set_normalization(normalization_stats(*[torch.as_tensor(np.array(x)) for x in (obs_d, act_d, next_d)]))\n"
                         "    refit(cfg.fit_steps_first)\n")]}
+REFIT_OFFSET = {Q6: [("if (n - cfg.n_random) % cfg.refit_every == 0:", "if n % cfg.refit_every == 0:")]}
+SEEN_EVERY_STEP = {Q7: [("            if (s, a) not in model:\n                seen.append((s, a))\n", "            seen.append((s, a))\n")]}
 
 MISTAKES = [
     Mistake("delta_is_next_obs", DELTA_IS_NEXT_OBS, case=("random transitions",),
             why="the target statistics of next_obs instead of the change next_obs − obs"),
     Mistake("population_std", POPULATION_STD, case=("random transitions",),
             why="std without Bessel's correction (the card asks for torch's default)"),
+    Mistake("stats_without_eps", {Q1: [('"input_std": inputs.std(0) + eps', '"input_std": inputs.std(0)'),
+                                        ('"delta_std": delta.std(0) + eps', '"delta_std": delta.std(0)')]},
+            case=("next_obs = obs",), public=False, why="no eps added to the stds: a constant column divides by zero"),
     Mistake("forward_forgets_obs", {Q2: [("return obs + self.delta_mean + self.delta_std * self.normalized_delta(obs, act)",
                                           "return self.delta_mean + self.delta_std * self.normalized_delta(obs, act)")]},
             case=("random transitions",), why="forward returns the predicted change, not the next observation"),
@@ -71,6 +76,23 @@ MISTAKES = [
         ("obs_d.append(obs), act_d.append(action.astype(np.float32)), next_d.append(next_obs)\n        obs = next_obs\n",
          "obs = next_obs\n        obs_d.append(obs), act_d.append(action.astype(np.float32)), next_d.append(next_obs)\n")]},
             case=("n_random",), why="the observation is advanced before the transition is stored"),
+    Mistake("mbrl_refit_offset", REFIT_OFFSET, case=("n_random",),
+            why="refits when n % refit_every == 0, not refit_every steps after the random phase (the same with the "
+                "defaults 20, 20)"),
+    Mistake("mbrl_refit_by_size_ok", {Q6: [("if (n - cfg.n_random) % cfg.refit_every == 0:",
+                                            "if (len(obs_d) - cfg.n_random) % cfg.refit_every == 0:")]}, expect={Q6: 3}, public=False,
+            why="counts the steps since the random phase by D's size: an equivalent rewrite, full marks"),
+    Mistake("mbrl_no_clip", {Q6: [("action = np.clip(np.asarray(policy(obs[None])[0]), env.action_space.low, env.action_space.high)",
+                                   "action = np.asarray(policy(obs[None])[0])")]}, case=("n_random",), public=False,
+            why="the planner's action is executed and stored unclipped"),
+    Mistake("mbrl_reset_same_seed", {Q6: [("obs, _ = env.reset(seed=seed + 1_000_000 + episodes)",
+                                           "obs, _ = env.reset(seed=seed + 1_000_000)")]}, case=("n_random",), public=False,
+            why="every episode restarts from the same reset seed instead of seed + 1_000_000 + episodes finished"),
+    Mistake("dyna_seen_every_step", SEEN_EVERY_STEP, case=("uniform",),
+            why="appends the pair at every real step, so planning favours the pairs visited most often"),
+    Mistake("dyna_draw_from_model_keys_ok", {Q7: [("ps, pa = seen[rng.integers(len(seen))]",
+                                                   "ps, pa = list(model)[rng.integers(len(model))]")]}, expect={Q7: 2}, public=False,
+            why="draws from the model's keys (one per distinct pair): an equivalent rewrite, full marks"),
     Mistake("dyna_planning_updates_real_pair", PLANNING_UPDATES_REAL_PAIR, case=("dyna maze",),
             why="planning writes the replayed update into Q[s, a] of the real step"),
     Mistake("dyna_no_planning", {Q7: [("            for _ in range(n_planning):\n"
@@ -90,6 +112,9 @@ MISTAKES = [
             case=("round 2",), why="β stays 1: behavioural cloning, the learner never drives"),
     Mistake("dagger_labels_padding", {Q8: [("visited = traj.obs[traj.alive]", "visited = traj.obs.reshape(-1, traj.obs.shape[-1])")]},
             case=("round",), why="labels the rollout's zero padding after episodes that ended"),
+    Mistake("dagger_alive_per_episode_ok", {Q8: [("visited = traj.obs[traj.alive]",
+                                                  "visited = np.concatenate([o[a] for o, a in zip(traj.obs, traj.alive)])")]},
+            expect={Q8: 3}, public=False, why="the visited states episode by episode: an equivalent rewrite, full marks"),
     Mistake("std_and_dyna", {**POPULATION_STD, **PLANNING_UPDATES_REAL_PAIR}, case=(),
             why="two independent mistakes: population std (q1) and planning into the real pair (q7)"),
     Mistake("worst_and_last_round", {**KEEPS_WORST, **LAST_ROUND_ONLY}, case=(),
