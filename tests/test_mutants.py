@@ -20,7 +20,7 @@ FLOORS = {                   # lesson -> killed / graded of its CI sample, as me
     "03_maze_dqn": 3 / 3,
     "04_mbrl_dagger": 3 / 3,
     "05_gan": 3 / 3,
-    "06_word2vec": 3 / 3,
+    "06_word2vec": 2 / 3,    # the survivor, clamp_min(1e-12) -> 1.5e-12 in q8, is equivalent
 }
 
 

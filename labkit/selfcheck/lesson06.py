@@ -51,6 +51,8 @@ def pairs_of_one_sentence(ns):
     two = np.asarray(ns["context_pairs"]([[1, 2, 3], [4]], 2))
     expect(two.shape == (6, 2), f"[[1, 2, 3], [4]] with window 2: expected 6 pairs, got {len(two)} — windows stay "
                                 "inside their sentence, and a one-word sentence has none")
+    none = np.asarray(ns["context_pairs"]([[4], []], 2))
+    expect(none.shape == (0, 2), f"[[4], []] has no pair at all: expected an array of shape (0, 2), got {none.shape}")
 
 
 @public_check("q4_negative_sampler")

@@ -190,8 +190,8 @@ def step_matches(got, ref, ctx):
 @probe("q5_sample_grid")
 def grid_of_a_drawn_generator(ns, rng):
     import torch
-    rows, z_dim = int(rng.integers(1, 5)), int(rng.integers(2, 6))
-    cols = rows + int(rng.integers(1, 3))  # rows ≠ cols: a grid filled in the wrong order shows
+    rows, z_dim = int(rng.integers(2, 5)), int(rng.integers(2, 6))  # rows ≥ 2: with one row, a grid filled
+    cols = rows + int(rng.integers(1, 3))  # column by column equals the right one; rows ≠ cols: a swap shows
     G = small_nets(rng, z_dim, 8)[0]
     before = params_of(G)
     images, grid = ns["sample_grid"](G, rows, cols, z_dim, torch.Generator().manual_seed(int(rng.integers(1 << 30))))

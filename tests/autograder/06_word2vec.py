@@ -11,8 +11,7 @@ CELL_TIMEOUT, NOTEBOOK_TIMEOUT, PROBE_TIMEOUT = 120, 300, 60
 def corpus(rng, vocab, n, max_len):
     """n sentences of word ids < vocab, Zipf-like (repeats, ties), of lengths 0, 1, then 2..max_len."""
     import numpy as np
-    p = 1.0 / np.arange(1, vocab + 1)
-    lengths = [0, 1] + [int(rng.integers(2, max_len + 1)) for _ in range(n - 2)]
+    p, lengths = 1.0 / np.arange(1, vocab + 1), [0, 1] + [int(rng.integers(2, max_len + 1)) for _ in range(n - 2)]
     return [[int(w) for w in rng.choice(vocab, size=k, p=p / p.sum())] for k in lengths]
 
 
@@ -44,8 +43,7 @@ def vocab_of_random_corpora(ns, rng):
 
 @judge("q1_build_vocab")
 def vocab_matches(got, ref, ctx):
-    checks = []
-    rand = f"{ref['n']} random sentences (an empty one included), min_count = "
+    checks, rand = [], f"{ref['n']} random sentences (an empty one included), min_count = "
     for sfx, case in (("", rand + "1 (the default)"), ("_m", rand + str(ref["min_count"])),
                       ("_tie", "owl cat emu / cat owl yak emu (owl, cat, emu twice each: a tie), min_count = 1")):
         checks += [check(value(got, "words" + sfx) == ref["words" + sfx], f"the words in order ({case})",
@@ -86,7 +84,8 @@ def pairs_of_random_sentences(ns, rng):
     sentences, windows = corpus(rng, 6, 7, 9), [1, int(rng.integers(2, 4))]
     pairs = {f"pairs{w}": np.asarray(ns["context_pairs"](sentences, w), np.int64).reshape(-1, 2).tolist()
              for w in windows}
-    return {"windows": windows, "lengths": [len(s) for s in sentences], **pairs}
+    none = list(np.shape(ns["context_pairs"]([[4], []], 2)))  # the card's "no pair at all", whatever the draw
+    return {"windows": windows, "lengths": [len(s) for s in sentences], **pairs, "none": none}
 
 
 @judge("q3_context_pairs")
@@ -102,7 +101,8 @@ def pairs_match(got, ref, ctx):
                          f"{listing(list(extra), 4)} (1 ≤ |i − j| ≤ window, in the sentence)", 2, central=True),
                    check(mine == want, f"their order (window {w})", f"{case}: your pairs "
                          f"{first_difference(mine, want, 'row')} (by sentence, centre, context position)", 0.5)]
-    return checks
+    return checks + [check(value(got, "none") == [0, 2], "shape (0, 2) when there is no pair", "sentences [[4], []] "
+                           f"(no pair at all): your array has shape {tuple(value(got, 'none'))}, expected (0, 2)", 0.5)]
 
 
 @probe("q4_negative_sampler")

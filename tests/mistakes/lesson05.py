@@ -99,6 +99,9 @@ MISTAKES = [
             case=("grid",), why="a plain reshape interleaves the images' rows"),
     Mistake("grid_rows_cols_swapped", {"q5_sample_grid": [(_GRID, _GRID.replace("reshape(rows, cols, 8, 8)", "reshape(cols, rows, 8, 8)"))]},
             case=("grid",), why="blocks filled column by column"),
+    Mistake("grid_column_major", {"q5_sample_grid": [(_GRID, "grid = images.reshape(cols, rows, 8, 8).transpose(1, 2, 0, 3).reshape(rows * 8, cols * 8)")]},
+            case=("grid",), why="sample r + c·rows in block (r, c): the grid filled column by column (the same as "
+            "the right one when rows = 1, so the grader always draws at least two rows)"),
     Mistake("no_pixel_scale", {"q5_sample_grid": [("images = to_pixels(G(torch.randn(rows * cols, z_dim, generator=generator)))",
                                                    "images = G(torch.randn(rows * cols, z_dim, generator=generator)).numpy().reshape(-1, 8, 8)")]},
             case=("pixels",), why="G's [-1, 1] output not mapped to pixels [0, 16]"),

@@ -58,6 +58,10 @@ MISTAKES = [
             case=("question",), why="does not exclude a, b and c"),
     Mistake("analogy_unnormalised", {"q8_analogy": [(UNIT, "    unit = E")]},
             case=("question",), why="adds the raw vectors (and ranks by dot product)"),
+    Mistake("no_pairs_not_2d", {"q3_context_pairs": [("return np.array(pairs, dtype=np.int64).reshape(-1, 2)",
+                                                      "return np.array(pairs, dtype=np.int64)")]},
+            expect={"q3_context_pairs": 1.82}, why="no pair at all gives shape (0,), not the card's (0, 2): a "
+            "minor check (0.5 of 5.5), always tested on [[4], []]"),
     # correct, written differently: full marks
     Mistake("pairs_bounds_by_test_ok", {"q3_context_pairs": [
         (RANGE, "range(i - window, i + window + 1)"), ("if j != i:", "if j != i and 0 <= j < len(s):")]},
