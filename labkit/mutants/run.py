@@ -118,6 +118,7 @@ def mark_equivalent(results: list[Result], lesson, grading: Path, seed: int, pro
     passes) become ``equivalent``: they changed no output the checks could see."""
     from tqdm.auto import tqdm
 
+    from labkit.grader.backends import uid_slots
     from labkit.grader.judging import reference
     from labkit.grader.sandboxed.evidence import collect
     from labkit.grader.sandboxed.limits import Limits
@@ -131,7 +132,8 @@ def mark_equivalent(results: list[Result], lesson, grading: Path, seed: int, pro
         if ex not in ref or not _public_passes(executed, ex):
             continue
         nb = contract.read(grading.parent / "notebooks" / r.student / f"{lesson.stem}.ipynb")
-        ev = collect(nb, f"{lesson.stem}.ipynb", lesson, seed, Limits())
+        with uid_slots.slot() as slot:  # a uid no other kernel on this machine holds (another run's, say)
+            ev = collect(nb, f"{lesson.stem}.ipynb", lesson, seed, Limits(), slot)
         got = ev.messages.get(ex, {})
         if got.get("ok") and _same(decode(got.get("value")), decode(ref[ex].get("value"))):
             r.verdict = "equivalent"
