@@ -9,7 +9,7 @@ says the loop does, made observable (the grader's q6 probe reads these facts). I
 from __future__ import annotations
 
 FACTS = ("updates", "n_syncs", "sync_equal", "same_object", "batch_max", "eps_calls", "eps_rows", "steps", "followed",
-         "wins_stored", "wins_final")
+         "wins_stored", "wins_final", "games", "won")
 
 
 def _keep(values, v, cap, distinct=True):
@@ -27,14 +27,16 @@ class TrainingWatch:
     * ``eps_calls``, ``eps_rows``, ``epsilons``; ``steps`` of the first MazeVectorEnv built (the rats),
       ``followed`` (steps that sent exactly epsilon_greedy's actions since the previous step), ``per_step``
       (distinct update counts between two steps, after the first update);
-    * ``checks`` (update counts at each greedy_wins call), ``solved_at`` (the first all-True one);
+    * ``games`` and ``won`` (the rats' finished games so far, and of those won), ``checks`` (update counts at each
+      greedy_wins call) and ``at_checks`` ([games, won] there), ``solved_at`` (the first all-True check);
     * ``capacities`` ([capacity, obs_size] of each ReplayMemory), ``wins_stored`` (remembered transitions with
       done and reward 1), ``wins_final`` (of those, s' shows the rat on the cheese: the last cell is 0.5)."""
 
     def __init__(self, ns):
         self.ns, self.saved = ns, {}
         self.f = dict.fromkeys(FACTS, 0)
-        self.f.update(syncs=[], gammas=[], epsilons=[], capacities=[], checks=[], per_step=[], solved_at=None)
+        self.f.update(syncs=[], gammas=[], epsilons=[], capacities=[], checks=[], at_checks=[], per_step=[],
+                      solved_at=None)
         self.last, self.pending, self.mark, self.rats = None, [], 0, None
 
     def __enter__(self):
@@ -66,6 +68,7 @@ class TrainingWatch:
         def greedy_wins(q_net, maze):
             won = old["greedy_wins"](q_net, maze)
             _keep(f["checks"], f["updates"], 400, distinct=False)
+            _keep(f["at_checks"], [f["games"], f["won"]], 400, distinct=False)
             if f["solved_at"] is None and bool(np.asarray(won).all()):
                 f["solved_at"] = f["updates"]
             return won
@@ -95,7 +98,12 @@ class TrainingWatch:
                     if f["steps"] > 1 and f["updates"] > 0:      # updates since the previous step (not a warm-up)
                         _keep(f["per_step"], f["updates"] - spy.mark, 10)
                     spy.pending, spy.mark = [], f["updates"]     # each step needs its own epsilon_greedy call(s)
-                return super().step(actions)
+                out = super().step(actions)
+                if self is spy.rats:
+                    ended = np.asarray(out[2], dtype=bool).reshape(-1)
+                    f["games"] += int(ended.sum())
+                    f["won"] += int((np.asarray(out[4]["status"]).reshape(-1)[ended] == "win").sum())
+                return out
 
         for cls, base in ((ReplayMemory, old["ReplayMemory"]), (MazeVectorEnv, old["MazeVectorEnv"])):
             cls.__name__, cls.__qualname__, cls.__module__ = base.__name__, base.__name__, base.__module__

@@ -33,7 +33,7 @@ def memory_keeps_the_newest(ns):
 
 @public_check("q1_replay_memory")
 def sample_without_replacement(ns):
-    """sample(k) returns k distinct transitions as tensors of the documented dtypes"""
+    """sample(k) returns k distinct transitions as tensors of the documented dtypes, reproducible under torch's seed"""
     import torch
 
     memory = ns["ReplayMemory"](20, 3)
@@ -45,6 +45,13 @@ def sample_without_replacement(ns):
     expect(len(set(rewards.tolist())) == 12, "the 12 sampled transitions must be distinct (no replacement)")
     expect(actions.dtype == torch.int64 and obs.dtype == torch.float32 and dones.dtype == torch.float32,
            "dtypes: actions int64, obs / rewards / next_obs / dones float32")
+    draws, state = [], torch.random.get_rng_state()     # put the notebook's random state back afterwards
+    for _ in range(2):
+        torch.manual_seed(7)
+        draws.append(memory.sample(5)[2].tolist())
+    torch.random.set_rng_state(state)
+    expect(draws[0] == draws[1], "two sample(5) calls after the same torch.manual_seed(7) should draw the same "
+                                 "transitions: draw with torch's global generator (any uniform draw is fine)")
 
 
 @public_check("q1_replay_memory")

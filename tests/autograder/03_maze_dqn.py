@@ -6,7 +6,7 @@ import numpy as np
 
 from labkit.grader.authoring import (Unusable, array, check, close, draw_weights, float_state, fmt, guard, judge, kernel,
                                      list_or, listing, number_or, probe, sequential_with, step_checks, table_checks, value)
-from labkit.maze import MazeEnv, maze_label, sample_mazes
+from labkit.maze import MAZE_7X7, MazeEnv, maze_label, sample_mazes
 
 GRADING_PARAMETERS = {"MAX_UPDATES": 6000, "LOG_EVERY": 10, "ABLATION_SEEDS": 1, "ABLATION_UPDATES": 200,
                       "UNSEEN_MAZES": 1, "ATARI_STEPS": 0}   # about 20 s of notebook on an idle 2-core laptop
@@ -19,33 +19,39 @@ BN_LAYERS = ["first Linear's weight", "first Linear's bias", "BatchNorm's weight
 
 @kernel
 def td_cases(rng):
-    """q2's three (network parameters, batch, γ) cases, as NumPy."""
+    """q2's three (network parameters, batch, γ) cases, as NumPy; each batch has a done = 1 and a done = 0."""
     cases = []
     for _ in range(3):
         b, n_obs, n_actions = int(rng.integers(5, 40)), int(rng.integers(3, 12)), int(rng.integers(2, 6))
         cases.append({"params": [rng.normal(0, 0.7, size=s) for s in [(16, n_obs), (16,), (n_actions, 16), (n_actions,)]],
                       "rewards": rng.normal(size=b), "next_obs": rng.normal(size=(b, n_obs)),
                       "dones": (rng.random(b) < 0.3).astype(float), "gamma": float(rng.uniform(0.5, 0.99))})
+        cases[-1]["dones"][:2] = (1.0, 0.0)       # every batch holds an end of game and a step that goes on
     return cases
 
 
 @kernel
 def eps_inputs(rng):
-    """q3's 4000 rows of Q-values and masks (at least one valid move per row), and two generator seeds."""
+    """q3's 4000 rows of Q-values and masks (at least one valid move per row; in the first 400 two actions tie for
+    the maximum: np.argmax takes the first), and two generator seeds."""
     import numpy as np
     q, mask = rng.normal(size=(4000, 4)), (rng.random((4000, 4)) < 0.6).astype(np.int64)
+    tie = rng.integers(0, 4, 400)
+    q[np.arange(400), tie] = q[np.arange(400), (tie + rng.integers(1, 4, 400)) % 4] = 10.0
     mask[np.arange(4000), rng.integers(0, 4, 4000)] = 1
     return q, mask, int(rng.integers(2**31)), int(rng.integers(2**31))
 
 
 @kernel
 def q6_runs(rng):
-    """q6's (maze, training seed, DQNConfig fields): a random maze, then the report's 7x7 (every field passed, so an
-    edited default cannot change what is judged)."""
+    """q6's (maze, training seed, DQNConfig fields): a random maze with 3 updates per env step (20 is no multiple of
+    3: the checks and copies fall inside an env step), then the report's 7x7 with 2 (every field passed, so an edited
+    default cannot change what is judged)."""
     from labkit.maze import sample_mazes
     cfg = {"n_rats": 32, "hidden": 128, "lr": 5e-3, "gamma": 0.95, "epsilon": 0.1, "memory_factor": 32,
            "batch_size": 256, "updates_per_step": 2, "sync_every": 10, "check_every": 20, "max_updates": 8000}
-    return [(maze, int(rng.integers(1000)), cfg) for maze in sample_mazes(rng, 1, 5, 8)[::-1]]
+    return [(maze, int(rng.integers(1000)), dict(cfg, updates_per_step=u))
+            for maze, u in zip(sample_mazes(rng, 1, 5, 8)[::-1], (3, 2))]
 
 
 @kernel
@@ -60,51 +66,64 @@ def random_batch(rng, b, n_actions, draw_obs):
 # --- q1: the replay memory -----------------------------------------------------------------------------------------
 @probe("q1_replay_memory")
 def memory_of_a_stream(ns, rng):
-    """Transitions (reward = index) in random chunks, half as tensors; then a large sample, 300 small ones, the
-    default one, and a memory that is not full yet."""
+    """Transitions (reward = index) in chunks, every other one as tensors: capacity - 2, 5 (it runs past the end:
+    the wrap-around with a partial chunk) and 3, then random chunks; every stored transition after the wrap and at
+    the end, 300 small samples, the default one, two under one torch seed, and a memory that is not full yet."""
     import numpy as np
     import torch
     torch.manual_seed(int(rng.integers(2**31)))
     capacity, obs_size = int(rng.integers(6, 40)), int(rng.integers(2, 9))
-    memory, lengths, first = ns["ReplayMemory"](capacity, obs_size), [], 0
+    memory, lengths, first, out, sizes = ns["ReplayMemory"](capacity, obs_size), [], 0, {}, [capacity - 2, 5, 3]
+
+    def stored(tag):        # sample(capacity + 7): every stored transition, as the five fields
+        for name, t in zip(("obs", "actions", "rewards", "next_obs", "dones"), memory.sample(capacity + 7)):
+            out[f"{tag}_{name}"], out[f"dtype_{name}"] = torch.as_tensor(t).double(), str(torch.as_tensor(t).dtype)
     while first < 2.5 * capacity:
-        k = int(rng.integers(1, capacity + 1))
+        k = sizes.pop(0) if sizes else int(rng.integers(1, capacity + 1))
         obs, nxt = (rng.normal(size=(k, obs_size)).astype(np.float32) for _ in range(2))
         chunk = [obs, rng.integers(0, 4, size=k), np.arange(first, first + k).astype(np.float32), nxt, rng.random(k) < 0.3]
-        if rng.random() < 0.5:
+        if len(lengths) % 2:      # every other chunk as tensors (dones as float), the others as NumPy (dones bool)
             chunk = [torch.tensor(c, dtype=torch.float32 if c.dtype == bool else None) for c in chunk]
         memory.remember(*chunk)
         lengths.append(len(memory))
         first += k
-    out = {"lengths": lengths, "n": first, "capacity": capacity}
-    for name, t in zip(("obs", "actions", "rewards", "next_obs", "dones"), memory.sample(capacity + 7)):
-        out[f"full_{name}"], out[f"dtype_{name}"] = torch.as_tensor(t).double(), str(torch.as_tensor(t).dtype)
+        if first == capacity + 6:
+            stored("wrap")
+    stored("full")
+    big = ns["ReplayMemory"](64, obs_size)            # more than 50 stored: sample() draws 50
+    big.remember(*(np.zeros((55, obs_size), np.float32), np.zeros(55, np.int64), np.arange(55.0), np.zeros((55, obs_size),
+                                                                                                    np.float32), np.zeros(55)))
+    out.update(lengths=lengths, n=first, capacity=capacity, default_len=[len(memory.sample()[2]), len(big.sample()[2])])
     out["part"] = torch.stack([torch.as_tensor(memory.sample(max(2, capacity // 3))[2]).double() for _ in range(300)])
-    out["default_len"] = len(memory.sample()[2])
+    seed, same = int(rng.integers(2**31)), []
+    for _ in range(2):
+        torch.manual_seed(seed)
+        same.append(torch.as_tensor(memory.sample(max(2, capacity // 3))[2]).double())
     young = ns["ReplayMemory"](capacity, obs_size)        # not full: a sample holds only what was stored
     k = int(rng.integers(2, capacity - 2))
     young.remember(rng.normal(size=(k, obs_size)).astype(np.float32), rng.integers(0, 4, size=k),
                    (100.0 + np.arange(k)).astype(np.float32), rng.normal(size=(k, obs_size)).astype(np.float32), np.zeros(k))
-    return {**out, "young_k": k, "young": torch.as_tensor(young.sample(capacity)[2]).double()}
+    return {**out, "same_seed": same, "young_k": k, "young": torch.as_tensor(young.sample(capacity)[2]).double()}
 
 
 @judge("q1_replay_memory")
 def memory_keeps_the_newest(got, ref, ctx):
     cap = ref["capacity"]
     stream = f"a stream of {ref['n']} transitions (reward = index) into a memory of capacity {cap}"
+    wrap = f"chunks of {cap - 2}, 5 and 3 transitions (reward = index) into a memory of capacity {cap} (the 5 run " \
+        "past the end of the buffer)"
 
-    def newest():
-        rewards, want = array(got, "full_rewards"), array(ref, "full_rewards")
+    def newest(tag, case, what):
+        rewards, want = array(got, f"{tag}_rewards"), array(ref, f"{tag}_rewards")
         order, ref_order = np.argsort(rewards), np.argsort(want)
         ok = rewards.shape == want.shape and np.array_equal(rewards[order], want[ref_order])
-        whole = ok and all(np.allclose(array(got, f"full_{k}")[order], array(ref, f"full_{k}")[ref_order], atol=1e-6)
+        whole = ok and all(np.allclose(array(got, f"{tag}_{k}")[order], array(ref, f"{tag}_{k}")[ref_order], atol=1e-6)
                            for k in ("obs", "actions", "next_obs", "dones"))   # a row stays one transition
-        return [check(ok, "sample(capacity + 7) returns exactly the newest `capacity` transitions", f"{stream}, "
-                      f"sample({cap + 7}): your rewards {fmt(np.sort(rewards))}, expected the newest {cap}: "
-                      f"{fmt(np.sort(want))} (overwrite the oldest first, each stored one once)", weight=2, central=True)
-                ] + ([check(whole, "each sampled row is one whole transition (s, a, r, s', done)", f"{stream}: a row's "
-                            "obs / action / next_obs / done belong to another transition than its reward",
-                            central=True)] if ok else [])
+        return [check(ok, what, f"{case}, sample({cap + 7}): your rewards {fmt(np.sort(rewards))}, expected the newest "
+                      f"{cap}: {fmt(np.sort(want))} (overwrite the oldest first, each stored one once)", weight=2,
+                      central=True)] + ([check(whole, "each sampled row is one whole transition (s, a, r, s', done)",
+                                               f"{case}: a row's obs / action / next_obs / done belong to another "
+                                               "transition than its reward", central=True)] if ok else [])
 
     def sampling():
         part, kept = array(got, "part"), np.sort(array(ref, "full_rewards"))
@@ -120,6 +139,14 @@ def memory_keeps_the_newest(got, ref, ctx):
                       f"came up {int(counts.min())} to {int(counts.max())} times, expected about {expected:.0f}" +
                       ("" if inside else ", and some were not stored any more"), central=True)]
 
+    def seeded():
+        pair = value(got, "same_seed")
+        a, b = (array({"v": x}, "v") for x in (pair if isinstance(pair, list) and len(pair) == 2 else [None, None]))
+        return check(a.shape == b.shape and np.array_equal(a, b), "sample draws with torch's random generator",
+                     f"a full memory of {cap}, sample({max(2, cap // 3)}) twice after the same torch.manual_seed: your "
+                     f"rewards {fmt(a)} then {fmt(b)}, expected the same draw twice (any draw, but from torch's "
+                     "generator)", weight=0.5, central=True)
+
     def young():
         k, got_r = int(ref["young_k"]), np.sort(array(got, "young"))
         return check(got_r.shape == (k,) and np.array_equal(got_r, 100.0 + np.arange(k)), "a memory that is not "
@@ -132,11 +159,17 @@ def memory_keeps_the_newest(got, ref, ctx):
     return [close(got, ref, "lengths", "len(memory) after each remember (never above capacity)", rtol=0, atol=0,
                   case=stream, describe=lambda i: f"after chunk {i[0] + 1}", central=True),
             close(got, ref, "default_len", "sample() draws min(50, len(memory)) transitions", rtol=0, atol=0,
-                  case=f"sample() with {cap} stored", weight=0.5),
-            *guard("sample(capacity + 7) returns the newest transitions", newest, weight=2, central=True),
+                  case="sample()", describe=lambda i: f"with {(cap, 55)[i[0]]} stored", weight=0.5),
+            *guard("after the wrap-around: the newest transitions", lambda: newest(
+                "wrap", wrap, "after a chunk that runs past the end, the memory holds exactly the newest `capacity`"),
+                weight=2, central=True),
+            *guard("sample(capacity + 7) returns the newest transitions", lambda: newest(
+                "full", stream, "sample(capacity + 7) returns exactly the newest `capacity` transitions"),
+                weight=2, central=True),
             check(dtypes == want, "sample returns tensors of the documented dtypes", f"your dtypes {dtypes}, expected "
                   f"{want}", weight=0.5),
             *guard("sample(k) is uniform over the stored transitions", sampling, weight=2, central=True),
+            *guard("sample draws with torch's random generator", seeded, weight=0.5, central=True),
             *guard("a memory that is not full", young, central=True)]
 
 
@@ -313,22 +346,48 @@ def atari_update_matches(got, ref, ctx):
 
 
 # --- q6: the training loop, watched (labkit.maze.TrainingWatch), replayed here ---------------------------------------
+@kernel
+def edge_config(cfg):
+    """q6's third run: 4 rats, 2 updates, a check after them, all three ablations on and 16 hidden units."""
+    return dict(cfg, n_rats=4, check_every=2, max_updates=2, use_target=False, use_replay=False, raw_input=True,
+                hidden=16)
+
+
+@kernel
+def far_from_cheese(seed, maze, n_rats):
+    """True when every rat of MazeVectorEnv(n_rats, maze).reset(seed=seed) starts two or more moves from the cheese."""
+    import numpy as np
+    from labkit.maze import MazeVectorEnv
+    rats = MazeVectorEnv(n_rats, maze)
+    rats.reset(seed=seed)
+    return bool((np.abs(rats.agent - (np.array(rats.grid.shape) - 1)).sum(axis=1) >= 2).all())
+
+
 @probe("q6_train_dqn", uses=["q1_replay_memory", "q2_td_target", "q3_epsilon_greedy", "q4_greedy_wins", "q5_dqn_update"])
 def train_on_two_mazes(ns, rng):
+    """Two watched runs (their Q-values of every free cell, the watch's facts, the history's rows, q_net's input mode
+    and first layer), then the ablations' run of one env step and one check, whose rats all start two or more moves
+    from the cheese: no game has finished there."""
     import numpy as np
     import torch
-    from labkit.maze import MazeEnv, TrainingWatch
-    out = {}
-    for i, (maze, seed, cfg) in enumerate(q6_runs(rng)):
+    from labkit.maze import MAZE_7X7, MazeEnv, TrainingWatch
+    out, runs = {}, q6_runs(rng)
+
+    def column(rows, key):
+        ok = lambda v: isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)  # noqa: E731
+        return [float(r[key]) if isinstance(r, dict) and ok(r.get(key)) else None for r in rows[:400]]
+    edge_seed = next(int(s) for s in rng.integers(1000, size=100) if far_from_cheese(int(s), MAZE_7X7, 4))
+    for i, (maze, seed, cfg) in enumerate(runs + [(MAZE_7X7, edge_seed, edge_config(runs[1][2]))]):
         with TrainingWatch(ns) as spy:
             q_net, history = ns["train_dqn"](maze, ns["DQNConfig"](**cfg), seed=seed)
         env, h = MazeEnv(maze), history if isinstance(history, dict) else {}
         with torch.no_grad():
             q = q_net(torch.tensor(np.stack([env.observation_of(c) for c in env.free_cells])))
         rows = h.get("rows") if isinstance(h.get("rows"), list) else []
-        out.update({f"q{i}": torch.as_tensor(q).double(), f"spy{i}": spy.f, f"history{i}": {
-            "solved": h.get("solved") is True, "updates": h.get("updates"),
-            "rows": [r.get("update") if isinstance(r, dict) else None for r in rows[:400]]}})
+        net = [getattr(q_net, "raw_input", None), [list(p.shape) for p in q_net.parameters()][:1]]
+        out.update({f"q{i}": torch.as_tensor(q).double(), f"spy{i}": spy.f, f"net{i}": net, f"history{i}": {
+            "solved": h.get("solved") is True, "updates": h.get("updates"), "rows": column(rows, "update"),
+            "games": column(rows, "games"), "wins": column(rows, "wins"), "win_rate": column(rows, "win_rate")}})
     return out
 
 
@@ -338,7 +397,9 @@ LOOP = {"sync": ("the target network is a copy of q_net, refreshed every sync_ev
         "updates": ("updates_per_step dqn_update calls per environment step, on cfg.batch_size samples", 1, True),
         "stop": ("a completion check every check_every steps; stop at the first solved one", 1, True),
         "memory": ("the memory holds cfg.memory_factor × n_cells transitions", 0.5, False),
-        "history": ("history reports the updates, the solved flag and one row per check", 0.5, False)}
+        "history": ("history reports the updates, the solved flag and one row per check (games, wins, win_rate)", 0.5,
+                    False),
+        "network": ("q_net is QNetwork(n_cells, cfg.hidden, cfg.raw_input)", 0.5, False)}
 
 
 def loop_problems(f, h, cfg, n_cells):
@@ -380,7 +441,23 @@ def loop_problems(f, h, cfg, n_cells):
                     value(h, "solved") is not (solved_at is not None),
                     f"history says updates = {value(h, 'updates')}, solved = {value(h, 'solved')}, rows at "
                     f"{listing(rows or [])}; your loop made {U} updates, checks at {listing(checks)}")}
-    return {step: message for step, (bad, message) in found.items() if bad}
+    problems = {step: message for step, (bad, message) in found.items() if bad}
+    return problems if "history" in problems else {**problems, **history_counts(f, h)}
+
+
+def history_counts(f, h):
+    """{"history": what is wrong} when the rows' games / wins are not the rats' finished games and wins at each
+    check, or a win_rate is no fraction (0.0 while no game has finished), else {}."""
+    at = [a for c, a in zip(list_or(f, "checks"), list_or(f, "at_checks")) if c != 0]   # as the rows: no update-0 check
+    games, wins, rates = (list_or(h, k) for k in ("games", "wins", "win_rate"))
+    if games != [a[0] for a in at] or wins != [a[1] for a in at]:
+        return {"history": f"history's rows say games = {listing(games)}, wins = {listing(wins)}; the rats had "
+                           f"finished {listing(a[0] for a in at)} games and won {listing(a[1] for a in at)} at those "
+                           "checks (count each env step's finished games before its updates)"}
+    bad = [i for i, (r, a) in enumerate(zip(rates, at)) if r is None or not 0 <= r <= 1 or (a[0] == 0 and r != 0)]
+    return {"history": f"history's win_rate at the checks {listing(rates)}: row {bad[0]} (after {at[bad[0]][0]} "
+                       "finished games) is not a fraction of the last n_cells // 2 games (0.0 while no game has "
+                       "finished)"} if bad else {}
 
 
 def greedy_rat_wins(got, key, maze, name):
@@ -410,6 +487,27 @@ def trained_rat_and_loop(got, ref, ctx):
         checks.append(greedy_rat_wins(got, f"q{i}", maze, maze_label(maze, i)))
         for step, message in loop_problems(value(got, f"spy{i}"), value(got, f"history{i}"), cfg, maze.size).items():
             problems.setdefault(step, f"{maze_label(maze, i)}: {message}")
+        raw, first = (list_or(got, f"net{i}") + [None, None])[:2]
+        if raw is not False or first != [[cfg["hidden"], maze.size]]:
+            problems.setdefault("network", f"{maze_label(maze, i)}: your q_net has raw_input = {raw} and a first "
+                                           f"layer of shape {first}; expected False and [[{cfg['hidden']}, {maze.size}]]")
+    edge, f, (raw, first) = edge_config(cfg), value(got, "spy2"), (list_or(got, "net2") + [None, None])[:2]
+    where = ("one env step of 4 rats that all start two or more moves from the cheese, then a check (the report's 7x7 "
+             "maze, use_target = use_replay = False, raw_input = True, hidden = 16)")
+    found = {"sync": (number_or(f, "same_object") != number_or(f, "updates", -1) or number_or(f, "n_syncs"),
+                      f"your target network was q_net itself in {number_or(f, 'same_object')} of "
+                      f"{number_or(f, 'updates')} gradient steps and changed {number_or(f, 'n_syncs')} times; expected "
+                      "q_net itself at every step (use_target = False)"),
+             "memory": (list_or(f, "capacities") != [[4, MAZE_7X7.size]], f"ReplayMemory built with (capacity, "
+                        f"obs_size) {list_or(f, 'capacities')}; expected {[[4, MAZE_7X7.size]]} (use_replay = False: "
+                        "the latest step's n_rats transitions)"),
+             "network": (raw is not True or first != [[edge["hidden"], MAZE_7X7.size]], f"your q_net has raw_input = "
+                         f"{raw} and a first layer of shape {first}; expected True and [[16, {MAZE_7X7.size}]]")}
+    if number_or(f, "games", -1) == 0:     # no game finished before its one check
+        found["history"] = (True, history_counts(f, value(got, "history2")).get("history"))
+    for step, (bad, message) in found.items():
+        if bad and message:
+            problems.setdefault(step, f"{where}: {message}")
     return checks + table_checks(LOOP, problems)
 
 

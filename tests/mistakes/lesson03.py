@@ -23,6 +23,23 @@ MISTAKES = [
             case=("newest",), why="once full, keeps overwriting the last slot instead of the oldest transition"),
     Mistake("len_is_capacity", {"q1_replay_memory": [("        return self.size\n", "        return self.capacity\n")]},
             case=("chunk",), why="len(memory) reports the capacity, not what is stored"),
+    Mistake("fifo_restarts_at_slot_0", {"q1_replay_memory": [("self.next_slot = (self.next_slot + k) % self.capacity",
+                                                              "self.next_slot = self.next_slot + k if self.next_slot + k < self.capacity else 0")]},
+            case=("past the end",), why="once a chunk runs past the end, writes the next chunks at slots 0..k-1 "
+                                          "(over the newest) instead of the oldest (issue 26: seed-dependent before)"),
+    Mistake("sample_numpy_generator", {"q1_replay_memory": [(_SAMPLE, "rows = torch.as_tensor(np.random.permutation(self.size)[:batch_size])")]},
+            case=("torch.manual_seed",), why="a uniform draw, but from NumPy's global generator: torch.manual_seed "
+                                               "does not make it reproducible"),
+    Mistake("sample_multinomial_ok", {"q1_replay_memory": [(_SAMPLE, "rows = torch.multinomial(torch.ones(self.size), min(batch_size, self.size))")]},
+            expect={"q1_replay_memory": 2}, public=False,
+            why="correct, different: another uniform draw from torch's generator (other transitions than the reference)"),
+    Mistake("sample_sorted_rows_ok", {"q1_replay_memory": [(_SAMPLE, "rows = torch.randperm(self.size)[:batch_size].sort().values")]},
+            expect={"q1_replay_memory": 2}, public=False,
+            why="correct, different: the same uniform set of transitions, returned in slot order"),
+    Mistake("sample_default_32", {"q1_replay_memory": [("def sample(self, batch_size: int = 50):",
+                                                         "def sample(self, batch_size: int = 32):")]},
+            expect={"q1_replay_memory": 1.91}, public=False,
+            why="sample() draws 32, not min(50, len): costs its 0.5-weight check alone, whatever the capacity drawn"),
     # q2: the TD target
     Mistake("td_ignores_done", {"q2_td_target": [(_DONE, "return rewards + gamma * best_next")]},
             case=("done = 1",), why="bootstraps past the end of the game"),
@@ -42,6 +59,17 @@ MISTAKES = [
     Mistake("eps_greedy_avoids_walls", {"q3_epsilon_greedy": [("greedy = q_values.argmax(axis=1)",
                                                                "greedy = np.where(action_mask > 0, q_values, -np.inf).argmax(axis=1)")]},
             case=("ε = 0",), why="the greedy action is masked too (the card: greedy may hit a wall)"),
+    Mistake("eps_draw_order_swapped_ok", {"q3_epsilon_greedy": [(
+        "    random_valid = (rng.random(q_values.shape) * action_mask).argmax(axis=1)   # uniform among the 1s\n"
+        "    explore = rng.random(len(q_values)) < epsilon\n",
+        "    explore = rng.random(len(q_values)) < epsilon\n"
+        "    random_valid = (rng.random(q_values.shape) * action_mask).argmax(axis=1)\n")]},
+            expect={"q3_epsilon_greedy": 1, "q6_train_dqn": 3}, public=False,
+            why="correct, different: the coins before the random moves (other actions for one seed); q6 runs on the "
+                "reference epsilon_greedy while graded, so its grade cannot move either"),
+    Mistake("eps_greedy_last_max_on_ties", {"q3_epsilon_greedy": [("greedy = q_values.argmax(axis=1)",
+                                                                   "greedy = q_values.shape[1] - 1 - q_values[:, ::-1].argmax(axis=1)")]},
+            case=("ε = 0",), public=False, why="on a tie the greedy action is the last maximum, not np.argmax's first"),
     # q4: the completion check
     Mistake("wins_argmin", {"q4_greedy_wins": [("greedy = q_net(obs).argmax(dim=1).numpy()",
                                                 "greedy = q_net(obs).argmin(dim=1).numpy()")]},
@@ -75,6 +103,30 @@ MISTAKES = [
     Mistake("train_remembers_next_game", {"q6_train_dqn": [('last_obs = np.where(terminated[:, None], info["final_obs"], next_obs)',
                                                             "last_obs = next_obs")]},
             case=("final_obs",), why="stores the first observation of the next game as s' of a finished one"),
+    Mistake("train_checks_after_the_env_step", {"q6_train_dqn": [(
+        "            if updates % cfg.check_every == 0:",
+        "            if _ == cfg.updates_per_step - 1 and updates // cfg.check_every > (updates - cfg.updates_per_step) // cfg.check_every:")]},
+            case=("a check every 20",), public=False,
+            why="checks only after an env step's last update (at 21, 42, … with 3 updates per step): the card says "
+                "right after the update whose count is a multiple of check_every"),
+    Mistake("train_win_rate_nan_before_any_game", {"q6_train_dqn": [(
+        '"win_rate": float(np.mean(recent)) if recent else 0.0', '"win_rate": float(np.mean(recent)) if recent else float("nan")')]},
+            expect={"q6_train_dqn": 2.88}, public=False,
+            why="win_rate is NaN while no game has finished (the card: 0.0); costs the history row (0.5 of 12.5) alone"),
+    Mistake("train_win_rate_by_hand_ok", {"q6_train_dqn": [(
+        '"win_rate": float(np.mean(recent)) if recent else 0.0', '"win_rate": sum(recent) / len(recent) if len(recent) else 0.0')]},
+            expect={"q6_train_dqn": 3}, public=False, why="correct, different: the same window mean written by hand"),
+    Mistake("train_ignores_use_target", {"q6_train_dqn": [("target_net = copy.deepcopy(q_net) if cfg.use_target else q_net",
+                                                           "target_net = copy.deepcopy(q_net)")]},
+            case=("use_target = False",), public=False, why="a separate target network even when cfg.use_target is False"),
+    Mistake("train_ignores_use_replay", {"q6_train_dqn": [("cfg.memory_factor * n_cells if cfg.use_replay else cfg.n_rats",
+                                                           "cfg.memory_factor * n_cells")]},
+            expect={"q6_train_dqn": 2.88}, public=False,
+            why="the full memory even when cfg.use_replay is False: costs the memory row (0.5 of 12.5) alone"),
+    Mistake("train_ignores_raw_input", {"q6_train_dqn": [("QNetwork(n_cells, cfg.hidden, cfg.raw_input)",
+                                                          "QNetwork(n_cells, cfg.hidden)")]},
+            expect={"q6_train_dqn": 2.88}, public=False,
+            why="q_net never sees the raw observation when cfg.raw_input is True: costs the network row alone"),
     # q7, q8: the Atari-RAM network and its update
     Mistake("atari_no_scaling", {"q7_atari_qnet": [(_SCALE, "return self.layers(torch.as_tensor(ram).float())")]},
             case=("random RAM states",), why="the bytes are not divided by 255"),
