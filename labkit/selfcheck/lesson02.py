@@ -122,6 +122,27 @@ def fit_gait_schedule(ns):
     expect(same, "The learning rates are right but the weights differ from the card's loop after 50 epochs.")
 
 
+@public_check("q2_fit_gait")
+def fit_gait_schedule_to_zero(ns):
+    """final_lr = 0.0 is a schedule too: the cosine down to zero"""
+    import torch
+
+    lrs, original = [], torch.optim.Adam.__dict__["step"]
+
+    def spy(self, *args, **kwargs):
+        lrs.append(float(self.param_groups[0]["lr"]))
+        return original(self, *args, **kwargs)
+
+    torch.optim.Adam.step = spy
+    try:
+        ns["fit_gait"](torch.nn.Linear(1, 1), torch.ones(4, 1), torch.zeros(4, 1), epochs=10, lr=1e-2, final_lr=0.0)
+    finally:
+        torch.optim.Adam.step = original
+    expect(len(lrs) == 10 and lrs[-1] < 1e-3, f"With final_lr = 0.0 the last of 10 epochs used lr = "
+           f"{lrs[-1] if lrs else None}, the cosine to zero gives 0.000245: 0.0 is a number, not None — test "
+           "`final_lr is not None`, never `if final_lr:`.")
+
+
 @public_check("q3_phase_features")
 def phase_features_values(ns):
     """sin/cos harmonics of the phase"""

@@ -1,7 +1,5 @@
-"""Hidden checks of lesson 02 (imitation learning of a humanoid walk), on the kit. q4: a swapped-in grader network, then the notebook's
-own gait (else a stand-in the grader trains, with a note) walked in MuJoCo; q5-q7: spies on the closed loop, dagger walked under pushes."""
+"""Hidden checks of lesson 02 (a humanoid walk by imitation): grader-drawn cases, spies on the loops, learned gaits walked in MuJoCo."""
 import numpy as np
-
 from labkit.grader.authoring import (Recorder, Unusable, all_of, array, check, close, fmt, guard, judge, kernel, list_or,
                                      optimizer_lrs, params_of, probe, sequential_with, swapped, value)
 from labkit.humanoid import JOINT_NAMES, data, pushes   # the provided code: a gait's yardsticks, walks under pushes
@@ -9,16 +7,18 @@ from labkit.humanoid import JOINT_NAMES, data, pushes   # the provided code: a g
 GRADING_PARAMETERS = {"LAB_EPOCHS": 1000, "CURVE_LAB_EPOCHS": [300], "LESSON_BUDGETS": [100], "LESSON_EPOCHS": 300,
                       "VIDEO_SECONDS": 1.0, "BC_EPOCHS": 100, "BC_WALKS": [1], "DAGGER_ROUNDS": 1, "TEST_PUSHES": 2}
 CELL_TIMEOUT, NOTEBOOK_TIMEOUT, PROBE_TIMEOUT = 120, 400, 60   # the notebook: ~20 s (LESSON_EPOCHS 300: RMSE 0.05°, q4's bar 0.3°)
-Q2_CASES = {"const": ("constant lr = 0.005, 150 epochs", "", 0.5, False), "cosine": (   # case, the lr check's note, weight, central
-    "cosine from lr = 0.005 to final_lr = 0.0001, 150 epochs", " (the cosine schedule is stepped once per epoch, after the optimizer)",
-    1.5, True)}
+STEPPED = " (the cosine schedule is stepped once per epoch, after the optimizer)"
+Q2_CASES = {"const": ("constant lr = 0.005, 150 epochs", "", 0.5, False),   # case, the lr check's note, weight, central
+            "cosine": ("cosine from lr = 0.005 to final_lr = 0.0001, 150 epochs", STEPPED, 1.5, True),
+            "zero": ("cosine from lr = 0.005 to final_lr = 0.0, 150 epochs", STEPPED + "; final_lr = 0.0 is a schedule too", 1, True)}
 RMSE_DEG, JUMP_DEG, DISTANCE = 0.3, 0.2, 0.9   # q4's bars (distance: a fraction of the expert's), what they check, central:
 Q4_BARS = [(f"held-out RMSE on a grader-drawn phase grid ≤ {RMSE_DEG}°", True), (f"wrap-around jump ≤ {JUMP_DEG}°", False),
            (f"the looped gait walks the grader's robot ≥ {DISTANCE:.0%} of the expert's distance", True)]
+Q4_SWAPS = [("", 2, "a grader network and statistics in place of lesson_net, q_mean, q_std"),   # suffix, weight, case
+            ("2", 1, "a grader network and statistics in place of lesson_net, q_mean, q_std, and T = 1.25 s, HARMONICS = 5")]
 SWAPPED = "walking_gait = phase features of t → lesson_net → × q_std + q_mean"
 STAND_IN = "a network the grader trained (reference make_gait_net and fit_gait, the card's phase features)"
 Q7_CALLS = ["demo", "fit", "walk", "walk", "fit", "walk", "walk", "fit"]   # dagger's spied calls, expert_labels aside
-
 @kernel
 def loop_case(rng):   # 17 observations (q5), the seeds of the pushes (q6: 1 demo walk; q7: 4 training, 8 test)
     import numpy as np
@@ -27,17 +27,15 @@ def loop_case(rng):   # 17 observations (q5), the seeds of the pushes (q6: 1 dem
 @kernel
 def card_phase_features(t, period, harmonics):   # the card's encoding: q4's stand-in, and where the student's raises
     import torch
-    angle = 2 * torch.pi * t[:, None] * torch.arange(1, harmonics + 1, dtype=t.dtype) / period
-    return torch.cat([torch.sin(angle), torch.cos(angle)], dim=1)
+    return torch.cat([f(2 * torch.pi * t[:, None] * torch.arange(1, harmonics + 1, dtype=t.dtype) / period) for f in (torch.sin, torch.cos)], 1)
 
 @probe("q1_gait_net")
 def network_on_drawn_weights(ns, rng):
     import torch
     out = {}
     for i, n_in in enumerate((1, int(rng.integers(2, 9)))):   # one input, and a drawn number of inputs
-        params = list((net := ns["make_gait_net"](n_in)).parameters())
-        with torch.no_grad():
-            for p in params:   # grader-drawn weights, in the order the layers were declared
+        with torch.no_grad():   # grader-drawn weights, in the order the layers were declared
+            for p in (params := list((net := ns["make_gait_net"](n_in)).parameters())):
                 p.copy_(torch.as_tensor(rng.normal(0, 0.5, tuple(p.shape)), dtype=p.dtype))
             out[f"y{i}"] = net(torch.as_tensor(rng.normal(0, 2, (16, n_in)), dtype=torch.float32)).double()
         out[f"shapes{i}"] = [list(p.shape) for p in params]
@@ -56,7 +54,7 @@ def fit_drawn_curves(ns, rng):
     import torch
     x = torch.as_tensor(rng.uniform(0, 1, (40, 1)), dtype=torch.float32)
     out = {"y": (y := torch.as_tensor(rng.normal(0, 1, (1, 5)) * torch.sin(6 * x).numpy() + rng.normal(0, 0.1, (1, 5)), dtype=x.dtype))}
-    for key, schedule in (("const", {}), ("cosine", {"final_lr": 1e-4})):
+    for key, schedule in (("const", {}), ("cosine", {"final_lr": 1e-4}), ("zero", {"final_lr": 0.0})):
         torch.manual_seed(int(rng.integers(1 << 30)))
         net = torch.nn.Sequential(torch.nn.Linear(1, 32), torch.nn.Tanh(), torch.nn.Linear(32, 5))
         with optimizer_lrs(torch.optim.Adam, net.parameters()) as lrs:
@@ -73,14 +71,12 @@ def training_matches(got, ref, ctx):
                       "the first update)", central=True),
                 check(np.isfinite(mse) and mse <= 1.25 * ref_mse + 1e-6, "the trained network's error on the grader's data",
                       f"{case}: after training, your network's MSE is {fmt(mse)}, the reference's {fmt(ref_mse)}", weight=1.5, central=True)]
-    checks = []
-    for key, (case, note, weight, central) in Q2_CASES.items():
-        checks += [check((n := len(list_or(got, f"lrs_{key}"))) == 150, f"one Adam step per epoch ({case})", f"{case}: your fit_gait "
-                         f"took {n} torch.optim.Adam steps on the network, expected 150", weight=0.5),
-                   close(got, ref, f"lrs_{key}", "learning rate of every epoch" + note, rtol=1e-6, atol=1e-12, case=case,
-                         describe=lambda idx: f"epoch {idx[0]}", weight=weight, central=central),
-                   *guard(f"training ({case})", lambda: result(key, case), weight=2.5, central=True)]
-    return checks
+    return [c for key, (case, note, weight, central) in Q2_CASES.items() for c in [
+        check(len(list_or(got, f"lrs_{key}")) == 150, f"one Adam step per epoch ({case})", f"{case}: your fit_gait took "
+              f"{len(list_or(got, f'lrs_{key}'))} torch.optim.Adam steps on the network, expected 150", weight=0.5),
+        close(got, ref, f"lrs_{key}", "learning rate of every epoch" + note, rtol=1e-6, atol=1e-12, case=case,
+              describe=lambda idx: f"epoch {idx[0]}", weight=weight, central=central),
+        *guard(f"training ({case})", lambda: result(key, case), weight=2.5, central=True)]]
 
 @probe("q3_phase_features")
 def features_of_drawn_times(ns, rng):
@@ -102,49 +98,53 @@ def gait_swapped_own_and_stand_in(ns, rng):   # 1. a grader network; 2. the note
     grid, gait, h, T = np.sort(rng.uniform(0.0, 1.0, 97)), ns["walking_gait"], int(ns["HARMONICS"]), ns["T"]   # 97 phases
     times = {"grid": grid, "control": np.arange(100) * 0.01, "ends": np.array([1.0 - 1e-6, 0.0])}
     targets = lambda: {k: np.asarray(gait(t), dtype=np.float64) for k, t in times.items()}  # noqa: E731
-    t_grid, swap = torch.as_tensor(grid, dtype=torch.float32), {}
-    try:   # the student's phase features (the card's where they fail: q3's bug)
-        features = np.asarray(torch.as_tensor(ns["phase_features"](t_grid, T, h)).detach().double().numpy())
-        assert features.shape == (len(grid), 2 * h)
-    except Exception:
-        swap, features = {"phase_features": card_phase_features}, card_phase_features(t_grid, T, h).double().numpy()
-    net = sequential_with(torch.nn.Linear(2 * h, 16), torch.nn.Tanh(), torch.nn.Linear(16, 20), params=lambda s: rng.normal(0, 0.5, s))
-    mean, std = (torch.as_tensor(v, dtype=torch.float32) for v in (rng.normal(0, 0.3, 20), rng.uniform(0.05, 0.5, 20)))
-    with swapped(ns, {"lesson_net": net, "q_mean": mean, "q_std": std, **swap}):
-        out = {"swapped": np.asarray(gait(grid), dtype=np.float64), "features": features, "swap_net": params_of(net),
-               "swap_mean": mean, "swap_std": std, "grid": grid}
+    out, t_grid = {"grid": grid}, torch.as_tensor(grid, dtype=torch.float32)
+    def tried(fn, who):   # fn()'s value, or what went wrong (a string)
+        try:
+            return fn()
+        except Exception as exc:
+            return f"{who} raised {type(exc).__name__}: {str(exc)[:200]}"
+    for sfx, T_, h_, swap in (("", T, h, {}), ("2", 1.25, 5, {"T": 1.25, "HARMONICS": 5})):   # the notebook's T, HARMONICS; the grader's
+        try:   # the student's phase features (the card's where they fail: q3's bug)
+            features = np.asarray(torch.as_tensor(ns["phase_features"](t_grid, T_, h_)).detach().double().numpy())
+            assert features.shape == (len(grid), 2 * h_)
+        except Exception:
+            swap, features = {**swap, "phase_features": card_phase_features}, card_phase_features(t_grid, T_, h_).double().numpy()
+        net = sequential_with(torch.nn.Linear(2 * h_, 16), torch.nn.Tanh(), torch.nn.Linear(16, 20), params=lambda s: rng.normal(0, 0.5, s))
+        mean, std = (torch.as_tensor(v, dtype=torch.float32) for v in (rng.normal(0, 0.3, 20), rng.uniform(0.05, 0.5, 20)))
+        with swapped(ns, {"lesson_net": net, "q_mean": mean, "q_std": std, **swap}):
+            out.update({"swapped" + sfx: tried(lambda: np.asarray(gait(grid), dtype=np.float64), "walking_gait"), "features" + sfx: features,
+                        "swap_net" + sfx: params_of(net), "swap_mean" + sfx: mean, "swap_std" + sfx: std})
     missing = ", ".join(k for k in ("lesson_net", "q_mean", "q_std") if k not in ns)
-    try:   # the artefact's targets, or what went wrong (a string)
-        out["own"] = (f"your notebook has no {missing}: the cell that trains lesson_net (section 3, the lesson's scheme) "
-                      "raised before defining it") if missing else targets()
-    except Exception as exc:
-        out["own"] = f"walking_gait on your notebook's own lesson_net raised {type(exc).__name__}: {str(exc)[:200]}"
+    out["own"] = (f"your notebook has no {missing}: the cell that trains lesson_net (section 3, the lesson's scheme) raised before "
+                  "defining it") if missing else tried(targets, "walking_gait on your notebook's own lesson_net")   # or why none
     net, q_mean, q_std = lesson_scheme(ns["make_gait_net"], ns["fit_gait"], lambda t: card_phase_features(t, T, h), ns["data"], 2 * h)
     with swapped(ns, {"lesson_net": net, "q_mean": q_mean, "q_std": q_std, "phase_features": card_phase_features}):
         out["trusted"] = targets()   # the stand-in: the lesson's scheme with the reference q1-q2 and the card's features
     return out
-def swapped_network(got, grid):   # the grader's network, recomputed here on the student's features of the grid
-    feats, weights = array(got, "features"), value(got, "swap_net")
+def swapped_network(got, grid, sfx, weight, case):   # the grader's network, recomputed here on the student's features of the grid
+    if isinstance(mine := value(got, "swapped" + sfx), str):
+        raise Unusable(f"{case}: {mine}")
+    feats, weights = array(got, "features" + sfx), value(got, "swap_net" + sfx)
     if feats.ndim != 2 or feats.shape[0] != len(grid) or not isinstance(weights, list) or len(weights) != 4:
         raise Unusable("the grader's network or the phase features of its grid did not come back from the kernel")
     w1, b1, w2, b2 = (array(w) for w in weights)
-    expected = (np.tanh(feats @ w1.T + b1) @ w2.T + b2) * array(got, "swap_std") + array(got, "swap_mean")
-    return close(got, {"swapped": expected}, "swapped", SWAPPED, rtol=1e-4, atol=1e-4, weight=3, central=True, describe=lambda idx:
-                 f"t = {grid[idx[0]]:.4f} s, joint {JOINT_NAMES[idx[1]]}", case="a grader network and statistics in place of lesson_net, q_mean, q_std")
+    expected = (np.tanh(feats @ w1.T + b1) @ w2.T + b2) * array(got, "swap_std" + sfx) + array(got, "swap_mean" + sfx)
+    return close(got, {"swapped" + sfx: expected}, "swapped" + sfx, SWAPPED, rtol=1e-4, atol=1e-4, weight=weight, central=True, case=case,
+                 describe=lambda idx: f"t = {grid[idx[0]]:.4f} s, joint {JOINT_NAMES[idx[1]]}")
 def gait_checks(targets, grid, who):   # the card's bars for a gait's joint targets; messages start with `who`
     q = [array(targets, k, shape=s) for k, s in (("grid", (len(grid), 20)), ("control", (100, 20)), ("ends", (2, 20)))]
     if not all(np.all(np.isfinite(a)) for a in q):
         raise Unusable("the joint targets contain NaN or inf")
     rmse, jump, walk, ratio = data.gait_measures(grid, *q, period=1.0, control_dt=0.01)   # the probe's times
-    whys = [f"RMSE {rmse:.2f}° on {len(grid)} grader-drawn phases, expected ≤ {RMSE_DEG}° (the solution: about 0.05°)",
-            f"the cycle's end (t = 0.999999 s) and start (t = 0) differ by {jump:.2f}°, expected ≤ {JUMP_DEG}°", "the robot fell"
-            if walk.fell else f"it walked {ratio:.0%} of the expert's distance, expected ≥ {DISTANCE:.0%}"]
-    return [check(ok, what, who + why, central=central) for ok, why, (what, central) in zip(
-        (bool(rmse <= RMSE_DEG), bool(jump <= JUMP_DEG), not walk.fell and ratio >= DISTANCE), whys, Q4_BARS)]
+    return [check(ok, what, who + why, central=central) for ok, why, (what, central) in zip((rmse <= RMSE_DEG, jump <= JUMP_DEG, not walk.fell
+            and ratio >= DISTANCE), [f"RMSE {rmse:.2f}° on {len(grid)} grader-drawn phases, expected ≤ {RMSE_DEG}° (the solution: about 0.05°)",
+            f"the cycle's end (t = 0.999999 s) and start (t = 0) differ by {jump:.2f}°, expected ≤ {JUMP_DEG}°", "the robot fell" if walk.fell
+            else f"it walked {ratio:.0%} of the expert's distance, expected ≥ {DISTANCE:.0%}"], Q4_BARS)]
 @judge("q4_walking_gait")
 def gait_measured_and_walked(got, ref, ctx):
     grid, own = ref["grid"], value(got, "own")   # the grader's phases; the joint targets, or why none (a string)
-    checks = guard(SWAPPED, lambda: swapped_network(got, grid), weight=3, central=True)
+    checks = [c for sfx, w, case in Q4_SWAPS for c in guard(SWAPPED, lambda: swapped_network(got, grid, sfx, w, case), w, True)]
     mine = [check(False, "", own)] if isinstance(own, str) else guard("", lambda: gait_checks(own, grid, ""))
     if all(c.passed for c in mine):   # the notebook's own gait passes every bar: it is the one judged
         return checks + mine
@@ -157,15 +157,18 @@ def gait_measured_and_walked(got, ref, ctx):
 @probe("q5_policy_inputs", uses=["q3_phase_features"])
 def inputs_of_drawn_observations(ns, rng):
     import torch
-    obs = loop_case(rng)[0]
-    out = {"numpy": ns["policy_inputs"](obs), "tensor": ns["policy_inputs"](torch.as_tensor(obs, dtype=torch.float32))}
+    out = {"numpy": ns["policy_inputs"](obs := loop_case(rng)[0])}
+    with swapped(ns, {"HARMONICS": 5}):   # the tensor case with HARMONICS = 5: a global of the notebook, read at call time
+        out["tensor"] = ns["policy_inputs"](torch.as_tensor(obs, dtype=torch.float32))
     return {**{k: v.double() for k, v in out.items()}, "dtypes": [str(v.dtype) for v in out.values()], "obs": obs}
 @judge("q5_policy_inputs")
 def inputs_match(got, ref, ctx):
-    obs, cols = ref["obs"], [f"{f} k = {k}" for f in ("sin", "cos") for k in (1, 2, 3)] + ["10·roll", "10·pitch", "roll rate", "pitch rate"]
+    obs, cols = ref["obs"], lambda h: [f"{f} k = {k}" for f in ("sin", "cos") for k in range(1, h + 1)] + [
+        "10·roll", "10·pitch", "roll rate", "pitch rate"]
     return [*[close(got, ref, k, "the policy's inputs [sin, cos of the phase; 10·roll, 10·pitch, roll rate, pitch rate]", rtol=1e-4,
-                    atol=2e-5, central=True, case=f"17 grader-drawn observations as a {k}", weight=2, describe=lambda i: f"observation "
-                    f"{i[0]} (phase {obs[i[0], 0]:.3f}), column {i[1]} ({cols[i[1]]})") for k in ("numpy", "tensor")],
+                    atol=2e-5, central=True, case=f"17 grader-drawn observations as a {kind}", weight=2, describe=lambda i, h=h:
+                    f"observation {i[0]} (phase {obs[i[0], 0]:.3f}), column {i[1]} ({cols(h)[i[1]]})")
+              for k, kind, h in (("numpy", "numpy array", 3), ("tensor", "tensor, with HARMONICS = 5 (2·5 + 4 columns)", 5))],
             check(value(got, "dtypes") == ["torch.float32"] * 2, "a float32 tensor", f"your policy_inputs returned "
                   f"{value(got, 'dtypes')}, expected torch.float32 for numpy and tensor inputs", weight=0.5)]
 
@@ -173,8 +176,8 @@ def inputs_match(got, ref, ctx):
 def clone_of_a_pushed_walk(ns, rng):
     from labkit.humanoid.pushes import push_set, walk
     demo, test = (walk(None, p) for p in push_set(loop_case(rng)[1], n=2))
-    fit = lambda a: {"x": a["inputs"], "y": a["targets"], "args": [a["epochs"], a["lr"], a["final_lr"]]}  # noqa: E731
-    with Recorder(ns, {"fit_gait": fit, "make_gait_net": lambda a: a["n_inputs"]}) as rec:
+    with Recorder(ns, {"fit_gait": lambda a: {"x": a["inputs"], "y": a["targets"], "args": [a["epochs"], a["lr"], a["final_lr"]]},
+                       "make_gait_net": lambda a: a["n_inputs"]}) as rec:
         policy = ns["clone_expert"](demo.obs, demo.action, 40, seed=int(rng.integers(1000)))
     return {"fits": rec.calls["fit_gait"], "nets": rec.calls["make_gait_net"], "mean": policy.mean, "std": policy.std,
             "targets": policy(test.obs[::10])}
@@ -211,9 +214,8 @@ def dagger_spied(ns, rng):
                        "demonstrations": (None, lambda a, r: log.append(["demo", a["n_walks"], a["pushes"] is None, *r])),
                        "expert_labels": (None, lambda a, r: log.append(["label", a["obs"]]))}):
         out = ns["dagger"](2, 2, 30, pushes, seed=int(rng.integers(1000)))
-    policy = out["policy"]
-    return {"log": log, "labels": out["labels"], "params": params_of(policy.net), "mean": policy.mean, "std": policy.std,
-            "test_seed": case[3]}
+    return {"params": params_of((policy := out["policy"]).net), "mean": policy.mean, "std": policy.std, "log": log,
+            "labels": out["labels"], "test_seed": case[3]}
 @judge("q7_dagger")
 def dagger_checks(got, ref, ctx):
     log, case = value(got, "log", []), "DAgger, 2 rounds of 2 learner walks under grader-drawn pushes, 30 epochs"
@@ -226,8 +228,6 @@ def dagger_checks(got, ref, ctx):
         return [order]
     walks, fits = [e for e in log if e[0] == "walk"], [e for e in log if e[0] == "fit"]
     latest, so_far = [fits[0][1], fits[0][1], fits[1][1], fits[1][1]], [[demo] + walks[:n] for n in (0, 2, 4)]
-    who = ["the expert (policy None)" if e[1] is None else "the latest clone" if e[1] == k else "an older policy"
-           for e, k in zip(walks, latest)]
     rounds = [np.concatenate([array(e[4]) for e in s]) for s in so_far]   # the states, and the expert's labels there
     labels = [np.concatenate([array(demo[5])] + [pushes.expert_labels(array(w[3]), array(w[4])) for w in s[1:]]) for s in so_far]
     data = [say(f[2] == len(o) and np.allclose(array(f[3]), o, atol=1e-9), "", f"refit {i} got {f[2]} states, expected the {len(o)} of "
@@ -239,8 +239,8 @@ def dagger_checks(got, ref, ctx):
     outcome = lambda: say((mine := survives(got, test)) >= (best := survives(ref, test)) - 0.13,  # noqa: E731
                           "the final policy survives the grader's pushes as often as the reference's", f"your final policy "
                           f"survives {mine:.0%} of 8 grader-drawn pushes in the grader's simulator, the reference's {best:.0%}")
-    return [order, say([e[1] for e in walks] == latest, "the learner drives: each walk gets the latest clone",
-                       f"the 4 walks were driven by {who}"),
+    return [order, say([e[1] for e in walks] == latest, "the learner drives: each walk gets the latest clone", "the 4 walks were driven "
+                       f"by {['the expert (policy None)' if e[1] is None else 'the latest clone' if e[1] == k else 'an older policy' for e, k in zip(walks, latest)]}"),
             say([e[2] for e in walks] == [0, 1, 2, 3], "round r walks pushes[(r-1)·W : r·W], in order", f"your walks used pushes "
                 f"{[e[2] for e in walks]} of the 4 given, expected [0, 1, 2, 3]"),
             all_of(data, "every refit gets all the states so far", central=True, weight=2),

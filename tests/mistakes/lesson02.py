@@ -100,6 +100,23 @@ MISTAKES = [
             case=("pushes",), why="every round walks the same first pushes"),
     Mistake("dagger_refit_after_every_walk", {"q7_dagger": [(REFIT, ""), (LABEL, LABEL + "\n" + REFIT.replace(
         "        policy", "            policy").rstrip("\n"))]}, case=("calls",), why="refits after every walk"),
+    # issue 26: what the cards now fix, each with its case (broken <= half; correct but different: full marks)
+    Mistake("fit_final_lr_truthy", {"q2_fit_gait": [("if final_lr is not None else None)", "if final_lr else None)")]},
+            case=("final_lr = 0.0", "epoch"), why="`if final_lr:` treats final_lr = 0.0 as None: no schedule at all"),
+    Mistake("net_named_children", {"q1_gait_net": [(
+        "    return torch.nn.Sequential(\n        " + L1 + "\n        " + L2 + "\n        " + OUT,
+        "    from collections import OrderedDict\n    return torch.nn.Sequential(OrderedDict([\n"
+        "        ('first', torch.nn.Linear(n_inputs, 75)), ('act1', torch.nn.LeakyReLU(0.01)),\n"
+        "        ('hidden', torch.nn.Linear(75, 50)), ('act2', torch.nn.LeakyReLU(0.01)),\n"
+        "        ('out', torch.nn.Linear(50, 20))]))")]}, expect={"q1_gait_net": 2}, public=False,
+            why="a Sequential with named children (other state-dict keys): correct, full marks"),
+    Mistake("gait_hardcoded_constants", {"q4_walking_gait": [("dtype=torch.float32), T, HARMONICS)", "dtype=torch.float32), 1.0, 3)")]},
+            case=("HARMONICS = 5",), public=False, why="hard-codes T = 1.0 and HARMONICS = 3 instead of reading the globals"),
+    Mistake("gait_returns_float32", {"q4_walking_gait": [(GAIT + ".double().numpy()", GAIT + ".numpy()")]},
+            expect={"q4_walking_gait": 3}, public=False, why="returns float32 joint angles: the card accepts both dtypes"),
+    Mistake("inputs_hardcoded_harmonics", {"q5_policy_inputs": [("phase_features(obs[:, 0] * T, T, HARMONICS)",
+                                                                 "phase_features(obs[:, 0] * T, T, 3)")]},
+            case=("HARMONICS = 5",), public=False, why="hard-codes HARMONICS = 3 instead of reading the global"),
     # two independent mistakes
     Mistake("relu_and_cos_first", {**RELU, **COS_SIN}, case=(),
             why="the issue's case: q1 and q3 wrong, the own gait still walks; q4 keeps full marks"),
