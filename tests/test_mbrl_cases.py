@@ -49,7 +49,11 @@ def test_dyna_diagnoses_pass_an_honest_q_and_name_the_numbers():
 def test_feedback_and_evaluations_diagnoses():
     obs = mbrl.pendulum_obs(np.linspace(0, 3, 10), np.linspace(-1, 1, 10))
     act = np.clip(-1.0 * obs[:, 1:2] - 0.5 * obs[:, 2:3], -2, 2)
+    act[4] = 2.0  # planned step 1 after the 4 random ones: the planner returned 3.0, clipped to the box
     assert diagnose.feedback_executed(obs, act, 4, [1.0, 0.5])[0]
+    unclipped = act.copy()
+    unclipped[4] = 3.0
+    assert "clip to the action box" in diagnose.feedback_executed(obs, unclipped, 4, [1.0, 0.5])[1]
     assert "planned step 1" in diagnose.feedback_executed(obs, act + 1, 4, [1.0, 0.5])[1]
     plans = [[1, 1, 1]] * 3 + [[2, 1, 1]] * 4 + [[1, 5, 5]] + [[2, 5, 5]] * 4
     assert diagnose.evaluated_after_refits([4, 9], plans, 4, 9)[0]
