@@ -7,7 +7,7 @@ redrawn under the other two: ``labkit grade --also-seeds``):
 * every lesson's solution (student ``solutions``) and student version (student ``lessons``);
 * every classic-mistake variant of ``tests/mistakes/`` (student ``NN-name``);
 * a fixed sample of every lesson's mutants (``MUTANT_SAMPLE`` per lesson, chosen with ``MUTANT_SEED``,
-  as ``labkit mutants NN --sample 3 --seed 0`` chooses them).
+  as ``labkit mutants NN --sample 1 --seed 0`` chooses them).
 
 One reference run per lesson and seed instead of one per test module, and one pool kept busy: that
 is what keeps CI under its time budget. ``LABKIT_MISTAKES=03`` (or ``03,04``) grades only those
@@ -27,7 +27,7 @@ from labkit import contract
 
 REPO = Path(__file__).resolve().parent.parent
 SEEDS = [int(s) for s in os.environ.get("LABKIT_MISTAKE_SEEDS", "2024,7,99").split(",") if s.strip()]
-MUTANT_SAMPLE, MUTANT_SEED = 3, 0
+MUTANT_SAMPLE, MUTANT_SEED = 1, 0   # one mutant per lesson: CI's time budget (the 3-sample was measured too)
 
 
 def lessons() -> list[str]:

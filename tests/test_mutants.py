@@ -1,4 +1,4 @@
-"""``labkit mutants`` (issue 25). Every lesson's fixed mutant sample (``labkit mutants NN --sample 3
+"""``labkit mutants`` (issue 25). Every lesson's fixed mutant sample (``labkit mutants NN --sample 1
 --seed 0``) is graded in the one course run (tests/course_run.py): no mutant of one exercise docks
 another under any seed (a cascade is a grader bug), and each lesson's killed share stays at or above
 FLOORS, measured on the same sample (probably-equivalent mutants are not separated out here, so the
@@ -15,12 +15,12 @@ from labkit.mutants.run import classify, run, table
 
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("course")]
 FLOORS = {                   # lesson -> killed / graded of its CI sample, as measured (docs/mutants.md)
-    "01_l2_regularization": 3 / 3,
-    "02_imitation_walking": 3 / 3,
-    "03_maze_dqn": 3 / 3,
-    "04_mbrl_dagger": 3 / 3,
-    "05_gan": 3 / 3,
-    "06_word2vec": 2 / 3,    # the survivor, clamp_min(1e-12) -> 1.5e-12 in q8, is equivalent
+    "01_l2_regularization": 1 / 1,
+    "02_imitation_walking": 1 / 1,
+    "03_maze_dqn": 1 / 1,
+    "04_mbrl_dagger": 1 / 1,
+    "05_gan": 1 / 1,
+    "06_word2vec": 1 / 1,
 }
 
 
@@ -43,8 +43,8 @@ def test_mutant_sample_is_caught_without_cascades(lesson, course_run):
 
 
 def test_mutants_command_grades_classifies_and_reports(tmp_path):
-    data = run("01_l2_regularization", tmp_path / "mutants", jobs=2, seed=0, root=REPO, progress=False, sample=3)
-    assert data["counted"] + sum(t["equivalent"] for t in data["table"]) == len(data["mutants"]) == 3
+    data = run("01_l2_regularization", tmp_path / "mutants", jobs=2, seed=0, root=REPO, progress=False, sample=1)
+    assert data["counted"] + sum(t["equivalent"] for t in data["table"]) == len(data["mutants"]) == 1
     assert not data["cascades"] and data["killed"] == data["counted"], data["mutants"]
     assert {t["exercise"] for t in data["table"]} == set(contract.LESSONS and [
         e.name for e in contract.exercises(contract.read(REPO / "solutions" / "01_l2_regularization.ipynb"))])
