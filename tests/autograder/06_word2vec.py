@@ -193,7 +193,7 @@ def trains_like_the_card(got, ref, ctx):
     return [same_tensors(got, ref, "adam", "the trained tables", case=adam, rtol=1e-3, atol=1e-5, weight=3,
                          central=True),
             close(got, ref, "losses", "the mean loss per epoch", rtol=1e-4, atol=1e-5, case=adam, weight=1.5,
-                  describe=lambda i: f"epoch {i[0]}"),
+                  describe=lambda i: f"epoch {i[0]}", central=True),  # the card's return value (a mutant found it)
             same_tensors(got, ref, "sgd", "training with the optimizer passed in", case=sgd, rtol=1e-3, atol=1e-5,
                          central=True),
             check(steps == ref["steps"], "one optimizer step per batch", f"{sgd}: {steps} steps of the optimizer "

@@ -46,6 +46,9 @@ MISTAKES = [
     Mistake("train_uniform_negatives", {"q6_train_sgns": [
         (NEG, "            negatives = torch.randint(0, len(sampler.probs), (len(batch), cfg.negatives))")]},
             case=("sampler",), why="ignores the sampler: draws noise words uniformly"),
+    Mistake("train_losses_not_averaged", {"q6_train_sgns": [("losses.append(total / len(pairs))", "losses.append(total)")]},
+            case=("mean loss per epoch",), public=False,
+            why="returns each epoch's summed loss, not the mean per pair (labkit mutants found it kept 2.47/3)"),
     Mistake("train_ignores_optimizer", {"q6_train_sgns": [
         ("    opt = optimizer or torch.optim.Adam", "    opt = torch.optim.Adam")]},
             case=("sgd",), why="always builds its own Adam"),
