@@ -2,7 +2,8 @@
 and test_mutants (the ``course_run`` fixture in conftest.py).
 
 It grades, together, with ``-j 2`` and under three run seeds (the notebook runs once, the probes are
-redrawn under the other two: ``labkit grade --also-seeds``):
+redrawn under the other two: ``labkit grade --also-seeds``; for a mistake or mutant, only the probes of
+the exercises it edits are redrawn, which keeps CI's time: the others are judged under the run seed):
 
 * every lesson's solution (student ``solutions``) and student version (student ``lessons``);
 * every classic-mistake variant of ``tests/mistakes/`` (student ``NN-name``);
@@ -69,8 +70,11 @@ def grade_course(tmp: Path) -> CourseRun:
         sample = make(solution, None, MUTANT_SEED, MUTANT_SAMPLE)
         mutants[stem] = write_notebooks(solution, stem, sample, subs / "mutants", prefix=f"{stem[:2]}-")
     out = tmp / "out"
+    edited = {sid: (*m.edits, *m.expect) for sid, (_, m) in made.items()}
+    edited.update({sid: (m.exercise,) for by_student in mutants.values() for sid, m in by_student.items()})
     states = grade([str(subs / f) for f in ("solutions", "lessons", "mistakes", "mutants")], out, jobs_n=2,
-                   seed=SEEDS[0], also_seeds=SEEDS[1:], root=REPO, progress=False, keep=True)
+                   seed=SEEDS[0], also_seeds=SEEDS[1:], root=REPO, progress=False, keep=True,
+                   also_only=lambda student, lesson: edited.get(student))
     with open(out / "grades.csv", newline="") as f:
         rows = {(r["student"], r["lesson"]): r for r in csv.DictReader(f)}
     return CourseRun(out, rows, {(s["student"], s["lesson"]): s for s in states}, made, mutants, SEEDS)

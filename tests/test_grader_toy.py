@@ -99,3 +99,24 @@ def test_also_seeds_redraws_the_probes_and_finds_a_check_that_depends_on_the_dra
     assert table[("edge", "q2_add")]["same"] == "no" and table[("edge", "q1_square")]["same"] == "yes"
     assert all(table[("ok", ex)]["same"] == "yes" for ex in ("q1_square", "q2_add"))
     assert "also" not in toy_grade([tmp_path / "s" / "ok"], out=tmp_path / "plain", seed=pos)[1]["ok"]
+
+
+def test_extra_seeds_references_come_from_one_solution_run_and_also_only_narrows_the_redraw(tmp_path, toy_grade):
+    """With extra seeds, one reference job runs the solution once and probes it under every seed: each
+    seed's cached evidence equals a reference computed for that seed alone. ``also_only`` redraws only the
+    exercises it names (the course run's budget for planted mistakes); the run seed still judges all."""
+    import json
+
+    from conftest import TOY
+
+    from labkit.grader.judging import reference
+    from labkit.grader.records.lessons import Registry
+
+    write(toy_solution(), tmp_path / "s" / "ok" / "01_l2_regularization.ipynb")
+    _, res = toy_grade([tmp_path / "s"], seed=3, also_seeds=(8,), also_only=lambda student, lesson: ("q2_add",))
+    assert [o["exercise"] for o in res["ok"]["also"]["8"]] == ["q2_add"]
+    assert {o["exercise"] for o in res["ok"]["outcomes"]} == {"q1_square", "q2_add"}
+    lesson = Registry(TOY).find("01_l2_regularization")
+    for seed in (3, 8):
+        cached = json.loads(reference.cache_path(tmp_path / "out", lesson, seed).read_text())["evidence"]
+        assert cached == json.loads(json.dumps(reference.compute(lesson, seed))), seed

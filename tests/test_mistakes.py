@@ -2,7 +2,8 @@
 (tests/course_run.py: -j 2, three run seeds): under EVERY seed a broken exercise keeps at most half its
 points and its message names the case; every other exercise keeps full marks; the public check flags
 the mistake where the suite says it should. Prints the share of each lesson's suite that its public
-checks catch. A verdict must not depend on the grader's draws: the seeds only redraw the probes."""
+checks catch. A verdict must not depend on the grader's draws: the seeds only redraw the probes (of the
+exercises the mistake edits; the no-cascade rule is judged under the run seed)."""
 from __future__ import annotations
 
 import re

@@ -1,7 +1,8 @@
 """THE job function: what a worker does with one job, wherever it runs.
 
     run(job, slot) -> Graded          a grading job (:class:`labkit.grader.records.results.Job`)
-    run(job, slot) -> evidence        a reference job (:class:`labkit.grader.records.results.ReferenceJob`)
+    run(job, slot) -> evidence        a reference job (:class:`labkit.grader.records.results.ReferenceJob`;
+                                      with ``also``: seed -> evidence)
 
 The process pool (:mod:`labkit.grader.backends.pool`), a Dask worker (:mod:`labkit.grader.backends.dask_cluster`) and a
 Gradescope container (:mod:`labkit.grader.backends.gradescope`) all call :func:`run`; they differ only in how they
@@ -23,7 +24,7 @@ def run(job: Job | ReferenceJob, slot: int):
     if isinstance(job, ReferenceJob):
         from labkit.grader.judging.reference import compute
 
-        return compute(job.lesson, job.seed, job.limits, slot, job.mask, job.solution)
+        return compute(job.lesson, job.seed, job.limits, slot, job.mask, job.solution, job.also)
     from labkit.grader.submission import grade_submission
 
     return grade_submission(job, slot)

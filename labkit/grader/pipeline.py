@@ -16,7 +16,7 @@ file atomically, the state file last: a killed run resumes with nothing lost.
 from __future__ import annotations
 
 import logging
-from concurrent.futures import as_completed
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -66,6 +66,7 @@ class Run:
     progress: bool = True
     hide_names: bool = False
     also_seeds: tuple = ()                          # further run seeds the probes are redrawn and judged under
+    also_only: object = None                        # (student, lesson) -> exercises those seeds redraw; None: all
     earlier: dict = field(default_factory=dict)    # key -> Scored: state records of earlier runs in OUT
     found: list = field(default_factory=list)      # Found, in discovery order
     todo: list = field(default_factory=list)       # Found still to grade
@@ -104,7 +105,8 @@ def discover(run: Run) -> None:
                                                 f"{stem}, which this course has no grader for: submit the notebook "
                                                 "of the assignment", stem, notes=first.notes))
         else:
-            found = replace(found, hash=sha(raw, lesson.digest, run.seed, labkit.__version__, *run.also_seeds))
+            found = replace(found, hash=sha(raw, lesson.digest, run.seed, labkit.__version__, *run.also_seeds,
+                                            *(_also_only(run, found) or ())))
         run.found.append(found)
 
 
@@ -146,32 +148,42 @@ def merge_manual_scores(run: Run) -> None:
 
 
 def grade_jobs(run: Run) -> None:
-    """The jobs on the backend; each answer recorded (manual scores merged) the moment it arrives."""
+    """The jobs on the backend; each answer recorded (manual scores merged) the moment it arrives. A lesson's
+    jobs are sent as soon as its reference evidence is there (cached in OUT/.cache, else one reference
+    run of the solution for every seed), so the pool never waits for the slowest lesson's reference."""
     if not run.todo:
         return
     mask = pool._mask(run.registry.root or run.out, run.out)
     with _pool(run) as backend:
         lessons = {f.lesson.stem: f.lesson for f in run.todo}
-        refs = _references(run, backend, lessons, mask, run.seed)
-        also = {s: _references(run, backend, lessons, mask, s) for s in run.also_seeds}
-        futures = {backend.run(Job(_read(f.path) or b"", f.lesson, run.seed, refs[f.lesson.stem], run.limits,
-                                   tuple(mask), f.path.name, f.student, True,
-                                   tuple((s, also[s][f.lesson.stem]) for s in run.also_seeds))): f
-                   for f in run.todo}
-        bar = tqdm(total=len(futures), desc="grading", unit="nb", disable=not run.progress)
-        for fut in as_completed(futures):
-            f = futures.pop(fut)
-            try:
-                g = fut.result()
-            except Exception as exc:  # the worker process itself died
-                g = ungraded(f.lesson, SubmissionStatus.GRADER_ERROR,
-                             f"the grading process failed ({type(exc).__name__})")
-            s = run.records[f.key] = record(run, f, g, f.hash, run.entries)
-            _log_submission(s)
-            _write_csv(run)
-            bar.set_postfix_str(f"{s.result.student}: {s.points:g}/{s.max_points:g}")
-            bar.update()
-        bar.close()
+        refs = {stem: _cached_references(run, lesson) for stem, lesson in lessons.items()}
+        waiting, jobs = {}, {}  # reference future -> (lesson, its seeds); grading future -> Found
+        for stem, lesson in sorted(lessons.items()):
+            missing = [s for s in (run.seed, *run.also_seeds) if refs[stem].get(s) is None]
+            if missing:
+                job = reference.job(lesson, missing[0], run.limits, mask, tuple(missing[1:]))
+                waiting[backend.run(job)] = (lesson, missing)
+        bar = tqdm(total=len(run.todo), desc="grading", unit="nb", disable=not run.progress)
+        for stem in lessons:
+            if stem not in {lesson.stem for lesson, _ in waiting.values()}:
+                jobs.update(_send(run, backend, stem, refs[stem], mask))
+        try:
+            while waiting or jobs:
+                done, _ = wait([*waiting, *jobs], return_when=FIRST_COMPLETED)
+                for fut in done:
+                    if fut in waiting:
+                        lesson, seeds = waiting.pop(fut)
+                        refs[lesson.stem].update(_new_references(run, lesson, seeds, fut.result()))  # a broken solution raises
+                        bar.set_postfix_str(f"reference {lesson.stem} ready")
+                        jobs.update(_send(run, backend, lesson.stem, refs[lesson.stem], mask))
+                    else:
+                        _record_answer(run, jobs.pop(fut), fut, bar)
+        except BaseException:
+            for fut in [*waiting, *jobs]:
+                fut.cancel()
+            raise
+        finally:
+            bar.close()
 
 
 def write_pages(run: Run) -> None:
@@ -197,15 +209,17 @@ STAGES = [open_output, discover, resume, read_manual_scores, record_unreadable, 
 def grade_records(paths: list[str], out: Path, jobs_n: int = 1, seed: int | None = None, root: Path | None = None,
                   limits: Limits | None = None, keep: bool = False, progress: bool = True,
                   registry: Registry | None = None, dask: str | None = None, hide_names: bool = False,
-                  also_seeds=()) -> list[Scored]:
+                  also_seeds=(), also_only=None) -> list[Scored]:
     """Grade ``paths`` (files, folders, LMS zips) into ``out``: every stage of :data:`STAGES` in turn.
     ``dask``: a Dask scheduler's address, or ``local:N``, to run the jobs on instead of ``jobs_n`` processes;
     ``keep``: executed notebooks in OUT/executed; ``hide_names``: the answers pages show no student ids;
     ``also_seeds``: further run seeds each notebook's probes are redrawn and judged under, in the same
-    executed kernel (OUT/seeds.csv: the points per exercise under each seed; grades.csv is the run seed's).
+    executed kernel (OUT/seeds.csv: the points per exercise under each seed; grades.csv is the run seed's);
+    ``also_only``: (student, lesson) -> the exercises those seeds redraw, None for all (the course's own
+    tests redraw only the exercise a planted mistake edits, to keep CI's time).
     Returns every submission's record, manual scores merged, sorted by student and lesson."""
     run = Run(list(paths), Path(out), registry or Registry(Path(root or course_root())), limits or Limits(), seed, jobs_n, dask,
-              keep, progress, hide_names, tuple(int(s) for s in also_seeds if int(s) != seed))
+              keep, progress, hide_names, tuple(int(s) for s in also_seeds if int(s) != seed), also_only)
     for stage in STAGES:
         stage(run)
     return run.sorted()
@@ -247,20 +261,47 @@ def _pool(run: Run):
     return pool.ProcessPool(run.jobs_n)
 
 
-def _references(run: Run, backend, lessons: dict, mask: list, seed: int) -> dict:
-    """The solution notebook's evidence per lesson for ``seed``, cached in OUT/.cache."""
-    refs, futures = {}, {}
-    for stem, lesson in sorted(lessons.items()):
-        path = reference.cache_path(run.out, lesson, seed)
-        refs[stem] = reference.read(path, lesson, seed)
-        if refs[stem] is None:
-            futures[backend.run(reference.job(lesson, seed, run.limits, mask))] = (lesson, path)
-    for fut in tqdm(as_completed(futures), total=len(futures), desc="reference runs",
-                    disable=not (futures and run.progress)):
-        lesson, path = futures[fut]
-        refs[lesson.stem] = fut.result()  # a broken solution is the instructor's problem: let it raise
-        reference.write(path, lesson, seed, refs[lesson.stem])
-    return refs
+def _cached_references(run: Run, lesson) -> dict:
+    """seed -> the solution's evidence for the run seed and each extra seed, those cached in OUT/.cache."""
+    found = {s: reference.read(reference.cache_path(run.out, lesson, s), lesson, s) for s in (run.seed, *run.also_seeds)}
+    return {s: ev for s, ev in found.items() if ev is not None}
+
+
+def _new_references(run: Run, lesson, seeds: list, answer: dict) -> dict:
+    """A reference job's answer for ``seeds`` as seed -> evidence (asked for one seed, the answer is its
+    evidence), each cached in OUT/.cache."""
+    by_seed = answer if len(seeds) > 1 else {seeds[0]: answer}
+    for s in seeds:
+        reference.write(reference.cache_path(run.out, lesson, s), lesson, s, by_seed[s])
+    return by_seed
+
+
+def _send(run: Run, backend, stem: str, refs: dict, mask: list) -> dict:
+    """Grading future -> Found, for every submission of lesson ``stem`` (its reference evidence in ``refs``)."""
+    return {backend.run(Job(_read(f.path) or b"", f.lesson, run.seed, refs[run.seed], run.limits, tuple(mask),
+                            f.path.name, f.student, True, tuple((s, refs[s]) for s in run.also_seeds),
+                            _also_only(run, f))): f
+            for f in run.todo if f.lesson.stem == stem}
+
+
+def _record_answer(run: Run, f: Found, fut, bar) -> None:
+    try:
+        g = fut.result()
+    except Exception as exc:  # the worker process itself died
+        g = ungraded(f.lesson, SubmissionStatus.GRADER_ERROR, f"the grading process failed ({type(exc).__name__})")
+    s = run.records[f.key] = record(run, f, g, f.hash, run.entries)
+    _log_submission(s)
+    _write_csv(run)
+    bar.set_postfix_str(f"{s.result.student}: {s.points:g}/{s.max_points:g}")
+    bar.update()
+
+
+def _also_only(run: Run, f: Found) -> tuple | None:
+    """The exercises of ``f`` the extra seeds redraw (``also_only``), None for all."""
+    if not run.also_seeds or run.also_only is None:
+        return None
+    chosen = run.also_only(f.student, f.stem)
+    return None if chosen is None else tuple(chosen)
 
 
 def _write_csv(run: Run) -> None:

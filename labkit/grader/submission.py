@@ -81,7 +81,7 @@ def _grade(loaded, job: Job, limits: Limits, slot: int, log: list) -> Graded:
 
     lesson = job.lesson
     ev = collect(loaded.nb, Path(job.name).name, lesson, job.seed, limits, slot, job.mask,
-                 also=tuple(s for s, _ in job.also))
+                 also=tuple(s for s, _ in job.also), also_only=job.also_only)
     log += ev.log
     hidden = lesson.hidden()
 
@@ -90,7 +90,7 @@ def _grade(loaded, job: Job, limits: Limits, slot: int, log: list) -> Graded:
             log.append(f"probe {ex}: the error text quoted the probe code sent into the kernel; redacted")
         ctx = Context(seed, lesson.stem)
         return tuple(judge_step.judge(ex, pts, hidden.judge(ex) or _no_judge, messages[ex], reference[ex], ctx, log)
-                     for ex, pts in lesson.exercises.items())
+                     for ex, pts in lesson.exercises.items() if ex in messages)  # extra seeds: maybe only some
 
     outcomes = judged(job.seed, ev.messages, job.reference)
     also = FrozenMap({s: judged(s, ev.also[s], ref) for s, ref in job.also})  # the same notebook, other draws

@@ -14,10 +14,13 @@ from labkit.grader.sandboxed.limits import Limits
 from labkit.registry import sha
 
 
-def compute(lesson, seed: int, limits: Limits | None = None, slot: int = 0, mask=(), solution: bytes | None = None) -> dict:
+def compute(lesson, seed: int, limits: Limits | None = None, slot: int = 0, mask=(), solution: bytes | None = None,
+            also: tuple = ()) -> dict:
     """Run the solution notebook of ``lesson`` (``solution``: its bytes, else read from ``lesson.solution``)
-    and probe it: exercise -> evidence message. Raises when the solution fails its own probes (the
-    instructor's problem, never a student's zero)."""
+    and probe it: exercise -> evidence message. With ``also`` (further run seeds), the probes are redrawn
+    under each in the same kernel, as a submission's are, and the answer is seed -> evidence for ``seed``
+    and each of ``also``. Raises when the solution fails its own probes (the instructor's problem, never a
+    student's zero)."""
     import nbformat
 
     from labkit.grader.sandboxed.evidence import collect
@@ -28,22 +31,25 @@ def compute(lesson, seed: int, limits: Limits | None = None, slot: int = 0, mask
                                     "evidence from; read it from a file instead")
         solution = Path(lesson.solution).read_bytes()
     nb = nbformat.reads(solution.decode("utf-8"), as_version=4)
-    ev = collect(nb, f"{lesson.stem}.ipynb", lesson, seed, limits or Limits(), slot, mask)
-    broken = {k: m for k, m in ev.messages.items() if not m.get("ok")}
-    if broken or ev.bad_cells:
-        raise RuntimeError(f"the reference solution of {lesson.stem} does not pass its own probes: "
-                           f"{json.dumps(broken)[:800]} cells: {ev.bad_cells}")
-    return ev.messages
+    ev = collect(nb, f"{lesson.stem}.ipynb", lesson, seed, limits or Limits(), slot, mask, also=tuple(also))
+    by_seed = {seed: ev.messages, **ev.also}
+    for s, messages in by_seed.items():
+        broken = {k: m for k, m in messages.items() if not m.get("ok")}
+        if broken or ev.bad_cells:
+            raise RuntimeError(f"the reference solution of {lesson.stem} does not pass its own probes (seed {s}): "
+                               f"{json.dumps(broken)[:800]} cells: {ev.bad_cells}")
+    return by_seed if also else ev.messages
 
 
-def job(lesson, seed: int, limits: Limits, mask=()):
-    """The reference job of ``lesson`` (:class:`labkit.grader.records.results.ReferenceJob`), solution bytes inside."""
+def job(lesson, seed: int, limits: Limits, mask=(), also: tuple = ()):
+    """The reference job of ``lesson`` (:class:`labkit.grader.records.results.ReferenceJob`), solution bytes inside;
+    ``also``: further seeds computed in the same run of the solution (the answer is then seed -> evidence)."""
     from labkit.grader.records.results import ReferenceJob
 
     if not lesson.solution:
         raise FileNotFoundError(f"the record of {lesson.stem} has no solution notebook to compute reference "
                                 "evidence from; read it from a file instead")
-    return ReferenceJob(lesson, seed, limits, tuple(mask), Path(lesson.solution).read_bytes())
+    return ReferenceJob(lesson, seed, limits, tuple(mask), Path(lesson.solution).read_bytes(), tuple(also))
 
 
 def key(lesson, seed: int) -> str:

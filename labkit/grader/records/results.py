@@ -126,6 +126,7 @@ class Job:
     student: str = ""
     keep: bool = False
     also: tuple = ()    # (seed, reference) pairs: the probes redrawn and judged under further run seeds too
+    also_only: tuple | None = None  # the exercises redrawn under ``also`` (None: every exercise)
 
 
 @dataclass(frozen=True)
@@ -137,6 +138,7 @@ class ReferenceJob:
     limits: object
     mask: tuple = ()
     solution: bytes = b""
+    also: tuple = ()    # further seeds probed in the same run of the solution: the answer is then seed -> evidence
 
 
 @dataclass(frozen=True)

@@ -27,11 +27,12 @@ class Evidence:
 
 
 def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mask: list | tuple = (),
-            also: tuple = ()) -> Evidence:
+            also: tuple = (), also_only=None) -> Evidence:
     """Run ``nb`` (file name ``name``) for ``lesson`` (a :class:`labkit.grader.records.lessons.Lesson`) and probe each
     of its exercises. While one is probed, the solution's cells of those it uses (``lesson.trusted``,
     ``uses`` of the hidden tests) are bound in the kernel. ``also``: further run seeds whose probes are
-    redrawn in the same executed kernel (the cells do not depend on the run seed; only probe inputs do)."""
+    redrawn in the same executed kernel (the cells do not depend on the run seed; only probe inputs do);
+    ``also_only``: the exercises redrawn under them (None: all)."""
     hidden = lesson.hidden()
     limits = lesson.limits(limits)
     guard = f"__labkit_guard_{new_nonce()}"
@@ -47,7 +48,7 @@ def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mas
         messages, bad = _probe_all(session, lesson, hidden, seed, limits, guard, bad, facts)
         for extra in also:  # the same executed kernel, its probes redrawn under another run seed
             facts.append(f"probes redrawn under seed {extra}")
-            also_messages[extra], bad = _probe_all(session, lesson, hidden, extra, limits, guard, bad, facts)
+            also_messages[extra], bad = _probe_all(session, lesson, hidden, extra, limits, guard, bad, facts, also_only)
         t2 = time.monotonic()
     finally:
         session.stop()
@@ -57,12 +58,13 @@ def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mas
     return Evidence(messages, executed, bad, seconds, facts, also_messages)
 
 
-def _probe_all(session, lesson, hidden, seed: int, limits: Limits, guard: str, bad: dict, facts: list):
-    """Every exercise's evidence under run seed ``seed``, in notebook order: batched where the ``uses``
+def _probe_all(session, lesson, hidden, seed: int, limits: Limits, guard: str, bad: dict, facts: list, only=None):
+    """Every exercise's (``only``: those named) evidence under run seed ``seed``, in notebook order: batched where the ``uses``
     allow it, then one at a time once a batch stopped (a probe that kills the kernel or hangs costs only
     itself; the notebook is run again in a new kernel for those left)."""
     messages, helpers, probes = {}, hidden.kernel_helpers, []
-    for ex in lesson.exercises:
+    exercises = [ex for ex in lesson.exercises if only is None or ex in only]
+    for ex in exercises:
         fn = hidden.probe(ex)
         if fn is None:
             messages[ex] = {"ok": False, "kind": "error", "type": "GraderError",
@@ -93,7 +95,7 @@ def _probe_all(session, lesson, hidden, seed: int, limits: Limits, guard: str, b
             session.stop()
         messages[probe.exercise] = m
         facts.append(_fact(probe.exercise, m, time.monotonic() - tp))
-    return {ex: messages[ex] for ex in lesson.exercises}, bad
+    return {ex: messages[ex] for ex in exercises}, bad
 
 
 def _probe_batch(session, batch: list, seed: int, limits: Limits, guard: str, helpers: str, messages: dict,
