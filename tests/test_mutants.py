@@ -1,9 +1,10 @@
 """``labkit mutants`` (issue 25). Every lesson's fixed mutant sample (``labkit mutants NN --sample 1
 --seed 0``) is graded in the one course run (tests/course_run.py): no mutant of one exercise docks
-another under any seed (a cascade is a grader bug), and each lesson's killed share stays at or above
-FLOORS, measured on the same sample (probably-equivalent mutants are not separated out here, so the
-floors count them as survivors). One small end-to-end run of the command's own pipeline (grading,
-equivalence re-collection, report) on lesson 01."""
+another (a cascade is a grader bug; judged under the run seed, the extra seeds redraw only the mutated
+exercise), and each lesson's killed share stays at or above FLOORS, measured on the same sample
+(probably-equivalent mutants are not separated out here, so the floors count them as survivors). One
+small end-to-end run of the command's own pipeline (grading, equivalence re-collection, report) on
+lesson 01."""
 from __future__ import annotations
 
 import pytest
@@ -30,7 +31,7 @@ def test_mutant_sample_is_caught_without_cascades(lesson, course_run):
     points = {e.name: e.points for e in contract.exercises(contract.read(REPO / "solutions" / f"{lesson}.ipynb"))}
     results = classify(made, course_run.out, points)
     assert len(made) >= 1 and not [r for r in results if r.verdict == "not-graded"], "every mutant is graded"
-    for sid, m in made.items():  # no cascade under any seed
+    for sid, m in made.items():  # no cascade (the extra seeds redraw only the mutated exercise)
         for seed, outs in course_run.outcomes_by_seed(sid, lesson).items():
             docked = {o["exercise"]: o["points"] for o in outs if o["exercise"] != m.exercise and o["points"] < o["max_points"]}
             assert not docked, f"seed {seed}: a mutant of {m.exercise} ({m.what}) docked {docked}"

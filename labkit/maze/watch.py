@@ -115,3 +115,17 @@ class TrainingWatch:
     def __exit__(self, *exc):
         self.ns.update(self.saved)
         return False
+
+
+def history_summary(history) -> dict:
+    """What the grader reads of a history ``train_dqn`` returned: its flags and the rows' numeric columns (at most
+    400 rows; a value that is no number reads as None)."""
+    import numpy as np
+    h = history if isinstance(history, dict) else {}
+    rows = h.get("rows") if isinstance(h.get("rows"), list) else []
+
+    def column(key):
+        ok = lambda v: isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)  # noqa: E731
+        return [float(r[key]) if isinstance(r, dict) and ok(r.get(key)) else None for r in rows[:400]]
+    return {"solved": h.get("solved") is True, "updates": h.get("updates"), "rows": column("update"),
+            "games": column("games"), "wins": column("wins"), "win_rate": column("win_rate")}
