@@ -64,7 +64,7 @@ def cmd_grade(args) -> int:
     if args.also_seeds:
         import csv
 
-        moved = [r for r in csv.DictReader((out / "seeds.csv").open()) if r["same"] != "yes"]
+        moved = [r for r in csv.DictReader((out / "seeds.csv").open()) if r["same"] == "no"]
         print(f"seeds.csv: {len(moved)} graded exercise(s) whose points move with the seed"
               + "".join(f"\n  {r['student']} {r['exercise']}" for r in moved[:20]))
     if counts["answers"]:

@@ -107,8 +107,11 @@ def test_extra_seeds_references_come_from_one_solution_run_and_also_only_narrows
     exercises it names (the course run's budget for planted mistakes); the run seed still judges all."""
     import json
 
+    import csv
+
     from conftest import TOY
 
+    from labkit.grader.backends import uid_slots
     from labkit.grader.judging import reference
     from labkit.grader.records.lessons import Registry
 
@@ -116,7 +119,11 @@ def test_extra_seeds_references_come_from_one_solution_run_and_also_only_narrows
     _, res = toy_grade([tmp_path / "s"], seed=3, also_seeds=(8,), also_only=lambda student, lesson: ("q2_add",))
     assert [o["exercise"] for o in res["ok"]["also"]["8"]] == ["q2_add"]
     assert {o["exercise"] for o in res["ok"]["outcomes"]} == {"q1_square", "q2_add"}
+    table = {r["exercise"]: r["same"] for r in csv.DictReader((tmp_path / "out" / "seeds.csv").open())}
+    assert table == {"q1_square": "not redrawn", "q2_add": "yes"}
     lesson = Registry(TOY).find("01_l2_regularization")
     for seed in (3, 8):
         cached = json.loads(reference.cache_path(tmp_path / "out", lesson, seed).read_text())["evidence"]
-        assert cached == json.loads(json.dumps(reference.compute(lesson, seed))), seed
+        with uid_slots.slot() as n:  # a free sandbox uid: another grading run may hold slot 0
+            alone = reference.compute(lesson, seed, slot=n)
+        assert cached == json.loads(json.dumps(alone)), seed

@@ -1,6 +1,7 @@
 """The hidden checks of a lesson: ``tests/autograder/<stem>.py``, loaded as a module by file path.
 
-Besides ``probe_<exercise>`` / ``judge_<exercise>`` pairs, a module declares:
+Besides its ``@probe(exercise)`` / ``@judge(exercise)`` pairs (:mod:`labkit.grader.authoring.declare`), a
+module declares:
 
 * ``GRADING_PARAMETERS``, and optionally ``CELL_TIMEOUT`` / ``NOTEBOOK_TIMEOUT`` / ``PROBE_TIMEOUT``
   (read into the lesson's record, :class:`labkit.grader.records.lessons.Lesson`);
@@ -48,12 +49,12 @@ class HiddenTests:
         return next((v for v in vars(self.module).values() if callable(v) and getattr(v, tag, None) == exercise), None)
 
     def probe(self, exercise: str):
-        """The function declared ``@probe(exercise)`` (a legacy module: ``probe_<exercise>``)."""
-        return self._tagged(declare.PROBE, exercise) or getattr(self.module, f"probe_{exercise}", None)
+        """The function declared ``@probe(exercise)``, None when there is none."""
+        return self._tagged(declare.PROBE, exercise)
 
     def judge(self, exercise: str):
-        """The function declared ``@judge(exercise)`` (a legacy module: ``judge_<exercise>``)."""
-        return self._tagged(declare.JUDGE, exercise) or getattr(self.module, f"judge_{exercise}", None)
+        """The function declared ``@judge(exercise)``, None when there is none."""
+        return self._tagged(declare.JUDGE, exercise)
 
     def probe_source(self, exercise: str) -> str:
         """The probe's source as it is sent into the kernel: its own text, decorator lines dropped."""

@@ -25,8 +25,10 @@ def rows(scored: list, seed: int, also: tuple) -> list[list]:
         by_seed += [{o.exercise: o.points for o in r.also.get(s, ())} for s in also]
         for o in r.outcomes:
             pts = [b.get(o.exercise) for b in by_seed]
+            known = {v for v in pts if v is not None}   # an exercise the run did not redraw (also_only) is blank
+            same = "not redrawn" if pts[1:] and all(v is None for v in pts[1:]) else "yes" if len(known) == 1 else "no"
             out.append([r.student, r.lesson, o.exercise, f"{o.max_points:g}",
-                        *["" if v is None else f"{v:g}" for v in pts], "yes" if len(set(pts)) == 1 else "no"])
+                        *["" if v is None else f"{v:g}" for v in pts], same])
     return out
 
 
