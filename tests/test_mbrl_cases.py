@@ -81,3 +81,18 @@ def test_priced_maze_reads_update_counts_and_counts_within_tells_uniform_from_fr
         assert picks.sum() == 1000 and picks.min() >= 0
         ok, worst, z = counts_within(picks, *uniform_replays(env.visits, 10, (54, 4)))
         assert ok != weighted, (weighted, worst, z)
+
+
+def test_step_count_and_beta_mixture_diagnoses():
+    from labkit.mbrl.experts import LQRExpert
+
+    assert diagnose.counted_steps([100], 100)[0]
+    ok, why = diagnose.counted_steps([101], 100)
+    assert not ok and "100 real steps" in why and "[101]" in why
+    lqr, rng = LQRExpert(mbrl.MUJOCO_TASK), np.random.default_rng(0)
+    other = lambda o: np.clip(lqr(o) + 0.3, -1, 1).astype(np.float32)  # noqa: E731  (a learner that is not the expert)
+    half = lambda o: np.where(rng.random((len(o), 1)) < 0.5, lqr(o), other(o)).astype(np.float32)  # noqa: E731
+    seg = lambda policy: (lambda t: t.obs[t.alive])(mbrl.rollout(policy, mbrl.MUJOCO_TASK, 1, seed=3, max_steps=40))  # noqa: E731
+    assert diagnose.expert_mixed(seg(half), lqr)[0]
+    ok, why = diagnose.expert_mixed(seg(lqr), lqr)
+    assert not ok and "expected about half" in why

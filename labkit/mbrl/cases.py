@@ -109,7 +109,8 @@ def dyna_cases(dyna_q, rng) -> dict:
     """The runs a Dyna-Q ``dyna_q(env, n_planning, n_episodes, seed, alpha=…)`` is judged on, in the Dyna Maze from a
     start cell drawn from ``rng`` (with a drawn alpha and seed): one episode without planning (``Q0``, that alpha),
     2 episodes with 50 planning steps (``Q2``) and 15 (``Q``, ``steps``); then one episode in a ``PricedMazeEnv`` with
-    drawn ``prices`` and γ = 0 (settings ``PRICED``): its ``priced_Q`` and real steps ``visits`` [s, a]."""
+    drawn ``prices`` and γ = 0 (settings ``PRICED``): its ``priced_Q``, the real steps ``visits`` [s, a] the env saw
+    and the ``priced_steps`` dyna_q returned."""
     from labkit.mbrl.dyna import DynaMazeEnv, PricedMazeEnv
 
     alpha, seed = float(rng.uniform(0.1, 0.5)), int(rng.integers(0, 10_000))
@@ -119,9 +120,10 @@ def dyna_cases(dyna_q, rng) -> dict:
     (Q0, _), (Q2, _), (Q, steps) = run(0, 1, alpha=alpha), run(50, 2), run(50, 15)
     prices = rng.uniform(1, 2, (DynaMazeEnv().observation_space.n, 4))
     priced = PricedMazeEnv(prices, start=start, max_episode_steps=PRICED["max_episode_steps"])
-    Qp, _ = dyna_q(priced, n_planning=PRICED["n_planning"], n_episodes=1, alpha=PRICED["alpha"], gamma=0.0, seed=seed)
+    Qp, priced_steps = dyna_q(priced, n_planning=PRICED["n_planning"], n_episodes=1, alpha=PRICED["alpha"], gamma=0.0,
+                              seed=seed)
     return {"start": list(start), "alpha": alpha, "seed": seed, "Q0": Q0, "Q2": Q2, "Q": Q, "steps": steps,
-            "prices": prices, "priced_Q": Qp, "visits": [list(v) for v in priced.visits]}
+            "prices": prices, "priced_Q": Qp, "visits": [list(v) for v in priced.visits], "priced_steps": priced_steps}
 
 
 def dagger_cases(dagger, rng, watch=()) -> dict:

@@ -91,6 +91,21 @@ def evaluated_after_refits(steps, plans, n_random: int, n: int) -> tuple[bool, s
         "[(1, 1), (5, 5)]: evaluate after the first fit and after the refit"))
 
 
+def renormalised(obs, act, nxt, rows, norms, fmt) -> tuple[bool, str]:
+    """Are the recorded set_normalization statistics ``norms`` those of the first rows[j] transitions of D, with
+    the card's eps (1e-6)? ``fmt`` formats an array for the message (the kit's)."""
+    if len(norms) != len(rows):
+        return False, f"set_normalization was called {len(norms)} time(s); expected 5: the first fit and 4 refits"
+    for j, (stats, m) in enumerate(zip(norms, rows)):
+        x, dx = np.concatenate([obs[:m], act[:m]], 1), nxt[:m] - obs[:m]
+        for k, v in {"input_mean": x.mean(0), "input_std": x.std(0, ddof=1) + 1e-6, "delta_mean": dx.mean(0),
+                     "delta_std": dx.std(0, ddof=1) + 1e-6}.items():
+            mine = np.asarray(stats.get(k, []), dtype=np.float64)
+            if mine.shape != v.shape or not np.allclose(mine, v, rtol=1e-4, atol=1e-5):
+                return False, f"at (re)fit {j} your model's {k} is {fmt(mine)}; that of all {m} transitions {fmt(v)}"
+    return True, ""
+
+
 def model_fits(mine, best, next_obs) -> tuple[bool, str]:
     """Predictions on D of your model and the reference's against D's next observations: an RMSE within 3× the
     reference's (at least 0.02)."""
@@ -122,6 +137,11 @@ def near_shortest(Q, steps, env) -> tuple[bool, str]:
     return length is not None and length <= shortest + 4 and np.all(steps >= shortest), (
         f"after 15 episodes your greedy path takes {length} steps (None: never reaches the goal), within "
         f"{shortest + 4} expected" + ("" if np.all(steps >= shortest) else f"; an episode of {int(steps.min())} steps"))
+
+
+def counted_steps(steps, n_real: int) -> tuple[bool, str]:
+    """One episode's returned step count against the ``n_real`` env.step calls the env saw."""
+    return steps == [n_real], f"one episode of {n_real} real steps (env.step calls): your steps {steps}, expected [{n_real}]"
 
 
 def replayed_uniformly(Q, visits, prices, within) -> tuple[bool, str]:
@@ -176,6 +196,17 @@ def learner_drives(seg, expert) -> tuple[bool, str]:
     errors = step_errors(MUJOCO_TASK, expert, seg)
     share = float(np.mean(errors < 1e-5)) if len(errors) else 1.0
     return len(seg) >= 5 and share < 0.5, f"round 2: {share:.0%} of its {len(seg)} steps follow the expert's action"
+
+
+def expert_mixed(seg, expert) -> tuple[bool, str]:
+    """Round 1's states ``seg`` with β_rampdown = 2 (β = ½; replayed step by step): between 20 % and 80 % follow the
+    expert's action (the reference's share over 12 seeds: 39–56 % of 79 steps, sd ≈ 6 %)."""
+    from labkit.mbrl.experts import step_errors
+
+    errors = step_errors(MUJOCO_TASK, expert, seg)
+    share = float(np.mean(errors < 1e-5)) if len(errors) else 1.0
+    return len(seg) >= 5 and 0.2 <= share <= 0.8, (f"round 1 (β = ½): {share:.0%} of its {len(seg)} steps follow the "
+                                                   "expert's action, expected about half")
 
 
 def imitates(mine, best, expert, test_obs) -> tuple[bool, str]:

@@ -158,7 +158,7 @@ def gait_measured_and_walked(got, ref, ctx):
 def inputs_of_drawn_observations(ns, rng):
     import torch
     out = {"numpy": ns["policy_inputs"](obs := loop_case(rng)[0])}
-    with swapped(ns, {"HARMONICS": 5}):   # the tensor case with HARMONICS = 5: a global of the notebook, read at call time
+    with swapped(ns, {"HARMONICS": 5, "T": 1.25}):   # the tensor case: globals of the notebook, read at call time
         out["tensor"] = ns["policy_inputs"](torch.as_tensor(obs, dtype=torch.float32))
     return {**{k: v.double() for k, v in out.items()}, "dtypes": [str(v.dtype) for v in out.values()], "obs": obs}
 @judge("q5_policy_inputs")
@@ -168,7 +168,7 @@ def inputs_match(got, ref, ctx):
     return [*[close(got, ref, k, "the policy's inputs [sin, cos of the phase; 10·roll, 10·pitch, roll rate, pitch rate]", rtol=1e-4,
                     atol=2e-5, central=True, case=f"17 grader-drawn observations as a {kind}", weight=2, describe=lambda i, h=h:
                     f"observation {i[0]} (phase {obs[i[0], 0]:.3f}), column {i[1]} ({cols(h)[i[1]]})")
-              for k, kind, h in (("numpy", "numpy array", 3), ("tensor", "tensor, with HARMONICS = 5 (2·5 + 4 columns)", 5))],
+              for k, kind, h in (("numpy", "numpy array", 3), ("tensor", "tensor, with T = 1.25 s, HARMONICS = 5 (2·5 + 4 columns)", 5))],
             check(value(got, "dtypes") == ["torch.float32"] * 2, "a float32 tensor", f"your policy_inputs returned "
                   f"{value(got, 'dtypes')}, expected torch.float32 for numpy and tensor inputs", weight=0.5)]
 
@@ -184,7 +184,7 @@ def clone_of_a_pushed_walk(ns, rng):
 @judge("q6_clone_expert")
 def clone_matches(got, ref, ctx):
     fits, case = value(got, "fits", []), "the expert's walk under a grader-drawn push, 40 epochs"
-    fit = lambda k, what: close({k: fits[0][k]}, {k: ref["fits"][0][k]}, k, what, rtol=1e-4, atol=1e-5, case=case, central=True)  # noqa: E731
+    fit = lambda k, what: close({k: value((fits or [{}])[0], k)}, {k: ref["fits"][0][k]}, k, what, rtol=1e-4, atol=1e-5, case=case, central=True)  # noqa: E731
     return [check(len(fits) == 1 and value(got, "nets") == [10], "one make_gait_net(10), one fit_gait", f"{case}: your clone_expert built "
                   f"networks of {value(got, 'nets')} inputs and called fit_gait {len(fits)} times, expected make_gait_net(2 * HARMONICS + 4 "
                   "= 10) and one fit_gait", weight=0.5),

@@ -1,8 +1,8 @@
 """Lesson 04's hidden checks (instructor-only), on the kit; cases and domain re-runs: labkit.mbrl.cases, diagnose, replay."""
 import numpy as np
 
-from labkit.grader.authoring import (FirstStepSpy, Recorder, Unusable, array, close, fit_rows, fmt, ints, judge, kernel,
-                                     probe, recorded, records, row_checks, training_call, value)
+from labkit.grader.authoring import (FirstStepSpy, Recorder, Unusable, all_of, array, close, fit_rows, fmt, ints, judge,
+                                     kernel, probe, recorded, records, row_checks, training_call, value)
 
 GRADING_PARAMETERS = {"N_RANDOM_DATA": 300, "MODEL_FIT_STEPS": 300, "N_EVAL": 3, "COMPARE_PLANNERS": False,
                       "MBRL_PLANNERS": ("CEM",), "MBRL_SEEDS": 1, "MBRL_STEPS": 80, "MBRL_EVAL_AT": (80,), "DYNA_SEEDS": 1,
@@ -22,8 +22,9 @@ def stats_of_random_transitions(ns, rng):
     n, d, a = int(rng.integers(20, 80)), int(rng.integers(2, 5)), int(rng.integers(1, 3))
     obs, act = f32(rng.normal(0, 2, (n, d))), f32(rng.uniform(-2, 2, (n, a)))
     got = ns["normalization_stats"](obs, act, obs + f32(rng.normal(0.3, 0.5, (n, d))))
-    still = ns["normalization_stats"](obs, act, obs)  # next_obs = obs: every target 0, its std is eps alone
-    return {"n": n, "d": d, "a": a, "still": still.get("delta_std") if isinstance(still, dict) else None,
+    still = ns["normalization_stats"](obs, act * 0, obs)  # next_obs = obs, actions 0: those columns' std is eps alone
+    still = still if isinstance(still, dict) else {}
+    return {"n": n, "d": d, "a": a, "still": still.get("delta_std"), "still_in": still.get("input_std"),
             **{k: got[k] for k in ("input_mean", "input_std", "delta_mean", "delta_std") if k in got}}
 
 
@@ -34,8 +35,10 @@ def stats_match(got, ref, ctx):
     return [close(got, ref, f"{part}_{stat}", f"{stat} of {of[part]}", rtol=1e-5, atol=1e-6, central=True,
                   case=f"{ref['n']} random transitions ({d}-dim observations, {ref['a']}-dim actions)",
                   describe=col if part == "input" else None) for part in of for stat in ("mean", "std")] + [
-        close(got, ref, "still", "eps added to every std (a constant column)", rtol=1e-3, atol=0, weight=.5, central=True,
-              case=f"{ref['n']} transitions with next_obs = obs (every target 0, so delta_std is eps alone)")]
+        all_of([close(got, ref, k, "", rtol=1e-3, atol=0, case=f"{ref['n']} transitions with next_obs = obs and actions 0 "
+                      f"(constant targets and actions: their std is eps alone), {name}")
+                for k, name in (("still", "delta_std"), ("still_in", "input_std"))],
+               "eps added to every std (a constant column)", weight=.5, central=True)]
 
 
 @probe("q2_dynamics_model")
@@ -141,24 +144,10 @@ def loop_with_a_feedback_planner(ns, rng):
     return {**ev, "fits": rec.calls["fit_model"], "norms": norms}
 
 
-def renormalised(obs, act, nxt, rows, norms):
-    """Are the recorded set_normalization statistics those of the first rows[j] transitions? (passed, why)"""
-    if len(norms) != len(rows):
-        return False, f"set_normalization was called {len(norms)} time(s); expected 5: the first fit and 4 refits"
-    for j, (stats, m) in enumerate(zip(norms, rows)):
-        x, dx = np.concatenate([obs[:m], act[:m]], 1), nxt[:m] - obs[:m]
-        for k, v in {"input_mean": x.mean(0), "input_std": x.std(0, ddof=1) + 1e-6, "delta_mean": dx.mean(0),
-                     "delta_std": dx.std(0, ddof=1) + 1e-6}.items():
-            mine = np.asarray(stats.get(k, []), dtype=np.float64)
-            if mine.shape != v.shape or not np.allclose(mine, v, rtol=1e-4, atol=1e-5):
-                return False, f"at (re)fit {j} your model's {k} is {fmt(mine)}; that of all {m} transitions {fmt(v)}"
-    return True, ""
-
-
 @judge("q6_mbrl_loop")
 def loop_checks(got, ref, ctx):
     from labkit.mbrl.cases import LOOP_EPISODE
-    from labkit.mbrl.diagnose import evaluated_after_refits, feedback_executed, loop_data, model_fits
+    from labkit.mbrl.diagnose import evaluated_after_refits, feedback_executed, loop_data, model_fits, renormalised
     n0, seed = ref["n_random"], ref["seed"]
     n, rows = n0 + 40, [n0 + 10 * j for j in range(5)]  # D's size at the first fit and at the 4 refits
     D = lambda *keys: [array(got, k, shape=(n, 1 if k == "actions" else 3)) for k in keys]  # noqa: E731
@@ -169,10 +158,10 @@ def loop_checks(got, ref, ctx):
                        lambda: feedback_executed(*D("obs", "actions"), n0, ref["gains"])),
                       *fit_rows(got, "fit_model", lambda: (D("obs", "actions", "next_obs"), rows), [300] + [50] * 4, "model"),
                       ("the normalisation is recomputed from all of D before every fit", 1, True,
-                       lambda: renormalised(*D("obs", "actions", "next_obs"), rows, records(got, "norms"))),
+                       lambda: renormalised(*D("obs", "actions", "next_obs"), rows, records(got, "norms"), fmt)),
                       ("the returned model fits the data set", .5, False, lambda: model_fits(
                           array(got, "fit", shape=(n, 3)), array(ref, "fit", shape=(n, 3)), array(ref, "next_obs"))),
-                      ("evaluations at the steps in eval_at, each after that step's refit", .3, False,
+                      ("the curve: an evaluation at each step in eval_at, after that step's refit", .5, True,
                        lambda: evaluated_after_refits(ints(got, "curve_steps"), value(got, "plans"), n0, n)))
 
 
@@ -185,7 +174,7 @@ def dyna_q_runs(ns, rng):
 @judge("q7_dyna_q")
 def dyna_q_checks(got, ref, ctx):
     from labkit.grader.authoring.stats import counts_within
-    from labkit.mbrl.diagnose import near_shortest, one_update, replayed_uniformly, spreads
+    from labkit.mbrl.diagnose import counted_steps, near_shortest, one_update, replayed_uniformly, spreads
     from labkit.mbrl.dyna import DynaMazeEnv, shortest_path_length
     env, Q = DynaMazeEnv(start=tuple(ref["start"])), lambda k: array(got, k, shape=(54, 4))  # noqa: E731
     return row_checks(f"the Dyna Maze from start cell {tuple(ref['start'])} (shortest path {shortest_path_length(env)} "
@@ -196,7 +185,9 @@ def dyna_q_checks(got, ref, ctx):
                       ("Dyna-Q with 50 planning steps: a near-shortest greedy path after 15 episodes", 1.5, True,
                        lambda: near_shortest(Q("Q"), array(got, "steps", shape=(15,)), env)),
                       ("planning draws every stored (s, a) uniformly, not by how often it was visited", 1, True,
-                       lambda: replayed_uniformly(Q("priced_Q"), value(got, "visits", []), ref["prices"], counts_within)))
+                       lambda: replayed_uniformly(Q("priced_Q"), value(got, "visits", []), ref["prices"], counts_within)),
+                      ("steps: the real steps of each episode (the lesson's learning curve)", .5, True,
+                       lambda: counted_steps(ints(got, "priced_steps"), len(value(got, "visits", [])))))
 
 
 @probe("q8_dagger", uses=["q5_cem"])  # the notebook's expert (section 7) plans with cem
@@ -213,7 +204,7 @@ def dagger_runs(ns, rng):
 @judge("q8_dagger")
 def dagger_checks(got, ref, ctx):
     from labkit import mbrl
-    from labkit.mbrl.diagnose import imitates, labelled, learner_drives, only_visited, swings_up
+    from labkit.mbrl.diagnose import expert_mixed, imitates, labelled, learner_drives, only_visited, swings_up
     from labkit.mbrl.experts import LQRExpert
     from labkit.mbrl.policy_grid import GRID
     lqr, seed = LQRExpert(mbrl.MUJOCO_TASK), ref["seed"]
@@ -239,6 +230,8 @@ def dagger_checks(got, ref, ctx):
                           all(a < b for a, b in zip(c, c[1:])) and c[-1] == len(o), f"labels {c}, {len(o)} states"))),
                       *fit_rows(got, "fit_policy", with_data(lambda c, o, a: ((o, a()), c)), [150] * 3, "policy",
                                 count=True),
+                      ("round 1 (β = ½): the expert drives about half the steps", 1, True,
+                       with_data(lambda c, o, _: expert_mixed(o[c[0]:c[1]], lqr))),
                       ("from round β_rampdown on (β = 0) the learner drives", 1, True,
                        with_data(lambda c, o, _: learner_drives(o[c[1]:c[2]], lqr))),
                       ("the policy is fit to the aggregated data", .5, False, lambda: imitates(

@@ -117,6 +117,9 @@ MISTAKES = [
     Mistake("inputs_hardcoded_harmonics", {"q5_policy_inputs": [("phase_features(obs[:, 0] * T, T, HARMONICS)",
                                                                  "phase_features(obs[:, 0] * T, T, 3)")]},
             case=("HARMONICS = 5",), public=False, why="hard-codes HARMONICS = 3 instead of reading the global"),
+    Mistake("inputs_phase_divided_by_t", {"q5_policy_inputs": [("phase_features(obs[:, 0] * T, T, HARMONICS)",
+                                                               "phase_features(obs[:, 0] / T, T, HARMONICS)")]},
+            case=("T = 1.25",), public=False, why="divides the phase by the period instead of scaling it to a time"),
     # two independent mistakes
     Mistake("relu_and_cos_first", {**RELU, **COS_SIN}, case=(),
             why="the issue's case: q1 and q3 wrong, the own gait still walks; q4 keeps full marks"),
