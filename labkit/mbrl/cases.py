@@ -133,7 +133,9 @@ def dagger_cases(dagger, rng, watch=()) -> dict:
     made after ``torch.manual_seed(seed)``; inside the contexts ``watch``): ``obs``, ``actions``,
     ``labels``, the policy's actions on ``obs`` (``fit``) and on the states of 2 LQR test episodes (``test_obs``,
     ``on_test``), its ``id`` (``policy``). A toppling expert (gain ``push``): one round of 3 rollouts ≤ 30 steps from
-    ``push_seed``, a seed whose episodes end at different steps, so the rollout pads them: its ``obs`` (``push_obs``)."""
+    ``push_seed``, a seed whose episodes end at different steps, so the rollout pads them: its ``obs`` (``push_obs``)
+    and its ``on_round`` calls (``rounds``: [r, labels so far, policy is the one passed]; None when dagger takes no
+    on_round)."""
     task = MUJOCO_TASK
     mlp = lambda h: torch.nn.Sequential(torch.nn.Linear(9, h), torch.nn.Tanh(), torch.nn.Linear(h, 1))  # noqa: E731
     lqr, seed = LQRExpert(task), int(rng.integers(0, 10_000))
@@ -144,14 +146,23 @@ def dagger_cases(dagger, rng, watch=()) -> dict:
                      fit_steps=150, seed=seed)
     push = float(rng.uniform(0.6, 1.0))
     push_seed = uneven_seed(toppling_expert(push), task, 3, rng.integers(0, 10_000, 20), max_steps=30)
-    pushed = dagger(toppling_expert(push), mlp(8), task, n_rounds=1, rollouts_per_round=3, rollout_steps=30,
-                    beta_rampdown=1, fit_steps=2, seed=push_seed)
+    rounds, small = [], mlp(8)   # on_round(r, labels so far, policy): what the notebook's section 7 draws its curves with
+    report = lambda *a, **kw: rounds.append([x if isinstance(x, (int, np.integer)) else repr(x)[:40] for x in a[:2]]  # noqa: E731
+                                            + [len(a) > 2 and a[2] is small])
+    try:
+        pushed = dagger(toppling_expert(push), small, task, n_rounds=1, rollouts_per_round=3, rollout_steps=30,
+                        beta_rampdown=1, fit_steps=2, seed=push_seed, on_round=report)
+    except TypeError as exc:   # a dagger without the card's on_round argument: judged without it
+        if "on_round" not in str(exc):
+            raise
+        pushed, rounds = dagger(toppling_expert(push), small, task, n_rounds=1, rollouts_per_round=3, rollout_steps=30,
+                                beta_rampdown=1, fit_steps=2, seed=push_seed), None
     test = rollout(lqr, task, 2, seed=int(rng.integers(0, 10_000)), max_steps=40)
     with torch.no_grad():
         fit = net(torch.as_tensor(np.asarray(out["obs"], dtype=np.float32), dtype=torch.float32))
         on_test = net(torch.as_tensor(test.obs[test.alive]))
     return {"seed": seed, "obs": out["obs"], "actions": out["actions"], "labels": [int(x) for x in out["labels"]],
-            "push": push, "push_seed": push_seed, "push_obs": pushed["obs"], "fit": fit, "policy": id(net),
+            "push": push, "push_seed": push_seed, "push_obs": pushed["obs"], "rounds": rounds, "fit": fit, "policy": id(net),
             "test_obs": test.obs[test.alive], "on_test": on_test}
 
 

@@ -226,6 +226,9 @@ def dagger_checks(got, ref, ctx):
                        with_data(lambda c, o, a: labelled(c, o, a(), lqr))),
                       ("every visited state labelled, and only those (episodes that end early)", 1, True,
                        lambda: only_visited(ref["push"], ref["push_seed"], array(got, "push_obs"))),
+                      ("on_round(r, labels so far, policy) after each round", .3, False, lambda: (value(got, "rounds") == [[
+                          0, len(array(got, "push_obs")), True]], f"one round of {len(array(got, 'push_obs'))} labels: your "
+                          f"on_round calls {value(got, 'rounds')}, expected [[0, {len(array(got, 'push_obs'))}, True]]")),
                       ("labels: the cumulative number of labels after each round", .3, False, with_data(lambda c, o, _: (
                           all(a < b for a, b in zip(c, c[1:])) and c[-1] == len(o), f"labels {c}, {len(o)} states"))),
                       *fit_rows(got, "fit_policy", with_data(lambda c, o, a: ((o, a()), c)), [150] * 3, "policy",
