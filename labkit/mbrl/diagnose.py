@@ -189,22 +189,25 @@ def only_visited(gain: float, seed: int, mine) -> tuple[bool, str]:
         + (f", {int(_zero_rows(mine).sum())} of them all zeros" if mine.ndim == 2 else "") + "; label traj.obs[traj.alive]")
 
 
-def learner_drives(seg, expert) -> tuple[bool, str]:
-    """Round 2's states ``seg`` (one MuJoCo run, replayed step by step): fewer than half follow the expert's action."""
+def expert_share(seg, expert) -> float:
+    """The share of one MuJoCo run's steps ``seg`` (replayed step by step) that follow ``expert``'s action (1.0 when
+    there is no step)."""
     from labkit.mbrl.experts import step_errors
 
     errors = step_errors(MUJOCO_TASK, expert, seg)
-    share = float(np.mean(errors < 1e-5)) if len(errors) else 1.0
+    return float(np.mean(errors < 1e-5)) if len(errors) else 1.0
+
+
+def learner_drives(seg, expert) -> tuple[bool, str]:
+    """Round 2's states ``seg`` (one MuJoCo run, replayed step by step): fewer than half follow the expert's action."""
+    share = expert_share(seg, expert)
     return len(seg) >= 5 and share < 0.5, f"round 2: {share:.0%} of its {len(seg)} steps follow the expert's action"
 
 
 def expert_mixed(seg, expert) -> tuple[bool, str]:
     """Round 1's states ``seg`` with β_rampdown = 2 (β = ½; replayed step by step): between 20 % and 80 % follow the
     expert's action (the reference's share over 12 seeds: 39–56 % of 79 steps, sd ≈ 6 %)."""
-    from labkit.mbrl.experts import step_errors
-
-    errors = step_errors(MUJOCO_TASK, expert, seg)
-    share = float(np.mean(errors < 1e-5)) if len(errors) else 1.0
+    share = expert_share(seg, expert)
     return len(seg) >= 5 and 0.2 <= share <= 0.8, (f"round 1 (β = ½): {share:.0%} of its {len(seg)} steps follow the "
                                                    "expert's action, expected about half")
 
