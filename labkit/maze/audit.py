@@ -61,22 +61,26 @@ def loop_problems(f, h, cfg: dict, n_cells: int) -> dict:
                     f"history says updates = {value(h, 'updates')}, solved = {value(h, 'solved')}, rows at "
                     f"{listing(rows or [])}; your loop made {U} updates, checks at {listing(checks)}")}
     problems = {step: message for step, (bad, message) in found.items() if bad}
-    return problems if "history" in problems else {**problems, **history_counts(f, h)}
+    return problems if "history" in problems else {**problems, **history_counts(f, h, n_cells)}
 
 
-def history_counts(f, h) -> dict:
+def history_counts(f, h, n_cells: int) -> dict:
     """{"history": what is wrong} when the rows' games / wins are not the rats' finished games and wins at each
-    check, or a win_rate is no fraction (0.0 while no game has finished), else {}."""
+    check, or a win_rate is not the share won of the last n_cells // 2 finished games (0.0 while none has; within
+    one game of it, as rats that finish at the same step may be counted in any order), else {}."""
     at = [a for c, a in zip(list_or(f, "checks"), list_or(f, "at_checks")) if c != 0]   # as the rows: no update-0 check
     games, wins, rates = (list_or(h, k) for k in ("games", "wins", "win_rate"))
     if games != [a[0] for a in at] or wins != [a[1] for a in at]:
         return {"history": f"history's rows say games = {listing(games)}, wins = {listing(wins)}; the rats had "
                            f"finished {listing(a[0] for a in at)} games and won {listing(a[1] for a in at)} at those "
                            "checks (count each env step's finished games before its updates)"}
-    bad = [i for i, (r, a) in enumerate(zip(rates, at)) if r is None or not 0 <= r <= 1 or (a[0] == 0 and r != 0)]
+    slack = 1 / max(1, n_cells // 2) + 1e-9
+    bad = [i for i, (r, a) in enumerate(zip(rates, at)) if r is None or not 0 <= r <= 1 or (a[0] == 0 and r != 0)
+           or len(a) > 2 and abs(r - a[2]) > slack]
     return {"history": f"history's win_rate at the checks {listing(rates)}: row {bad[0]} (after {at[bad[0]][0]} "
-                       "finished games) is not a fraction of the last n_cells // 2 games (0.0 while no game has "
-                       "finished)"} if bad else {}
+                       f"finished games) is {rates[bad[0]]}; the share won of the last {n_cells // 2} finished games "
+                       f"(n_cells // 2) was {at[bad[0]][2] if len(at[bad[0]]) > 2 else '?'}; it is 0.0 only while no "
+                       "game has finished"} if bad else {}
 
 
 def network_problem(net, hidden: int, n_cells: int, raw_input: bool) -> str:
@@ -102,5 +106,5 @@ def ablation_problems(f, h, net, cfg: dict, n_cells: int) -> dict:
                         "False: the latest step's n_rats transitions)"),
              "network": (True, network_problem(net, cfg["hidden"], n_cells, True))}
     if number_or(f, "games", -1) == 0:     # no game finished before its one check
-        found["history"] = (True, history_counts(f, h).get("history"))
+        found["history"] = (True, history_counts(f, h, n_cells).get("history"))
     return {step: message for step, (bad, message) in found.items() if bad and message}

@@ -28,7 +28,8 @@ class TrainingWatch:
       ``followed`` (steps that sent exactly epsilon_greedy's actions since the previous step), ``per_step``
       (distinct update counts between two steps, after the first update);
     * ``games`` and ``won`` (the rats' finished games so far, and of those won), ``checks`` (update counts at each
-      greedy_wins call) and ``at_checks`` ([games, won] there), ``solved_at`` (the first all-True check);
+      greedy_wins call) and ``at_checks`` ([games, won, win rate of the last n_cells // 2 finished games (0.0 before
+      any)] there), ``solved_at`` (the first all-True check);
     * ``capacities`` ([capacity, obs_size] of each ReplayMemory), ``wins_stored`` (remembered transitions with
       done and reward 1), ``wins_final`` (of those, s' shows the rat on the cheese: the last cell is 0.5)."""
 
@@ -37,7 +38,7 @@ class TrainingWatch:
         self.f = dict.fromkeys(FACTS, 0)
         self.f.update(syncs=[], gammas=[], epsilons=[], capacities=[], checks=[], at_checks=[], per_step=[],
                       solved_at=None)
-        self.last, self.pending, self.mark, self.rats = None, [], 0, None
+        self.last, self.pending, self.mark, self.rats, self.recent = None, [], 0, None, []
 
     def __enter__(self):
         import numpy as np
@@ -68,7 +69,8 @@ class TrainingWatch:
         def greedy_wins(q_net, maze):
             won = old["greedy_wins"](q_net, maze)
             _keep(f["checks"], f["updates"], 400, distinct=False)
-            _keep(f["at_checks"], [f["games"], f["won"]], 400, distinct=False)
+            rate = float(np.mean(spy.recent)) if spy.recent else 0.0
+            _keep(f["at_checks"], [f["games"], f["won"], rate], 400, distinct=False)
             if f["solved_at"] is None and bool(np.asarray(won).all()):
                 f["solved_at"] = f["updates"]
             return won
@@ -101,8 +103,10 @@ class TrainingWatch:
                 out = super().step(actions)
                 if self is spy.rats:
                     ended = np.asarray(out[2], dtype=bool).reshape(-1)
-                    f["games"] += int(ended.sum())
-                    f["won"] += int((np.asarray(out[4]["status"]).reshape(-1)[ended] == "win").sum())
+                    won = np.asarray(out[4]["status"]).reshape(-1)[ended] == "win"   # in rat order
+                    f["games"], f["won"] = f["games"] + int(ended.sum()), f["won"] + int(won.sum())
+                    window = max(1, np.asarray(out[0]).shape[-1] // 2)             # n_cells // 2 finished games
+                    spy.recent = (spy.recent + [bool(w) for w in won])[-window:]
                 return out
 
         for cls, base in ((ReplayMemory, old["ReplayMemory"]), (MazeVectorEnv, old["MazeVectorEnv"])):

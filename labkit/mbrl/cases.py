@@ -20,6 +20,7 @@ from labkit.mbrl.replay import mpc_rollout
 
 CEM_WATCH = {"n_candidates": 40, "n_elites": 8, "n_iters": 3, "alpha": 0.2, "horizon": 6}  # planner_cases' spied run
 PRICED = {"n_planning": 10, "alpha": 0.01, "max_episode_steps": 100}  # dyna_cases' run in the priced maze (γ = 0)
+WANDER_STEPS = 300  # dyna_cases' ε = 1 episode: enough real actions to test that each is a fresh uniform draw
 LOOP_EPISODE = 15  # loop_case: the loop's own env (mbrl.make_env) ends an episode after this many steps
 OUT_OF_BOX = 7  # loop_case: the feedback planner's 1st, 8th, 15th, … call of the loop returns 3.0 (to be clipped to 2)
 
@@ -110,7 +111,8 @@ def dyna_cases(dyna_q, rng) -> dict:
     start cell drawn from ``rng`` (with a drawn alpha and seed): one episode without planning (``Q0``, that alpha),
     2 episodes with 50 planning steps (``Q2``) and 15 (``Q``, ``steps``); then one episode in a ``PricedMazeEnv`` with
     drawn ``prices`` and γ = 0 (settings ``PRICED``): its ``priced_Q``, the real steps ``visits`` [s, a] the env saw
-    and the ``priced_steps`` dyna_q returned."""
+    and the ``priced_steps`` dyna_q returned; last two episodes with ε = 1 and no planning, each cut at ``WANDER_STEPS``:
+    the actions the env saw (``wander``)."""
     from labkit.mbrl.dyna import DynaMazeEnv, PricedMazeEnv
 
     alpha, seed = float(rng.uniform(0.1, 0.5)), int(rng.integers(0, 10_000))
@@ -122,8 +124,11 @@ def dyna_cases(dyna_q, rng) -> dict:
     priced = PricedMazeEnv(prices, start=start, max_episode_steps=PRICED["max_episode_steps"])
     Qp, priced_steps = dyna_q(priced, n_planning=PRICED["n_planning"], n_episodes=1, alpha=PRICED["alpha"], gamma=0.0,
                               seed=seed)
+    wander = PricedMazeEnv(prices, start=start, max_episode_steps=WANDER_STEPS)   # ε = 1: every action explores
+    dyna_q(wander, n_planning=0, n_episodes=2, epsilon=1.0, seed=seed + 1)
     return {"start": list(start), "alpha": alpha, "seed": seed, "Q0": Q0, "Q2": Q2, "Q": Q, "steps": steps,
-            "prices": prices, "priced_Q": Qp, "visits": [list(v) for v in priced.visits], "priced_steps": priced_steps}
+            "prices": prices, "priced_Q": Qp, "visits": [list(v) for v in priced.visits], "priced_steps": priced_steps,
+            "wander": [int(a) for _, a in wander.visits]}
 
 
 def dagger_cases(dagger, rng, watch=()) -> dict:

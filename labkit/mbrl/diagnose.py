@@ -162,6 +162,23 @@ def replayed_uniformly(Q, visits, prices, within) -> tuple[bool, str]:
                 "pair equally often, however often it was visited")
 
 
+def explores(actions, within, n_actions: int = 4) -> tuple[bool, str]:
+    """Episodes with ε = 1 (``cases.WANDER_STEPS``): each real action a fresh uniform draw — every action about
+    equally often, and the previous action repeated about 1 time in ``n_actions``. ``within``: the kit's
+    ``counts_within``."""
+    a = np.asarray(actions, dtype=np.int64).reshape(-1)
+    if len(a) < 20 or a.min() < 0 or a.max() >= n_actions:
+        return False, f"ε = 1: the env saw {len(a)} actions {sorted(set(a.tolist()))[:6]}; expected 20 or more in 0..3"
+    n, repeats = len(a), int((a[1:] == a[:-1]).sum())
+    p = 1 / n_actions
+    counts = np.bincount(a, minlength=n_actions)
+    ok, (worst,), z = within(counts, np.full(n_actions, n * p), np.full(n_actions, n * p * (1 - p)))
+    again, _, z2 = within([repeats], [(n - 1) * p], [(n - 1) * p * (1 - p)])
+    return ok and again, (f"two episodes with ε = 1, {n} real steps: action {worst} taken {counts[worst]} times (z = {z:.1f}"
+                          f"), the previous action repeated {repeats} times (z = {z2:.1f}); uniform draws give {n * p:.0f}"
+                          f" and {(n - 1) * p:.0f}: with probability ε take a random action, drawn afresh each step")
+
+
 # ---------------------------------------------------------------- DAgger on InvertedDoublePendulum and Pendulum-v1
 def _zero_rows(x):  # the rows rollout pads after an episode ended
     return np.all(np.abs(x) < 1e-12, axis=1)
@@ -187,6 +204,26 @@ def only_visited(gain: float, seed: int, mine) -> tuple[bool, str]:
         f"a round-0 expert that knocks the poles over (seed {seed}): its episodes end after "
         f"{traj.lengths.tolist()} steps, {len(want)} states; you labelled {len(mine)}"
         + (f", {int(_zero_rows(mine).sum())} of them all zeros" if mine.ndim == 2 else "") + "; label traj.obs[traj.alive]")
+
+
+def round_starts(obs, counts, seed: int, per_round: int) -> tuple[bool, str]:
+    """Rounds r ≥ 1 of a DAgger run (``counts``: labels after each round): each of their ``per_round`` episodes starts
+    from ``env.reset(seed=seed + 1000 * r + i)``, as ``mbrl.rollout(…, seed=seed + 1000 * r)`` starts them."""
+    import gymnasium as gym
+
+    env = gym.make(MUJOCO_TASK)
+    try:
+        for r in range(1, len(counts)):
+            seg = np.asarray(obs[counts[r - 1]:counts[r]], dtype=np.float64)
+            for i in range(per_round):
+                start = env.reset(seed=seed + 1000 * r + i)[0]
+                if not len(seg) or np.abs(seg - start).max(1).min() > 1e-5:
+                    return False, (f"round {r}'s states do not include the start of its episode {i} "
+                                   f"(env.reset(seed = {seed} + 1000·{r} + {i})): roll round r out with "
+                                   "mbrl.rollout(…, seed=seed + 1000 * r)")
+    finally:
+        env.close()
+    return True, ""
 
 
 def expert_share(seg, expert) -> float:

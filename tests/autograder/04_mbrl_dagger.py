@@ -156,7 +156,8 @@ def loop_checks(got, ref, ctx):
                        lambda: loop_data(*D("obs", "actions", "next_obs"), n0, seed, LOOP_EPISODE)),
                       ("after the random phase the planner's actions are executed", 1, True,
                        lambda: feedback_executed(*D("obs", "actions"), n0, ref["gains"])),
-                      *fit_rows(got, "fit_model", lambda: (D("obs", "actions", "next_obs"), rows), [300] + [50] * 4, "model"),
+                      *fit_rows(got, "fit_model", lambda: (D("obs", "actions", "next_obs"), rows), [300] + [50] * 4, "model",
+                                lr=records(ref, "fits")[0].get("lr")),
                       ("the normalisation is recomputed from all of D before every fit", 1, True,
                        lambda: renormalised(*D("obs", "actions", "next_obs"), rows, records(got, "norms"), fmt)),
                       ("the returned model fits the data set", .5, False, lambda: model_fits(
@@ -174,7 +175,7 @@ def dyna_q_runs(ns, rng):
 @judge("q7_dyna_q")
 def dyna_q_checks(got, ref, ctx):
     from labkit.grader.authoring.stats import counts_within
-    from labkit.mbrl.diagnose import counted_steps, near_shortest, one_update, replayed_uniformly, spreads
+    from labkit.mbrl.diagnose import counted_steps, explores, near_shortest, one_update, replayed_uniformly, spreads
     from labkit.mbrl.dyna import DynaMazeEnv, shortest_path_length
     env, Q = DynaMazeEnv(start=tuple(ref["start"])), lambda k: array(got, k, shape=(54, 4))  # noqa: E731
     return row_checks(f"the Dyna Maze from start cell {tuple(ref['start'])} (shortest path {shortest_path_length(env)} "
@@ -187,7 +188,9 @@ def dyna_q_checks(got, ref, ctx):
                       ("planning draws every stored (s, a) uniformly, not by how often it was visited", 1, True,
                        lambda: replayed_uniformly(Q("priced_Q"), value(got, "visits", []), ref["prices"], counts_within)),
                       ("steps: the real steps of each episode (the lesson's learning curve)", .5, True,
-                       lambda: counted_steps(ints(got, "priced_steps"), len(value(got, "visits", [])))))
+                       lambda: counted_steps(ints(got, "priced_steps"), len(value(got, "visits", [])))),
+                      ("ε-greedy: with probability ε a fresh uniform random action", 1, True,
+                       lambda: explores(ints(got, "wander"), counts_within)))
 
 
 @probe("q8_dagger", uses=["q5_cem"])  # the notebook's expert (section 7) plans with cem
@@ -204,7 +207,8 @@ def dagger_runs(ns, rng):
 @judge("q8_dagger")
 def dagger_checks(got, ref, ctx):
     from labkit import mbrl
-    from labkit.mbrl.diagnose import expert_mixed, imitates, labelled, learner_drives, only_visited, swings_up
+    from labkit.mbrl.diagnose import (expert_mixed, imitates, labelled, learner_drives, only_visited, round_starts,
+                                      swings_up)
     from labkit.mbrl.experts import LQRExpert
     from labkit.mbrl.policy_grid import GRID
     lqr, seed = LQRExpert(mbrl.MUJOCO_TASK), ref["seed"]
@@ -222,6 +226,8 @@ def dagger_checks(got, ref, ctx):
                           {"v": o[:c[0]]}, {"v": expert_run.obs[expert_run.alive]}, "v", "round 0 (β = 1): the expert's "
                           "rollouts, every visited state", rtol=0, atol=1e-4, case=f"{case}, round 0", central=True,
                           describe=lambda idx: f"state {idx[0]} of round 0, component {idx[1]}"))),
+                      ("rounds 1 and 2 roll out with seed + 1000·r", 1, True,
+                       with_data(lambda c, o, _: round_starts(o, c, seed, 2))),
                       ("every visited state labelled by the expert, and only those", 1, True,
                        with_data(lambda c, o, a: labelled(c, o, a(), lqr))),
                       ("every visited state labelled, and only those (episodes that end early)", 1, True,
@@ -232,7 +238,7 @@ def dagger_checks(got, ref, ctx):
                       ("labels: the cumulative number of labels after each round", .3, False, with_data(lambda c, o, _: (
                           all(a < b for a, b in zip(c, c[1:])) and c[-1] == len(o), f"labels {c}, {len(o)} states"))),
                       *fit_rows(got, "fit_policy", with_data(lambda c, o, a: ((o, a()), c)), [150] * 3, "policy",
-                                count=True),
+                                count=True, lr=records(ref, "fits")[0].get("lr")),
                       ("round 1 (β = ½): the expert drives about half the steps", 1, True,
                        with_data(lambda c, o, _: expert_mixed(o[c[0]:c[1]], lqr))),
                       ("from round β_rampdown on (β = 0) the learner drives", 1, True,

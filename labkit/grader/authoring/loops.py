@@ -3,7 +3,7 @@ checks of a recorded training run (``training_call`` in ``spies_training.py``: w
 many steps, with which model, optimizer and generator)."""
 import numpy as np
 
-from labkit.grader.authoring.compare import value
+from labkit.grader.authoring.compare import listing, value
 from labkit.grader.judging.checks import Check, Unusable, check
 
 
@@ -30,12 +30,12 @@ def records(got, key) -> list[dict]:
     return v
 
 
-def fit_rows(got, fn, data, steps, model_key, count=False, key="fits"):
+def fit_rows(got, fn, data, steps, model_key, count=False, key="fits", lr=None):
     """Two ``row_checks`` rows for the ``training_call`` records ``got[key]`` of the calls of ``fn``: "on ALL the
     data so far" (weight 1, central) — ``data()`` returns ``(arrays, rows)`` and fit j must get the first
     ``rows[j]`` rows of every array, in order, for ``steps[j]`` steps — and "one run" (weight .3): every fit
     shares one optimizer and one generator (neither None) and trains ``got[model_key]`` (an id); with ``count``
-    there must also be ``len(steps)`` fits."""
+    there must also be ``len(steps)`` fits; with ``lr`` (the card's learning rate) the optimizer's must be it."""
     def aggregated():
         (arrays, rows), fits = data(), records(got, key)
         if len(fits) != len(rows):
@@ -48,6 +48,9 @@ def fit_rows(got, fn, data, steps, model_key, count=False, key="fits"):
 
     def one_run():
         fits = records(got, key)
+        lrs = sorted({c.get("lr") for c in fits}, key=str)
+        if lr is not None and fits and lrs != [lr]:
+            return False, f"the optimizer passed to {fn} has learning rate {listing(lrs)}; the card's is {lr:g}"
         return ((len(fits) == len(steps) or not count) and all(len({c.get(k) for c in fits}) == 1 and fits[0].get(k) != 0
                 for k in ("optimizer", "generator")) and {c.get("model") for c in fits} == {value(got, model_key)},
                 f"pass the same model, optimizer=… and generator=… to every {fn} call")

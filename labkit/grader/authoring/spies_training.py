@@ -8,14 +8,19 @@ def training_call(args, data=("obs", "act", "actions", "next_obs"), model=("mode
     """A ``Recorder`` summary of one call of a fit function (``Recorder(ns, {"fit_model": training_call})``):
     ``model``, ``optimizer`` and ``generator`` — the ids of the objects passed (the first present name of
     ``model``; 0 when ``optimizer``/``generator`` is None or absent), ``rows`` (length of the first data array),
-    ``sums`` (each data array's sum: WHICH rows) and ``steps`` (``args[steps]``). Judge it with ``fit_rows``."""
+    ``sums`` (each data array's sum: WHICH rows), ``steps`` (``args[steps]``) and ``lr`` (the optimizer's first
+    param group's learning rate at the call; None without one). Judge it with ``fit_rows``."""
     import numpy as np
 
     arrays = [np.asarray(v, dtype=np.float64) for k, v in args.items() if k in data]
     ident = lambda k: id(args[k]) if args.get(k) is not None else 0  # noqa: E731
     net = next((args[k] for k in model if k in args), None)
+    try:
+        lr = float(args["optimizer"].param_groups[0]["lr"])
+    except (KeyError, AttributeError, IndexError, TypeError, ValueError):
+        lr = None
     return {"model": id(net), "optimizer": ident("optimizer"), "generator": ident("generator"),
-            "rows": int(len(arrays[0])), "sums": [float(x.sum()) for x in arrays], "steps": int(args[steps])}
+            "rows": int(len(arrays[0])), "sums": [float(x.sum()) for x in arrays], "steps": int(args[steps]), "lr": lr}
 
 
 def recorded(owner, attr, calls, summarize):
