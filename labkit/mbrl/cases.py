@@ -111,7 +111,7 @@ def dyna_cases(dyna_q, rng) -> dict:
     start cell drawn from ``rng`` (with a drawn alpha and seed): one episode without planning (``Q0``, that alpha),
     2 episodes with 50 planning steps (``Q2``) and 15 (``Q``, ``steps``); then one episode in a ``PricedMazeEnv`` with
     drawn ``prices`` and γ = 0 (settings ``PRICED``): its ``priced_Q``, the real steps ``visits`` [s, a] the env saw
-    and the ``priced_steps`` dyna_q returned; last two episodes with ε = 1 and no planning, each cut at ``WANDER_STEPS``:
+    and the ``priced_steps`` dyna_q returned; last two episodes with ε = 1, no planning and seed 0, each cut at ``WANDER_STEPS``:
     the actions the env saw (``wander``)."""
     from labkit.mbrl.dyna import DynaMazeEnv, PricedMazeEnv
 
@@ -125,7 +125,7 @@ def dyna_cases(dyna_q, rng) -> dict:
     Qp, priced_steps = dyna_q(priced, n_planning=PRICED["n_planning"], n_episodes=1, alpha=PRICED["alpha"], gamma=0.0,
                               seed=seed)
     wander = PricedMazeEnv(prices, start=start, max_episode_steps=WANDER_STEPS)   # ε = 1: every action explores
-    dyna_q(wander, n_planning=0, n_episodes=2, epsilon=1.0, seed=seed + 1)
+    dyna_q(wander, n_planning=0, n_episodes=2, epsilon=1.0, seed=0)   # seed 0, fixed: the notebook's first seed
     return {"start": list(start), "alpha": alpha, "seed": seed, "Q0": Q0, "Q2": Q2, "Q": Q, "steps": steps,
             "prices": prices, "priced_Q": Qp, "visits": [list(v) for v in priced.visits], "priced_steps": priced_steps,
             "wander": [int(a) for _, a in wander.visits]}

@@ -174,7 +174,7 @@ def explores(actions, within, n_actions: int = 4) -> tuple[bool, str]:
     counts = np.bincount(a, minlength=n_actions)
     ok, (worst,), z = within(counts, np.full(n_actions, n * p), np.full(n_actions, n * p * (1 - p)))
     again, _, z2 = within([repeats], [(n - 1) * p], [(n - 1) * p * (1 - p)])
-    return ok and again, (f"two episodes with ε = 1, {n} real steps: action {worst} taken {counts[worst]} times (z = {z:.1f}"
+    return ok and again, (f"two episodes with ε = 1 (seed 0), {n} real steps: action {worst} taken {counts[worst]} times (z = {z:.1f}"
                           f"), the previous action repeated {repeats} times (z = {z2:.1f}); uniform draws give {n * p:.0f}"
                           f" and {(n - 1) * p:.0f}: with probability ε take a random action, drawn afresh each step")
 
