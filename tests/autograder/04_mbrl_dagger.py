@@ -207,8 +207,7 @@ def dagger_runs(ns, rng):
 @judge("q8_dagger")
 def dagger_checks(got, ref, ctx):
     from labkit import mbrl
-    from labkit.mbrl.diagnose import (expert_mixed, imitates, labelled, learner_drives, only_visited, round_starts,
-                                      swings_up)
+    from labkit.mbrl import diagnose as d
     from labkit.mbrl.experts import LQRExpert
     from labkit.mbrl.policy_grid import GRID
     lqr, seed = LQRExpert(mbrl.MUJOCO_TASK), ref["seed"]
@@ -227,11 +226,11 @@ def dagger_checks(got, ref, ctx):
                           "rollouts, every visited state", rtol=0, atol=1e-4, case=f"{case}, round 0", central=True,
                           describe=lambda idx: f"state {idx[0]} of round 0, component {idx[1]}"))),
                       ("rounds 1 and 2 roll out with seed + 1000·r", 1, True,
-                       with_data(lambda c, o, _: round_starts(o, c, seed, 2))),
+                       with_data(lambda c, o, _: d.round_starts(o, c, seed, 2))),
                       ("every visited state labelled by the expert, and only those", 1, True,
-                       with_data(lambda c, o, a: labelled(c, o, a(), lqr))),
+                       with_data(lambda c, o, a: d.labelled(c, o, a(), lqr))),
                       ("every visited state labelled, and only those (episodes that end early)", 1, True,
-                       lambda: only_visited(ref["push"], ref["push_seed"], array(got, "push_obs"))),
+                       lambda: d.only_visited(ref["push"], ref["push_seed"], array(got, "push_obs"))),
                       ("on_round(r, labels so far, policy) after each round", .3, False, lambda: (value(got, "rounds") == [[
                           0, len(array(got, "push_obs")), True]], f"one round of {len(array(got, 'push_obs'))} labels: your "
                           f"on_round calls {value(got, 'rounds')}, expected [[0, {len(array(got, 'push_obs'))}, True]]")),
@@ -240,12 +239,12 @@ def dagger_checks(got, ref, ctx):
                       *fit_rows(got, "fit_policy", with_data(lambda c, o, a: ((o, a()), c)), [150] * 3, "policy",
                                 count=True, lr=records(ref, "fits")[0].get("lr")),
                       ("round 1 (β = ½): the expert drives about half the steps", 1, True,
-                       with_data(lambda c, o, _: expert_mixed(o[c[0]:c[1]], lqr))),
+                       with_data(lambda c, o, _: d.expert_mixed(o[c[0]:c[1]], lqr))),
                       ("from round β_rampdown on (β = 0) the learner drives", 1, True,
-                       with_data(lambda c, o, _: learner_drives(o[c[1]:c[2]], lqr))),
-                      ("the policy is fit to the aggregated data", .5, False, lambda: imitates(
+                       with_data(lambda c, o, _: d.learner_drives(o[c[1]:c[2]], lqr))),
+                      ("the policy is fit to the aggregated data", .5, False, lambda: d.imitates(
                           *(tuple(array(e, k) for k in ("fit", "obs", "on_test")) for e in (got, ref)), lqr, array(ref, "test_obs"))),
                       ("the pendulum policy your dagger distils swings up in the grader's env", 1, False, lambda: (
                           False, f"the notebook's section-7 definitions {value(got, 'missing') or '?'} are missing (a cell "
-                          "raised)") if value(got, "pendulum_grid") is None else swings_up(array(got, "pendulum_grid", shape=(
+                          "raised)") if value(got, "pendulum_grid") is None else d.swings_up(array(got, "pendulum_grid", shape=(
                               GRID[0] * GRID[1], 1)), array(ref, "pendulum_grid"), int(ctx.rng("q8 rollouts").integers(0, 10_000)))))
