@@ -61,14 +61,16 @@ def _facts(U=40, C=10, E=20, steps=20, n_rats=32, n_cells=30):
     return {"updates": U, "n_syncs": U // C - 1 + (U % C > 0), "sync_equal": U // C - 1 + (U % C > 0),
             "same_object": 0, "syncs": list(range(C, U, C)), "batch_max": 256, "gammas": [0.95], "eps_calls": steps,
             "eps_rows": steps * n_rats, "epsilons": [0.1], "steps": steps, "followed": steps, "per_step": [2],
-            "wins_stored": 5, "wins_final": 5, "checks": list(range(E, U + 1, E)), "at_checks": [[3, 1], [9, 4]],
+            "wins_stored": 5, "wins_final": 5, "checks": list(range(E, U + 1, E)), "at_checks": [[3, 1, 1 / 3], [9, 4, 4 / 9]],
             "solved_at": U, "capacities": [[32 * n_cells, n_cells]], "games": 9, "won": 4}
 
 
 def test_loop_audit_finds_nothing_in_a_run_that_follows_the_card_and_names_the_broken_step():
     cfg, h = dict(TRAINING), {"updates": 40, "solved": True, "rows": [20.0, 40.0], "games": [3.0, 9.0],
-                              "wins": [1.0, 4.0], "win_rate": [0.2, 0.5]}
+                              "wins": [1.0, 4.0], "win_rate": [1 / 3, 0.5]}   # within one of the last 15 games
     assert loop_problems(_facts(), h, cfg, 30) == {}
+    never = loop_problems(_facts(), dict(h, win_rate=[0.0, 0.0]), cfg, 30)   # a window that is never filled
+    assert set(never) == {"history"} and "the share won of the last 15 finished games" in never["history"]
     late = dict(_facts(), syncs=[10, 25, 30])
     assert set(loop_problems(late, h, cfg, 30)) == {"sync"}
     assert "refreshed every 10 steps" in loop_problems(late, h, cfg, 30)["sync"]

@@ -96,3 +96,26 @@ def test_step_count_and_beta_mixture_diagnoses():
     assert diagnose.expert_mixed(seg(half), lqr)[0]
     ok, why = diagnose.expert_mixed(seg(lqr), lqr)
     assert not ok and "expected about half" in why
+
+
+def test_explores_tells_fresh_uniform_actions_from_sticky_or_skewed_ones():
+    from labkit.grader.authoring.stats import counts_within
+    rng = np.random.default_rng(0)
+    assert diagnose.explores(rng.integers(0, 4, 600), counts_within)[0]
+    ok, why = diagnose.explores(np.repeat(rng.integers(0, 4, 60), 10), counts_within)   # each draw kept 10 steps
+    assert not ok and int(why.split("the previous action repeated ")[1].split()[0]) >= 540
+    assert not diagnose.explores(rng.choice(4, 600, p=[.7, .1, .1, .1]), counts_within)[0]
+    assert not diagnose.explores([0, 1, 2], counts_within)[0]
+
+
+def test_round_starts_finds_each_rounds_episodes_from_seed_plus_1000_r():
+    from labkit.mbrl.experts import LQRExpert
+    lqr = LQRExpert(mbrl.MUJOCO_TASK)
+
+    def run(step):    # 3 rounds of 2 LQR episodes, round r rolled out from seed 5 + step·r
+        trajs = [mbrl.rollout(lqr, mbrl.MUJOCO_TASK, 2, seed=5 + step * r, max_steps=10) for r in range(3)]
+        obs = [t.obs[t.alive] for t in trajs]
+        return np.concatenate(obs), list(np.cumsum([len(o) for o in obs]))
+    assert diagnose.round_starts(*run(1000), 5, 2) == (True, "")
+    ok, why = diagnose.round_starts(*run(1001), 5, 2)
+    assert not ok and why.startswith("round 1's states do not include the start of its episode 0")
