@@ -33,6 +33,10 @@ MISTAKES = [
             case=("probs",), why="draws noise words uniformly"),
     Mistake("negatives_unigram", {"q4_negative_sampler": [(POW, "dtype=torch.float64)")]},
             case=("probs",), why="forgets the ¾ power: noise from the raw unigram distribution"),
+    Mistake("negatives_shape_k_by_n", {"q4_negative_sampler": [(
+        "return torch.multinomial(self.probs, n * k, replacement=True, generator=self.generator).reshape(n, k)",
+        "return torch.multinomial(self.probs, n * k, replacement=True, generator=self.generator).reshape(k, n)")]},
+            case=("shape",), why="the right draws in a (k, n) tensor (labkit mutants found it kept 1.69/2)"),
     Mistake("loss_mean_over_negatives", {"q5_sgns_loss": [(NOISE, NOISE.replace(".sum(-1)", ".mean(-1)"))]},
             case=("B =",), why="averages the K noise terms instead of summing them"),
     Mistake("loss_unstable_log_sigmoid", {"q5_sgns_loss": [
