@@ -11,9 +11,9 @@ from labkit.maze.audit import LOOP, ablation_problems, loop_problems, network_pr
 from labkit.maze.audit_draws import epsilon_checks, memory_checks
 from labkit.maze.cases import BN_LAYERS, LAYERS, ablation_config, eps_inputs, td_cases, training_runs
 
-GRADING_PARAMETERS = {"MAX_UPDATES": 2000, "LOG_EVERY": 10, "ABLATION_SEEDS": 1, "ABLATION_UPDATES": 200,
-                      "UNSEEN_MAZES": 1, "ATARI_STEPS": 0}   # ~13 s of notebook; the solution's mazes need ≤ 760 steps,
-# and 2000 caps what a loop that never solves them costs (no check reads the notebook's own runs)
+GRADING_PARAMETERS = {"MAX_UPDATES": 1000, "LOG_EVERY": 10, "ABLATION_SEEDS": 1, "ABLATION_UPDATES": 200,
+                      "UNSEEN_MAZES": 0, "ATARI_STEPS": 0}   # ~12 s of notebook; the solution's mazes need ≤ 760 steps,
+# and 1000 caps what a loop that never solves them costs (no check reads the notebook's own runs)
 CELL_TIMEOUT, NOTEBOOK_TIMEOUT, PROBE_TIMEOUT = 180, 600, 90
 
 
