@@ -118,7 +118,8 @@ def sampler_of_random_counts(ns, rng):
 @judge("q4_negative_sampler")
 def sampler_matches(got, ref, ctx):
     case = f"counts {listing(ref['counts'].tolist(), 7)}"
-    word, shape = lambda i: f"word {i[0]} (count {ref['counts'][i[0]]})", list(getattr(value(got, "draws"), "shape", []))
+    word = lambda i: f"word {i[0]} (count {ref['counts'][i[0]]})"
+    shape = list(getattr(value(got, "draws"), "shape", []))
     return [check(shape == [5, 4], "sample(n, k) returns an (n, k) tensor: n rows of k noise words", f"{case}: "
                   f"sample(5, 4) returned shape {shape}; expected [5, 4]", weight=.5, central=True),
             close(got, ref, "probs", "probs = counts^0.75 / Σ (the default power)", rtol=1e-6, case=case,
@@ -189,7 +190,8 @@ def trains_small_problem(ns, rng):
 @judge("q6_train_sgns")
 def trains_like_the_card(got, ref, ctx):
     v, n, bs = ref["case"]
-    adam, sgd = (f"{v} words, {n} pairs, batch size {bs}, K = 3, 2 epochs, {o}" for o in ("Adam (the default)", "SGD(lr = 0.5) passed as optimizer"))
+    adam, sgd = (f"{v} words, {n} pairs, batch size {bs}, K = 3, 2 epochs, {o}" for o in
+                 ("Adam (the default)", "SGD(lr = 0.5) passed as optimizer"))
     steps, sampled = value(got, "steps"), value(got, "sampled")  # the SGD run's
     return [same_tensors(got, ref, "adam", "the trained tables", case=adam, rtol=1e-3, atol=1e-5, weight=3,
                          central=True),
@@ -242,7 +244,8 @@ def analogies_on_random_vectors(ns, rng):
 def analogies_match(got, ref, ctx):
     import numpy as np
     abc, ids = ref["abc"], np.asarray(value(got, "ids", []))
-    case = f"25 vectors of lengths 0.1–30, questions (a, b, c) {listing([tuple(r) for r in abc.tolist()])}, k = {ref['k']}"
+    case = f"25 vectors of lengths 0.1–30, questions (a, b, c) {listing([tuple(r) for r in abc.tolist()])}, " \
+           f"k = {ref['k']}"
     query = ids.shape != ref["ids"].shape or any(set(r) & set(q) for r, q in zip(ids.tolist(), abc.tolist()))
     return [close(got, ref, "ids", "the answers: cosine with x̂_b − x̂_a + x̂_c", rtol=0, atol=0, case=case,
                   describe=lambda i: f"question {i[0]} {tuple(abc[i[0]].tolist())}, rank {i[1] + 1}", weight=3,
