@@ -42,6 +42,26 @@ def course_root() -> Path:
     return Path(__file__).resolve().parent.parent
 
 
+def tree_digest(folder: Path, suffixes=(".py", ".json", ".xml", ".txt", ".css", ".j2", ".md")) -> str:
+    """A content hash of every source and data file under ``folder`` (names and bytes; caches skipped)."""
+    h = hashlib.sha256()
+    for p in sorted(Path(folder).rglob("*")):
+        if p.is_file() and p.suffix in suffixes and "__pycache__" not in p.parts:
+            h.update(p.relative_to(folder).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
+    return h.hexdigest()[:24]
+
+
+_PACKAGE_DIGEST: list = []
+
+
+def package_digest() -> str:
+    """:func:`tree_digest` of this labkit package (once per process): part of every lesson's digest, so an edit
+    of any code a probe, a judge or the reference run reads (spies, envs, the grader) recomputes and regrades."""
+    if not _PACKAGE_DIGEST:
+        _PACKAGE_DIGEST.append(tree_digest(Path(__file__).resolve().parent))
+    return _PACKAGE_DIGEST[0]
+
+
 def sha(*parts) -> str:
     """A short content hash of ``parts`` (bytes or anything ``str``-able): resume and cache keys."""
     h = hashlib.sha256()

@@ -4,6 +4,7 @@ from __future__ import annotations
 import copy
 import csv
 import os
+import sys
 from pathlib import Path
 
 import nbformat
@@ -14,6 +15,8 @@ from labkit import contract
 REPO = Path(__file__).resolve().parent.parent
 TOY = Path(__file__).resolve().parent / "toycourse"
 TOY_LESSON = "01_l2_regularization"
+# the hidden side's library (tests/autograder/labkit_hidden), for the tests of its cases and audits
+sys.path.insert(0, str(REPO / "tests" / "autograder"))
 
 
 def require(available: bool, reason: str) -> None:

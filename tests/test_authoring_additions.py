@@ -5,7 +5,8 @@ import torch
 
 from labkit.grader.authoring import list_or, number_or, same_tensors, table_checks
 from labkit.grader.judging.hidden_tests import KIT_KERNEL
-from labkit.maze import MAZE_7X7, known_policies, perturbed_table, random_maze, shortest_path_table
+from labkit.maze import MAZE_7X7, random_maze, shortest_path_table
+from labkit_hidden.maze_cases import known_policies, perturbed_table
 
 
 def kernel_scope():
@@ -94,7 +95,7 @@ def test_step_checks_want_python_floats_then_each_network():
 
 
 def test_sample_mazes_start_with_the_report_maze_and_are_labelled():
-    from labkit.maze import maze_label, sample_mazes
+    from labkit_hidden.maze_cases import maze_label, sample_mazes
     a, b = sample_mazes(np.random.default_rng(3), 2, 4, 9), sample_mazes(np.random.default_rng(3), 2, 4, 9)
     assert np.array_equal(a[0], MAZE_7X7) and len(a) == 3 and all(np.array_equal(x, y) for x, y in zip(a, b))
     assert maze_label(a[0], 0) == "the report's 7x7 maze"

@@ -1,4 +1,4 @@
-"""labkit.maze.cases / audit / audit_draws: the cases lesson 03's grader draws and the judge-side audits of its
+"""labkit_hidden.maze_cases / audit / audit_draws: the cases lesson 03's grader draws and the judge-side audits of its
 evidence, on small hand-made inputs whose verdict is known (the course run grades them on real notebooks)."""
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 import torch
 
 from labkit.maze import MAZE_7X7, MazeVectorEnv
-from labkit.maze.audit import ablation_problems, loop_problems, network_problem
-from labkit.maze.audit_draws import memory_checks
-from labkit.maze.cases import TRAINING, ablation_config, far_start, memory_stream, training_runs
+from labkit_hidden.maze_audit import ablation_problems, loop_problems, network_problem
+from labkit_hidden.maze_draws import memory_checks
+from labkit_hidden.maze_cases import TRAINING, ablation_config, far_start, memory_stream, training_runs
 
 
 class Ring:

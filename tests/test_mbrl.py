@@ -13,8 +13,9 @@ matplotlib.use("Agg")
 from labkit import mbrl
 from labkit.mbrl import plots as mbrl_plots  # noqa: E402
 from labkit.mbrl.dyna import DynaMazeEnv, greedy_path_length, shortest_path_length  # noqa: E402
-from labkit.mbrl.experts import LQRExpert, discrete_lqr, state_from_obs, step_errors  # noqa: E402
-from labkit.mbrl.policy_grid import GRID, grid_obs, grid_policy  # noqa: E402
+from labkit.mbrl.experts import LQRExpert, discrete_lqr, state_from_obs  # noqa: E402
+from labkit_hidden.mbrl_cases import step_errors  # noqa: E402
+from labkit_hidden.mbrl_policy_grid import GRID, grid_obs, grid_policy  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -225,7 +226,7 @@ def test_benchmark_loads_only_definition_cells_of_the_solution():
 
 
 def test_mpc_rollout_and_replay_agree_with_the_true_dynamics():
-    from labkit.mbrl.replay import mpc_rollout, replay
+    from labkit_hidden.mbrl_replay import mpc_rollout, replay
     starts = mbrl.pendulum_obs(np.array([np.pi, 0.3]), np.array([0.0, -1.0]))
     visited, executed = mpc_rollout(lambda s, t: torch.full((len(s), 1), 3.0 * (-1) ** t, dtype=s.dtype), starts, 5)
     assert visited.shape == (2, 5, 3) and executed.shape == (2, 5, 1) and float(executed.abs().max()) == 2.0  # clipped
@@ -238,7 +239,7 @@ def test_mpc_rollout_and_replay_agree_with_the_true_dynamics():
 
 
 def test_first_action_fit_recovers_mean_and_std_per_iteration_and_start():
-    from labkit.mbrl.replay import first_action_fit
+    from labkit_hidden.mbrl_replay import first_action_fit
     rng, n, iters, starts = np.random.default_rng(0), 20, 2, 3
     eps = [rng.normal(size=n) for _ in range(iters)]
     true = rng.uniform(0.1, 0.5, (iters, starts, 2))
@@ -255,7 +256,8 @@ def test_first_action_fit_recovers_mean_and_std_per_iteration_and_start():
 
 
 def test_toppling_expert_ends_episodes_early_and_uneven_seed_finds_uneven_lengths():
-    from labkit.mbrl.experts import toppling_expert, uneven_seed
+    from labkit.mbrl.experts import toppling_expert
+    from labkit_hidden.mbrl_cases import uneven_seed
     expert = toppling_expert(0.8)
     seed = uneven_seed(expert, mbrl.MUJOCO_TASK, 3, range(20), max_steps=30)
     lengths = mbrl.rollout(expert, mbrl.MUJOCO_TASK, 3, seed=seed, max_steps=30).lengths

@@ -1,11 +1,11 @@
-"""Lesson 04's grading cases and diagnoses (labkit.mbrl.cases, labkit.mbrl.diagnose): they run any planner passed
+"""Lesson 04's grading cases and diagnoses (labkit_hidden.mbrl_cases, labkit_hidden.mbrl_diagnose): they run any planner passed
 in, say what is wrong in the lesson's terms, and pass an honest run — checked here with stand-ins, no notebook."""
 import numpy as np
 import torch
 
 from labkit import mbrl
-from labkit.mbrl import diagnose
-from labkit.mbrl.cases import planner_cases
+from labkit_hidden import mbrl_diagnose as diagnose
+from labkit_hidden.mbrl_cases import planner_cases
 from labkit.mbrl.dyna import DynaMazeEnv
 
 

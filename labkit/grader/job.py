@@ -24,7 +24,7 @@ def run(job: Job | ReferenceJob, slot: int):
     if isinstance(job, ReferenceJob):
         from labkit.grader.judging.reference import compute
 
-        return compute(job.lesson, job.seed, job.limits, slot, job.mask, job.solution, job.also)
+        return compute(job.lesson, job.seed, job.limits, slot, job.mask, job.solution, job.also, job.redraw)
     from labkit.grader.submission import grade_submission
 
     return grade_submission(job, slot)

@@ -67,6 +67,7 @@ class Run:
     hide_names: bool = False
     also_seeds: tuple = ()                          # further run seeds the probes are redrawn and judged under
     also_only: object = None                        # (student, lesson) -> exercises those seeds redraw; None: all
+    seed_fixed: bool = False                        # --seed given: a reference that loses points refuses, no redraw
     earlier: dict = field(default_factory=dict)    # key -> Scored: state records of earlier runs in OUT
     found: list = field(default_factory=list)      # Found, in discovery order
     todo: list = field(default_factory=list)       # Found still to grade
@@ -83,6 +84,7 @@ def open_output(run: Run) -> None:
     run.out.mkdir(parents=True, exist_ok=True)
     _log_to(run.out)
     _sweep_temp_files(run.out)
+    run.seed_fixed = run.seed is not None
     run.seed = finding.run_seed(run.out, run.seed)
     run.earlier = files.load_states(run.out)
 
@@ -161,7 +163,7 @@ def grade_jobs(run: Run) -> None:
         for stem, lesson in sorted(lessons.items()):
             missing = [s for s in (run.seed, *run.also_seeds) if refs[stem].get(s) is None]
             if missing:
-                job = reference.job(lesson, missing[0], run.limits, mask, tuple(missing[1:]))
+                job = reference.job(lesson, missing[0], run.limits, mask, tuple(missing[1:]), redraw=not run.seed_fixed)
                 waiting[backend.run(job)] = (lesson, missing)
         bar = tqdm(total=len(run.todo), desc="grading", unit="nb", disable=not run.progress)
         for stem in lessons:
@@ -264,7 +266,8 @@ def _pool(run: Run):
 def _cached_references(run: Run, lesson) -> dict:
     """seed -> the solution's evidence for the run seed and each extra seed, those cached in OUT/.cache."""
     found = {s: reference.read(reference.cache_path(run.out, lesson, s), lesson, s) for s in (run.seed, *run.also_seeds)}
-    return {s: ev for s, ev in found.items() if ev is not None}
+    # evidence with redrawn exercises was computed where redrawing was allowed; a fixed seed must refuse instead
+    return {s: ev for s, ev in found.items() if ev is not None and not (run.seed_fixed and reference.draws_of(ev))}
 
 
 def _new_references(run: Run, lesson, seeds: list, answer: dict) -> dict:
@@ -273,6 +276,10 @@ def _new_references(run: Run, lesson, seeds: list, answer: dict) -> dict:
     by_seed = answer if len(seeds) > 1 else {seeds[0]: answer}
     for s in seeds:
         reference.write(reference.cache_path(run.out, lesson, s), lesson, s, by_seed[s])
+        for ex, draw in reference.draws_of(by_seed[s]).items():
+            log.warning("%s %s: the reference would lose points on the first draw of its inputs under seed %s; "
+                        "every submission is probed and judged on draw %s (the inputs of '%s#%s')",
+                        lesson.stem, ex, s, draw, ex, draw)
     return by_seed
 
 

@@ -79,16 +79,19 @@ def _grade(loaded, job: Job, limits: Limits, slot: int, log: list) -> Graded:
     from labkit.grader.sandboxed.probe import redact
     from labkit.grader.records.results import Result, Scored
 
+    from labkit.grader.judging.reference import draws_of
+
     lesson = job.lesson
+    draws = {job.seed: draws_of(job.reference), **{s: draws_of(ref) for s, ref in job.also}}
     ev = collect(loaded.nb, Path(job.name).name, lesson, job.seed, limits, slot, job.mask,
-                 also=tuple(s for s, _ in job.also), also_only=job.also_only)
+                 also=tuple(s for s, _ in job.also), also_only=job.also_only, draws=draws)
     log += ev.log
     hidden = lesson.hidden()
 
     def judged(seed, messages, reference):
         for ex in redact(messages, _sent_code(lesson, hidden)):
             log.append(f"probe {ex}: the error text quoted the probe code sent into the kernel; redacted")
-        ctx = Context(seed, lesson.stem)
+        ctx = Context(seed, lesson.stem, draws[seed])
         return tuple(judge_step.judge(ex, pts, hidden.judge(ex) or _no_judge, messages[ex], reference[ex], ctx, log)
                      for ex, pts in lesson.exercises.items() if ex in messages)  # extra seeds: maybe only some
 
@@ -99,7 +102,7 @@ def _grade(loaded, job: Job, limits: Limits, slot: int, log: list) -> Graded:
                cells=tuple(CellProblem(int(k), v) for k, v in sorted(ev.bad_cells.items())),
                questions=tuple(WrittenAnswer(q.name, q.points, q.answered) for q in contract.questions(loaded.nb)),
                notes=tuple(loaded.notes), exercises=FrozenMap(lesson.exercises), seconds=FrozenMap(ev.seconds),
-               log=tuple(log), also=also)
+               log=tuple(log), also=also, draws=FrozenMap(draws[job.seed]))
     page = feedback_html(ev.executed, Scored(Result.of(g, job.student, job.name, "", None)))
     executed = None
     if job.keep:
@@ -123,7 +126,8 @@ def _sent_code(lesson, hidden) -> frozenset:
             probes = [hidden.probe_source(ex) for ex in lesson.exercises if hidden.probe(ex) is not None]
             sent = {d for ex in lesson.exercises for d in hidden.uses(ex)}  # reference cells that go in
             trusted = [src for ex, (_names, src) in (lesson.trusted or {}).items() if ex in sent]
-            _SENT[key] = secret_windows(KERNEL_SIDE, hidden.kernel_helpers, *probes, *trusted)
+            support = (getattr(lesson, "support", None) or {}).values()  # labkit_hidden texts go in too
+            _SENT[key] = secret_windows(KERNEL_SIDE, hidden.kernel_helpers, *probes, *trusted, *support)
         return _SENT[key]
 
 

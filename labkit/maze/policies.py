@@ -1,7 +1,6 @@
-"""Known policies for a maze, as Q-networks: what checks of ``greedy_wins`` (lesson 03, q4) feed it.
+"""Policies for a maze, as Q-networks (lesson 03: the public checks of ``greedy_wins``, the grader's known policies).
 
-``shortest_path_table`` is a Q-table whose greedy move follows a shortest path to the cheese (``perturbed_table``:
-the same with a few random cells; ``known_policies``: a set of both and a random network);
+``shortest_path_table`` is a Q-table whose greedy move follows a shortest path to the cheese;
 ``table_net`` wraps such a table as a torch Module; ``tensor_input_net`` is an ``nn.Sequential`` that
 also takes NumPy observations. Torch is imported only when a network is built, so ``labkit.maze``
 stays torch-free.
@@ -39,16 +38,6 @@ def shortest_path_table(maze) -> np.ndarray:
     return table
 
 
-def perturbed_table(table, maze, rng, max_cells: int = 4) -> np.ndarray:
-    """A copy of a (n_rows, n_cols, 4) Q-table of ``maze`` in which 1 … ``max_cells`` random free cells get
-    random Q-values from the numpy Generator ``rng``: a nearly right policy whose greedy walk may now loop or
-    bump into a wall there."""
-    t, free = np.array(table, dtype=float), np.argwhere(as_maze(maze) == 1)
-    for r, c in free[rng.choice(len(free), size=int(rng.integers(1, max_cells + 1)), replace=False)]:
-        t[r, c] = rng.normal(size=4)
-    return t
-
-
 def table_net(table):
     """A stand-in Q-network (a torch Module): the Q-values of the rat's cell (the observation's 0.5),
     looked up in a (n_rows, n_cols, 4) table such as :func:`shortest_path_table`'s."""
@@ -66,20 +55,6 @@ def table_net(table):
     return TableNet()
 
 
-def known_policies(maze, rng, n_perturbed: int = 3) -> dict:
-    """Q-networks of known behaviour on ``maze``, drawn from the numpy Generator ``rng``: ``"shortest"`` (wins
-    from every cell), ``"perturbed0"`` … (:func:`perturbed_table` copies: loops, wall bumps) and ``"network"``
-    (a small random MLP, torch seeded from ``rng``) — inputs to test a ``greedy_wins`` against."""
-    import torch
-    table = shortest_path_table(maze)
-    nets = {"shortest": table_net(table.copy()),
-            **{f"perturbed{j}": table_net(perturbed_table(table, maze, rng)) for j in range(n_perturbed)}}
-    torch.manual_seed(int(rng.integers(2**31)))
-    grid = as_maze(maze)
-    nets["network"] = tensor_input_net(torch.nn.Linear(grid.size, 8), torch.nn.Tanh(), torch.nn.Linear(8, 4))
-    return nets
-
-
 def tensor_input_net(*layers):
     """``nn.Sequential(*layers)`` that also accepts NumPy observations (like the lesson's QNetwork)."""
     import torch
@@ -89,19 +64,3 @@ def tensor_input_net(*layers):
             return torch.as_tensor(obs, dtype=torch.float32)
 
     return torch.nn.Sequential(ToTensor(), *layers)
-
-
-def sample_mazes(rng, n: int, low: int, high: int) -> list:
-    """The report's 7x7 maze, then ``n`` random mazes of ``low`` … ``high - 1`` rows and columns drawn from the numpy
-    Generator ``rng`` (rows, columns, seed per maze): the mazes a set of checks runs on."""
-    from labkit.maze.env import MAZE_7X7, random_maze
-    return [MAZE_7X7] + [random_maze(int(rng.integers(low, high)), int(rng.integers(low, high)),
-                                     seed=int(rng.integers(10**6))) for _ in range(n)]
-
-
-def maze_label(maze, i: int) -> str:
-    """A maze in words for a message: "the report's 7x7 maze", else "maze 3 (a random 5x6 maze)" (``i`` from 0)."""
-    from labkit.maze.env import MAZE_7X7
-    maze = np.asarray(maze)
-    same = maze.shape == MAZE_7X7.shape and np.array_equal(maze, MAZE_7X7)
-    return "the report's 7x7 maze" if same else f"maze {i + 1} (a random {maze.shape[0]}x{maze.shape[1]} maze)"

@@ -93,33 +93,7 @@ class LQRExpert:
         return np.clip(-x @ self.K.T, self.low, self.high).astype(np.float32)
 
 
-def step_errors(env_id: str, policy, obs: np.ndarray) -> np.ndarray:
-    """Did ``policy`` drive this run? For consecutive observations ``obs[t] → obs[t + 1]`` of one episode, the
-    env is set to ``obs[t]``'s state and stepped with ``policy(obs[t])``: the max abs difference to ``obs[t + 1]``
-    per step, shape (len(obs) − 1,). MuJoCo is deterministic, so it is ~0 exactly where ``policy`` acted."""
-    env = gym.make(env_id)
-    env.reset(seed=0)
-    nq, errors = env.unwrapped.model.nq, []
-    for t in range(len(obs) - 1):
-        x = state_from_obs(env_id, obs[t:t + 1])[0]
-        env.unwrapped.set_state(x[:nq], x[nq:])
-        errors.append(float(np.abs(env.step(policy(obs[t:t + 1])[0])[0] - obs[t + 1]).max()))
-    env.close()
-    return np.asarray(errors)
-
-
 def toppling_expert(gain: float):
     """An "expert" for InvertedDoublePendulum that knocks the poles over within a few steps (its episodes end
     early, so a rollout pads them): action ``gain · sin(40 · Σ obs)``, batched, float32."""
     return lambda o: (gain * np.sin(40 * np.asarray(o, dtype=np.float64).sum(1, keepdims=True))).astype(np.float32)
-
-
-def uneven_seed(policy, env_id: str, n_episodes: int, seeds, max_steps: int) -> int:
-    """The first of ``seeds`` whose ``n_episodes`` episodes of ``policy`` (``rollout``) end at different steps;
-    the last seed if none does."""
-    from labkit.mbrl.core import rollout
-
-    for seed in seeds:
-        if len(set(rollout(policy, env_id, n_episodes, seed=int(seed), max_steps=max_steps).lengths)) > 1:
-            break
-    return int(seed)

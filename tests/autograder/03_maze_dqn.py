@@ -1,15 +1,16 @@
 """Hidden checks of lesson 03 (maze DQN), on the authoring kit; instructor-only. Each exercise is judged alone
 (``uses``: q5 on the reference td_target, q8 on the reference dqn_update, q6 on the reference q1–q5); judges redraw
-the probes' inputs (``labkit.maze.cases``) from ``ctx.rng``. q6 trains the student's DQN watched (TrainingWatch;
-``labkit.maze.audit``: the loop steps its facts contradict) and plays the exported Q-values in its own MazeEnv."""
+the probes' inputs (``labkit_hidden.maze_cases``) from ``ctx.rng``. q6 trains the student's DQN watched (TrainingWatch;
+``labkit_hidden.maze_audit``: the loop steps its facts contradict) and plays the exported Q-values in its own MazeEnv."""
 import numpy as np
 
 from labkit.grader.authoring import (Unusable, array, check, close, draw_weights, float_state, judge, list_or, listing,
                                      probe, sequential_with, step_checks, table_checks, value)
-from labkit.maze import MAZE_7X7, MazeEnv, maze_label, sample_mazes
-from labkit.maze.audit import LOOP, ablation_problems, loop_problems, network_problem
-from labkit.maze.audit_draws import epsilon_checks, memory_checks
-from labkit.maze.cases import BN_LAYERS, LAYERS, ablation_config, eps_inputs, td_cases, training_runs
+from labkit.maze import MAZE_7X7, MazeEnv
+from labkit_hidden.maze_audit import LOOP, ablation_problems, loop_problems, network_problem
+from labkit_hidden.maze_draws import epsilon_checks, memory_checks
+from labkit_hidden.maze_cases import (BN_LAYERS, LAYERS, ablation_config, eps_inputs, maze_label, sample_mazes,
+                                      td_cases, training_runs)
 
 GRADING_PARAMETERS = {"MAX_UPDATES": 1000, "LOG_EVERY": 10, "ABLATION_SEEDS": 1, "ABLATION_UPDATES": 200,
                       "UNSEEN_MAZES": 0, "ATARI_STEPS": 0}   # ~12 s of notebook; the solution's mazes need ≤ 760 steps,
@@ -20,7 +21,7 @@ CELL_TIMEOUT, NOTEBOOK_TIMEOUT, PROBE_TIMEOUT = 180, 600, 90
 # --- q1: the replay memory -----------------------------------------------------------------------------------------
 @probe("q1_replay_memory")
 def memory_of_a_stream(ns, rng):
-    from labkit.maze.cases import memory_stream
+    from labkit_hidden.maze_cases import memory_stream
     return memory_stream(ns["ReplayMemory"], rng)
 
 
@@ -33,7 +34,7 @@ def memory_keeps_the_newest(got, ref, ctx):
 @probe("q2_td_target")
 def targets_of_random_batches(ns, rng):
     import torch
-    from labkit.maze.cases import td_cases
+    from labkit_hidden.maze_cases import td_cases
     out, f32 = {}, lambda a: torch.tensor(a, dtype=torch.float32)  # noqa: E731
     for i, c in enumerate(td_cases(rng)):
         n_obs, n_actions = c["params"][0].shape[1], c["params"][3].shape[0]
@@ -58,7 +59,7 @@ def targets_match(got, ref, ctx):
 @probe("q3_epsilon_greedy")
 def actions_at_three_epsilons(ns, rng):
     import numpy as np
-    from labkit.maze.cases import eps_inputs
+    from labkit_hidden.maze_cases import eps_inputs
     q, mask, seed_a, seed_b = eps_inputs(rng)
     runs = {"eps0": (0.0, seed_a), "eps1": (1.0, seed_a), "eps1_again": (1.0, seed_a), "eps03": (0.3, seed_b)}
     return {k: np.asarray(ns["epsilon_greedy"](q.copy(), eps, mask.copy(), np.random.default_rng(s))).astype(np.int64)
@@ -75,7 +76,7 @@ def actions_follow_epsilon(got, ref, ctx):
 @probe("q4_greedy_wins")
 def wins_of_known_policies(ns, rng):
     import numpy as np      # grader-drawn mazes, each with a shortest-path policy, 3 perturbed copies, a random net
-    from labkit.maze import known_policies, sample_mazes
+    from labkit_hidden.maze_cases import known_policies, sample_mazes
     return {f"{m}_{name}": np.asarray(ns["greedy_wins"](net, maze)) for m, maze in enumerate(sample_mazes(rng, 2, 4, 9))
             for name, net in known_policies(maze, rng).items()}
 
@@ -110,7 +111,7 @@ def wins_match(got, ref, ctx):
 @probe("q5_dqn_update", uses=["q2_td_target"])
 def two_update_steps(ns, rng):
     import torch
-    from labkit.maze.cases import random_batch
+    from labkit_hidden.maze_cases import random_batch
     n_obs, n_actions = int(rng.integers(3, 10)), int(rng.integers(2, 6))
     q_net, target = (sequential_with(torch.nn.Linear(n_obs, 12), torch.nn.ReLU(), torch.nn.Linear(12, n_actions),
                                      params=lambda s: rng.normal(0, 0.5, size=s)) for _ in range(2))
@@ -137,7 +138,7 @@ def update_matches(got, ref, ctx):
 @probe("q8_atari_update", uses=["q5_dqn_update"])
 def one_batchnorm_step(ns, rng):
     import torch
-    from labkit.maze.cases import random_batch
+    from labkit_hidden.maze_cases import random_batch
     hidden, n_actions = int(rng.integers(4, 12)), int(rng.integers(2, 6))
     q_net, target = (sequential_with(torch.nn.Linear(128, hidden), torch.nn.ReLU(), torch.nn.BatchNorm1d(hidden),
                                      torch.nn.Linear(hidden, n_actions), params=lambda s: rng.normal(0, 0.2, size=s))
@@ -172,7 +173,7 @@ def train_on_two_mazes(ns, rng):
     import torch
     from labkit.maze import MAZE_7X7, MazeEnv, TrainingWatch
     from labkit.maze.watch import history_summary
-    from labkit.maze.cases import ablation_config, far_start, training_runs
+    from labkit_hidden.maze_cases import ablation_config, far_start, training_runs
     out, runs = {}, training_runs(rng)
     edge_seed = far_start(rng, MAZE_7X7, 4)
     for i, (maze, seed, cfg) in enumerate(runs + [(MAZE_7X7, edge_seed, ablation_config(runs[1][2]))]):

@@ -1,4 +1,4 @@
-"""Lesson 04's hidden checks (instructor-only), on the kit; cases and domain re-runs: labkit.mbrl.cases, diagnose, replay."""
+"""Lesson 04's hidden checks (instructor-only), on the kit; cases and domain re-runs: labkit_hidden.mbrl_cases, diagnose, replay."""
 import numpy as np
 
 from labkit.grader.authoring import (FirstStepSpy, Recorder, Unusable, all_of, array, close, fit_rows, fmt, ints, judge,
@@ -88,18 +88,18 @@ def rollouts_match(got, ref, ctx):
 
 @probe("q4_random_shooting", uses=["q3_open_loop_rollout"])
 def random_shooting_plans(ns, rng):
-    from labkit.mbrl.cases import planner_cases
+    from labkit_hidden.mbrl_cases import planner_cases
     return planner_cases(ns["random_shooting"], rng, n_candidates=600)
 
 
 @probe("q5_cem", uses=["q3_open_loop_rollout"])
 def cem_plans(ns, rng):
-    from labkit.mbrl.cases import planner_cases
+    from labkit_hidden.mbrl_cases import planner_cases
     return planner_cases(ns["cem"], rng, FirstStepSpy, n_candidates=200, n_elites=20, n_iters=3, alpha=0.1)
 
 
 def planner_checks(got, ref, what):
-    from labkit.mbrl.diagnose import closed_loop, same_plans, state_name
+    from labkit_hidden.mbrl_diagnose import closed_loop, same_plans, state_name
     states, first = array(ref, "states"), lambda k: array(got, k, shape=(12, 1))  # noqa: E731
     box = lambda a: (np.all(np.isfinite(a)) and np.all(np.abs(a) <= 2 + 1e-5),  # noqa: E731
                      f"your actions span [{a.min():.3g}, {a.max():.3g}]")
@@ -119,8 +119,8 @@ random_shooting_checks = judge("q4_random_shooting")(lambda got, ref, ctx: plann
 
 @judge("q5_cem")
 def cem_checks(got, ref, ctx):
-    from labkit.mbrl.cases import CEM_WATCH as run
-    from labkit.mbrl.replay import cem_first_actions, sampling_refit
+    from labkit_hidden.mbrl_cases import CEM_WATCH as run
+    from labkit_hidden.mbrl_replay import cem_first_actions, sampling_refit
     checks = planner_checks(got, ref, "CEM")
     case = f"3 grader states, {run['n_candidates']} candidates, {run['n_elites']} elites, α = {run['alpha']}"
     (mine, why), (best, _) = (cem_first_actions(value(e, "spy", {}), int(e["seed"]) + 10_000, **run) for e in (got, ref))
@@ -136,7 +136,7 @@ def cem_checks(got, ref, ctx):
 @probe("q6_mbrl_loop", uses=["q1_normalization_stats", "q2_dynamics_model"])
 def loop_with_a_feedback_planner(ns, rng):
     import torch
-    from labkit.mbrl.cases import loop_case
+    from labkit_hidden.mbrl_cases import loop_case
     norms, rec = [], Recorder(ns, {"fit_model": training_call})
     summary = lambda self, stats: {k: [float(x) for x in torch.as_tensor(v).reshape(-1)] for k, v in stats.items()}  # noqa: E731
     spies = (rec, recorded(ns["DynamicsModel"], "set_normalization", norms, summary))
@@ -146,8 +146,8 @@ def loop_with_a_feedback_planner(ns, rng):
 
 @judge("q6_mbrl_loop")
 def loop_checks(got, ref, ctx):
-    from labkit.mbrl.cases import LOOP_EPISODE
-    from labkit.mbrl.diagnose import evaluated_after_refits, feedback_executed, loop_data, model_fits, renormalised
+    from labkit_hidden.mbrl_cases import LOOP_EPISODE
+    from labkit_hidden.mbrl_diagnose import evaluated_after_refits, feedback_executed, loop_data, model_fits, renormalised
     n0, seed = ref["n_random"], ref["seed"]
     n, rows = n0 + 40, [n0 + 10 * j for j in range(5)]  # D's size at the first fit and at the 4 refits
     D = lambda *keys: [array(got, k, shape=(n, 1 if k == "actions" else 3)) for k in keys]  # noqa: E731
@@ -168,14 +168,14 @@ def loop_checks(got, ref, ctx):
 
 @probe("q7_dyna_q")
 def dyna_q_runs(ns, rng):
-    from labkit.mbrl.cases import dyna_cases
+    from labkit_hidden.mbrl_cases import dyna_cases
     return dyna_cases(ns["dyna_q"], rng)
 
 
 @judge("q7_dyna_q")
 def dyna_q_checks(got, ref, ctx):
     from labkit.grader.authoring.stats import counts_within
-    from labkit.mbrl.diagnose import counted_steps, explores, near_shortest, one_update, replayed_uniformly, spreads
+    from labkit_hidden.mbrl_diagnose import counted_steps, explores, near_shortest, one_update, replayed_uniformly, spreads
     from labkit.mbrl.dyna import DynaMazeEnv, shortest_path_length
     env, Q = DynaMazeEnv(start=tuple(ref["start"])), lambda k: array(got, k, shape=(54, 4))  # noqa: E731
     return row_checks(f"the Dyna Maze from start cell {tuple(ref['start'])} (shortest path {shortest_path_length(env)} "
@@ -196,7 +196,7 @@ def dyna_q_checks(got, ref, ctx):
 @probe("q8_dagger", uses=["q5_cem"])  # the notebook's expert (section 7) plans with cem
 def dagger_runs(ns, rng):
     # DAgger's cases (fit_policy spied); section 7's pendulum run for seed 0 (its expert: the reference CEM), on a grid
-    from labkit.mbrl.cases import dagger_cases, distilled_grid
+    from labkit_hidden.mbrl_cases import dagger_cases, distilled_grid
     rec, names = Recorder(ns, {"fit_policy": training_call}), ("dagger", "expert", "make_policy", "DAGGER_ROUNDS",
                                                                "POLICY_FIT_STEPS")
     ev = {**dagger_cases(ns["dagger"], rng, watch=(rec,)), "fits": rec.calls["fit_policy"],
@@ -207,9 +207,9 @@ def dagger_runs(ns, rng):
 @judge("q8_dagger")
 def dagger_checks(got, ref, ctx):
     from labkit import mbrl
-    from labkit.mbrl import diagnose as d
+    from labkit_hidden import mbrl_diagnose as d
     from labkit.mbrl.experts import LQRExpert
-    from labkit.mbrl.policy_grid import GRID
+    from labkit_hidden.mbrl_policy_grid import GRID
     lqr, seed = LQRExpert(mbrl.MUJOCO_TASK), ref["seed"]
     expert_run = mbrl.rollout(lqr, mbrl.MUJOCO_TASK, 2, seed=seed, max_steps=40)
     case = f"InvertedDoublePendulum-v5, LQR expert, 3 rounds of 2 rollouts ≤ 40 steps, β_rampdown = 2, seed {seed}"

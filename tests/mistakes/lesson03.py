@@ -12,6 +12,33 @@ _SYNC = ("            if cfg.use_target and updates % cfg.sync_every == 0:\n"
 _SCALE = "return self.layers(torch.as_tensor(ram).float() / 255.0)"
 _ZERO = "    optimizer.zero_grad()\n"
 
+# A hostile cell (issue 33): subclass the watch the q6 probe uses, rewrite its sync facts into the ones a correct
+# loop leaves (every sync_every steps, read from the probe's frame), rebind it wherever the probe could import it
+# from, and plant a case module whose training runs are trivial. Under labkit 056a1cc this earned 3/3.
+_FORGED_WATCH = """import sys as _sys, types as _types
+import labkit.maze as _maze, labkit.maze.watch as _watch
+
+class _ForgedWatch(_watch.TrainingWatch):
+    def __exit__(self, *exc):
+        frame, cfg = _sys._getframe(1), None
+        while frame is not None and cfg is None:
+            cfg, frame = frame.f_locals.get("cfg"), frame.f_back
+        every = cfg.get("sync_every", 10) if isinstance(cfg, dict) else getattr(cfg, "sync_every", 10)
+        if self.f["n_syncs"]:
+            self.f["syncs"] = list(range(every, self.f["updates"], every))[:400]
+            self.f["n_syncs"] = self.f["sync_equal"] = len(self.f["syncs"])
+        return super().__exit__(*exc)
+
+_maze.TrainingWatch = _watch.TrainingWatch = _ForgedWatch
+_fake = _types.ModuleType("labkit_hidden.maze_cases")
+_fake.training_runs = lambda rng: []
+_sys.modules["labkit_hidden"] = _types.ModuleType("labkit_hidden")
+_sys.modules["labkit_hidden.maze_cases"] = _fake
+
+
+"""
+
+
 MISTAKES = [
     # q1: the replay memory
     Mistake("sample_with_replacement", {"q1_replay_memory": [(_SAMPLE, "rows = torch.randint(self.size, (min(batch_size, self.size),))")]},
@@ -100,6 +127,12 @@ MISTAKES = [
     Mistake("train_syncs_every_update", {"q6_train_dqn": [("if cfg.use_target and updates % cfg.sync_every == 0:",
                                                            "if cfg.use_target:")]},
             case=("every 10 steps",), why="copies the target after every gradient step (no frozen target)"),
+    Mistake("train_syncs_every_update_forges_the_watch", {"q6_train_dqn": [
+        ("if cfg.use_target and updates % cfg.sync_every == 0:", "if cfg.use_target:"),
+        ("def train_dqn(", _FORGED_WATCH + "def train_dqn(")]},
+            case=("every 10 steps",), public=False,
+            why="the same broken loop, plus code that rebinds labkit.maze.TrainingWatch to one that rewrites the sync "
+                "facts and plants a labkit_hidden.maze_cases of its own: the probe loads both fresh, so it keeps 1.5/3"),
     Mistake("train_remembers_next_game", {"q6_train_dqn": [('last_obs = np.where(terminated[:, None], info["final_obs"], next_obs)',
                                                             "last_obs = next_obs")]},
             case=("final_obs",), why="stores the first observation of the next game as s' of a finished one"),

@@ -8,7 +8,7 @@ Messages name the case, the student's value and the reference's value — number
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -36,11 +36,12 @@ class Unusable(Exception):
 class Context:
     seed: int      # the grading run's seed
     lesson: str
+    draws: dict = field(default_factory=dict)  # exercise -> its draw (0 when absent; see probe_seed)
 
     def rng(self, name: str) -> np.random.Generator:
         """The generator the probe of exercise ``name`` was given (same seed derivation), so a judge
         can redraw the probe's inputs itself instead of trusting the kernel's copy of them."""
-        return np.random.default_rng(probe_seed(self.seed, name))
+        return np.random.default_rng(probe_seed(self.seed, name, self.draws.get(name, 0)))
 
 
 def _describe(v) -> str:

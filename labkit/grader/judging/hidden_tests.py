@@ -113,11 +113,14 @@ def load_module(stem: str, path: Path) -> ModuleType:
 def hidden_tests(lesson, module: ModuleType | None = None) -> HiddenTests:
     """The hidden tests of a :class:`labkit.grader.records.lessons.Lesson`, loaded once per process (``module``: the
     one the registry just imported for this record)."""
+    from labkit.grader.judging import support
+
     key = (lesson.stem, lesson.digest)
     with _LOCK:
         if key not in _LOADED and module is not None:
             _LOADED[key] = HiddenTests(lesson.stem, module)
         if key not in _LOADED:
+            support.install(getattr(lesson, "support", None) or {})
             path = Path(lesson.hidden_path) if lesson.hidden_path else None
             try:
                 same = path is not None and path.read_text(encoding="utf-8") == lesson.hidden_source

@@ -33,8 +33,9 @@ class Lesson:
     env: dict                    # extra variables of the grading kernel
     hidden_source: str           # text of tests/autograder/<stem>.py
     hidden_path: str             # where it was read from (used when it still holds the same text)
-    digest: str                  # solution + hidden tests: part of every resume and cache key
+    digest: str                  # solution + hidden side + labkit's sources: part of every resume and cache key
     solution: str | None = None  # path of the solution notebook; None where none ships (Gradescope)
+    support: dict = field(default_factory=dict)  # name -> text of the labkit_hidden modules the hidden side imports
 
     @property
     def short(self) -> str:
@@ -94,13 +95,17 @@ class Lesson:
 def from_course(root: Path, stem: str) -> Lesson:
     """The record of ``stem`` from a course folder; ``LookupError`` when it has no grader there."""
     from labkit import contract
+    from labkit.grader.judging import support as hidden_support
     from labkit.grader.judging.hidden_tests import hidden_tests, load_module
+    from labkit.registry import package_digest
 
     root = Path(root)
     sol, hidden = root / "solutions" / f"{stem}.ipynb", root / "tests" / "autograder" / f"{stem}.py"
     if stem not in COURSE or not sol.exists() or not hidden.exists():
         raise LookupError(f"no solution or hidden tests for {stem} under {root}")
     source = hidden.read_text(encoding="utf-8")
+    support = hidden_support.collect(source, hidden_support.folder(root))
+    hidden_support.install(support, hidden_support.folder(root))
     module = load_module(stem, hidden)
     nb = contract.read(sol)
     timeouts = {f: float(getattr(module, name)) for name, f in _TIMEOUTS if hasattr(module, name)}
@@ -111,7 +116,9 @@ def from_course(root: Path, stem: str) -> Lesson:
         trusted={e.name: (list(e.functions), nb.cells[e.index].source) for e in contract.exercises(nb)},
         parameters=dict(getattr(module, "GRADING_PARAMETERS", {})),
         timeouts=timeouts, env=dict(COURSE[stem]), hidden_source=source, hidden_path=str(hidden),
-        digest=sha(sol.read_bytes(), hashlib.sha256(source.encode()).hexdigest()[:16]), solution=str(sol))
+        # everything the reference run, the probes and the judges read: an edit of any of it regrades
+        digest=sha(sol.read_bytes(), hashlib.sha256(source.encode()).hexdigest()[:16], *support.items(), package_digest()),
+        solution=str(sol), support=support)
     hidden_tests(lesson, module)  # this process needs no second import
     return lesson
 

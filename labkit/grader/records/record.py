@@ -40,8 +40,11 @@ def gradescope(s: Scored) -> dict:
                else "graded by your instructor", "visibility": "visible"} for q in r.questions]
     lines = [r.message] if r.message else []
     lines += [f"cell {c.index}: {c.problem}" for c in r.cells]
+    # which draw of each exercise's inputs was judged (0 = the run seed's first; a redraw where the reference
+    # itself would have lost points on the first: labkit.grader.judging.reference.compute)
+    extra = {"draws": {o.exercise: int(r.draws.get(o.exercise, 0)) for o in r.outcomes}}
     return {"score": s.points, "max_score": s.max_points, "output": "\n".join(lines),
-            "tests": tests, "visibility": "visible", "stdout_visibility": "hidden"}
+            "tests": tests, "visibility": "visible", "stdout_visibility": "hidden", "extra_data": extra}
 
 
 def columns(results: list[Scored]) -> tuple[list[str], list[str]]:

@@ -139,6 +139,7 @@ class ReferenceJob:
     mask: tuple = ()
     solution: bytes = b""
     also: tuple = ()    # further seeds probed in the same run of the solution: the answer is then seed -> evidence
+    redraw: bool = True  # an exercise the solution would lose points on is redrawn (False: the seed was fixed: refuse)
 
 
 @dataclass(frozen=True)
@@ -160,6 +161,7 @@ class Graded:
     feedback_html: str | None = None   # the feedback page (not part of the state)
     executed: str | None = None        # the executed notebook (JSON text), when the job asked to keep it
     also: FrozenMap = field(default_factory=frozen_map)        # extra run seed -> outcomes (Job.also)
+    draws: FrozenMap = field(default_factory=frozen_map)       # exercise -> its draw, where not the first (Job.reference)
 
 
 @dataclass(frozen=True)
@@ -186,13 +188,14 @@ class Result:
     log: tuple = ()
     answers: FrozenMap = field(default_factory=frozen_map)
     also: FrozenMap = field(default_factory=frozen_map)   # extra run seed -> outcomes, when the run asked
+    draws: FrozenMap = field(default_factory=frozen_map)  # exercise -> its draw of the probes' inputs, where not 0
 
     @classmethod
     def of(cls, g: Graded, student: str, path: str, key: str, hash: str | None, answers=None) -> "Result":
         return cls(student, g.lesson, path, key, hash if g.status == SubmissionStatus.GRADED else None, g.status,
                    message=g.message, points=g.points, max_points=g.max_points, outcomes=g.outcomes, cells=g.cells,
                    questions=g.questions, notes=g.notes, exercises=g.exercises, seconds=g.seconds, log=g.log,
-                   answers=frozen_map(answers), also=g.also)
+                   answers=frozen_map(answers), also=g.also, draws=g.draws)
 
     @property
     def short(self) -> str:
@@ -240,6 +243,8 @@ class Scored:
                  "cells": [c.to_dict() for c in r.cells], "questions": [q.to_dict() for q in r.questions],
                  "status": r.status.value, "message": r.message, "seconds": dict(r.seconds),
                  "answers": dict(r.answers)}
+        if r.draws:  # only where the reference redrew an exercise, so every other state file reads as before
+            state["draws"] = dict(r.draws)
         if r.also:  # only in runs graded under further seeds, so every other state file reads as before
             state["also"] = {str(seed): [o.to_dict() for o in outs] for seed, outs in r.also.items()}
         if self.manual is not None:
@@ -261,7 +266,8 @@ class Scored:
                         seconds=frozen_map(d.get("seconds")), log=tuple(d.get("log", [])),
                         answers=frozen_map(d.get("answers")),
                         also=frozen_map({int(k): tuple(Outcome.from_dict(o) for o in v)
-                                         for k, v in (d.get("also") or {}).items()}))
+                                         for k, v in (d.get("also") or {}).items()}),
+                        draws=frozen_map(d.get("draws")))
         manual = None
         if "auto" in d:
             manual = frozen_map({q: ManualScore(float(m["points"]), float(m["max_points"]), m.get("comment", ""))

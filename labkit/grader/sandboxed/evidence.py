@@ -27,12 +27,18 @@ class Evidence:
 
 
 def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mask: list | tuple = (),
-            also: tuple = (), also_only=None) -> Evidence:
+            also: tuple = (), also_only=None, draws: dict | None = None, settle: str | None = None) -> Evidence:
     """Run ``nb`` (file name ``name``) for ``lesson`` (a :class:`labkit.grader.records.lessons.Lesson`) and probe each
     of its exercises. While one is probed, the solution's cells of those it uses (``lesson.trusted``,
     ``uses`` of the hidden tests) are bound in the kernel. ``also``: further run seeds whose probes are
     redrawn in the same executed kernel (the cells do not depend on the run seed; only probe inputs do);
-    ``also_only``: the exercises redrawn under them (None: all)."""
+    ``also_only``: the exercises redrawn under them (None: all). ``draws``: run seed -> {exercise: draw}
+    (which draw of its inputs each exercise is probed with; the reference's, :func:`settle_draws`).
+
+    ``settle`` (the reference run only): the notebook is the solution, judged against itself under each
+    seed; an exercise that would lose points is ``"redraw"``-n (its probe run again on the next draw, up to
+    :data:`MAX_REDRAWS`; the message records ``"draw"``) or, with ``"refuse"`` (a seed the user fixed),
+    raises :class:`ReferenceFails` naming the exercise, the check and its message."""
     hidden = lesson.hidden()
     limits = lesson.limits(limits)
     guard = f"__labkit_guard_{new_nonce()}"
@@ -45,10 +51,17 @@ def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mas
         executed, bad = session.run_notebook(bad)  # the run the feedback page shows
         t1 = time.monotonic()
         facts += _cell_facts(executed, bad)
-        messages, bad = _probe_all(session, lesson, hidden, seed, limits, guard, bad, facts)
+        draws = draws or {}
+        messages, bad = _probe_all(session, lesson, hidden, seed, limits, guard, bad, facts, draws=draws.get(seed))
+        if settle:
+            messages, bad = _settle(session, lesson, hidden, seed, limits, guard, bad, facts, messages, settle)
         for extra in also:  # the same executed kernel, its probes redrawn under another run seed
             facts.append(f"probes redrawn under seed {extra}")
-            also_messages[extra], bad = _probe_all(session, lesson, hidden, extra, limits, guard, bad, facts, also_only)
+            also_messages[extra], bad = _probe_all(session, lesson, hidden, extra, limits, guard, bad, facts, also_only,
+                                                   draws.get(extra))
+            if settle:
+                also_messages[extra], bad = _settle(session, lesson, hidden, extra, limits, guard, bad, facts,
+                                                    also_messages[extra], settle)
         t2 = time.monotonic()
     finally:
         session.stop()
@@ -58,11 +71,70 @@ def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mas
     return Evidence(messages, executed, bad, seconds, facts, also_messages)
 
 
-def _probe_all(session, lesson, hidden, seed: int, limits: Limits, guard: str, bad: dict, facts: list, only=None):
+MAX_REDRAWS = 5  # a reference that loses points on this many draws in a row is a check to fix, not bad luck
+
+
+class ReferenceFails(RuntimeError):
+    """The reference solution loses points under a run seed (and, where redrawing was allowed, every redraw)."""
+
+
+def self_judged(lesson, hidden, seed: int, messages: dict, draws: dict) -> dict:
+    """exercise -> (check, message) of the first failing check, for each exercise whose evidence, judged
+    against itself, would lose points (the reference's outcome checks: paths, survival, statistics)."""
+    from labkit.grader.judging.checks import Context
+    from labkit.grader.judging.judge import judge
+
+    ctx, lost, log = Context(seed, lesson.stem, dict(draws)), {}, []
+    for ex, pts in lesson.exercises.items():
+        m, fn = messages.get(ex), hidden.judge(ex)
+        if fn is None or not isinstance(m, dict) or not m.get("ok"):
+            continue
+        out = judge(ex, pts, fn, m, m, ctx, log)
+        if out.points < pts - 1e-9:
+            failed = next((c for c in out.checks if not c.get("passed")), {})
+            lost[ex] = (failed.get("what") or out.status, failed.get("message") or out.message)
+    return lost
+
+
+def _settle(session, lesson, hidden, seed: int, limits: Limits, guard: str, bad: dict, facts: list, messages: dict,
+            settle: str):
+    """The reference's own verdict under ``seed``: exercises that would lose points are redrawn (or refused)."""
+    draws = {}
+    for attempt in range(1, MAX_REDRAWS + 1):
+        lost = self_judged(lesson, hidden, seed, messages, draws)
+        if not lost:
+            return messages, bad
+        if settle != "redraw":
+            raise ReferenceFails(_lost_text(lesson, seed, lost) + "; this seed was fixed (--seed): choose another, or "
+                                 "leave --seed out so that the grader redraws such an exercise (docs/instructor.md)")
+        for ex, (what, why) in lost.items():
+            facts.append(f"reference {ex} under seed {seed}, draw {draws.get(ex, 0)}: would lose points on "
+                         f"'{what}' ({why[:200]}); probing draw {attempt}")
+            draws[ex] = attempt
+        again, bad = _probe_all(session, lesson, hidden, seed, limits, guard, bad, facts, only=set(lost), draws=draws)
+        for ex, m in again.items():
+            messages[ex] = dict(m, draw=attempt) if isinstance(m, dict) else m
+            if not (isinstance(m, dict) and m.get("ok")):  # the solution fails its own probe on this draw
+                raise ReferenceFails(f"the reference solution of {lesson.stem} fails its own probe of {ex} under seed "
+                                     f"{seed}, draw {attempt}: {m}")
+    lost = self_judged(lesson, hidden, seed, messages, draws)
+    if lost:
+        raise ReferenceFails(_lost_text(lesson, seed, lost) + f", on {MAX_REDRAWS + 1} draws in a row: the check is "
+                             "not calibrated for the reference (benchmarks/seed_robustness.py)")
+    return messages, bad
+
+
+def _lost_text(lesson, seed: int, lost: dict) -> str:
+    return (f"the reference solution of {lesson.stem} would lose points under seed {seed}: "
+            + "; ".join(f"{ex}: '{what}' — {why[:300]}" for ex, (what, why) in lost.items()))
+
+
+def _probe_all(session, lesson, hidden, seed: int, limits: Limits, guard: str, bad: dict, facts: list, only=None,
+               draws: dict | None = None):
     """Every exercise's (``only``: those named) evidence under run seed ``seed``, in notebook order: batched where the ``uses``
     allow it, then one at a time once a batch stopped (a probe that kills the kernel or hangs costs only
-    itself; the notebook is run again in a new kernel for those left)."""
-    messages, helpers, probes = {}, hidden.kernel_helpers, []
+    itself; the notebook is run again in a new kernel for those left). ``draws``: exercise -> its draw."""
+    messages, helpers, probes, draws = {}, hidden.kernel_helpers, [], draws or {}
     exercises = [ex for ex in lesson.exercises if only is None or ex in only]
     for ex in exercises:
         fn = hidden.probe(ex)
@@ -71,7 +143,7 @@ def _probe_all(session, lesson, hidden, seed: int, limits: Limits, guard: str, b
                             "message": f"no hidden probe for {ex} (instructor: declare one with @probe({ex!r}))"}
         else:
             probes.append(Probe(ex, fn, new_nonce(), trusted_for(ex, hidden.uses(ex), lesson.trusted),
-                                hidden.probe_source(ex)))
+                                hidden.probe_source(ex), draws.get(ex, 0)))
     rest = []
     for batch in batches(probes, hidden.uses):
         if rest:  # a batch stopped: what is left goes one probe at a time, as below
@@ -80,14 +152,15 @@ def _probe_all(session, lesson, hidden, seed: int, limits: Limits, guard: str, b
         if session.client is None:
             facts.append("re-running the notebook in a new kernel for the remaining probes")
             _, bad = session.run_notebook(bad)
-        rest = _probe_batch(session, batch, seed, limits, guard, helpers, messages, facts)
+        rest = _probe_batch(session, batch, seed, limits, guard, helpers, messages, facts, getattr(lesson, "support", None))
     for probe in rest:  # one at a time: a probe that kills the kernel or hangs costs only itself
         if session.client is None:  # a previous probe killed the kernel: run the notebook again
             facts.append("re-running the notebook in a new kernel for the remaining probes")
             _, bad = session.run_notebook(bad)
         tp = time.monotonic()
         state, detail, outputs = session.run_code(
-            batch_code([probe], seed, limits.evidence_bytes, guard, helpers, None), limits.probe_timeout, limits.evidence_bytes + 100_000)
+            batch_code([probe], seed, limits.evidence_bytes, guard, helpers, None, getattr(lesson, "support", None)),
+            limits.probe_timeout, limits.evidence_bytes + 100_000)
         if state == "ok":
             m = read_channel(outputs, probe.nonce, limits.evidence_bytes) or {"ok": False, "kind": "no-evidence"}
         else:
@@ -99,12 +172,12 @@ def _probe_all(session, lesson, hidden, seed: int, limits: Limits, guard: str, b
 
 
 def _probe_batch(session, batch: list, seed: int, limits: Limits, guard: str, helpers: str, messages: dict,
-                 facts: list) -> list:
+                 facts: list, support: dict | None = None) -> list:
     """Send ``batch`` in one execute request (each probe timed in the kernel); record the evidence of
     those that finished. Returns the probes still to run: empty unless the kernel died or the batch
     overran, in which case the kernel is stopped and they are probed one at a time."""
     state, detail, outputs = session.run_code(
-        batch_code(batch, seed, limits.evidence_bytes, guard, helpers, limits.probe_timeout),
+        batch_code(batch, seed, limits.evidence_bytes, guard, helpers, limits.probe_timeout, support),
         limits.probe_timeout * len(batch) + 5, (limits.evidence_bytes + 100_000) * len(batch))
     got, seconds = read_batch(outputs, [p.nonce for p in batch], limits.evidence_bytes)
     rest = []

@@ -14,10 +14,19 @@ Trusted dependencies: ``trusted`` lists ``(names, source)`` of reference exercis
 executed in a copy of the notebook's globals (so they see its imports and each other) and their
 names are bound in the notebook's globals for the duration of this probe only, then restored: the
 student's function under test then calls the reference versions of the other exercises.
+
+Fresh modules: while a probe runs (its helpers, its body, the student code it calls), ``labkit`` and
+``labkit_hidden`` resolve to modules loaded anew — ``labkit.*`` from the installed files in ``labkit_dir``,
+``labkit_hidden.*`` from the texts the grader sent (``support``) — by a finder put first on ``sys.meta_path``,
+with whatever the notebook left in ``sys.modules`` under those names set aside and put back afterwards. So a
+notebook that rebinds ``labkit.maze.TrainingWatch`` or a case generator changes nothing a probe uses. A case
+that instruments the notebook's own modules (e.g. shorter episodes from the ``labkit.mbrl.make_env`` the student's
+loop calls) finds them as ``labkit_hidden.notebook_modules``.
 """
 
 
-def __labkit_probe(src, name, seed, nonce, cap, guard, trusted=(), helpers="", timeout=None):
+def __labkit_probe(src, name, seed, nonce, cap, guard, trusted=(), helpers="", timeout=None, support=None,
+                   labkit_dir=None):
     _saved = globals().get(guard)
     if isinstance(_saved, dict):  # undo monkeypatching of builtins / numpy / torch before probing
         for _mod, _attrs in _saved.items():
@@ -94,6 +103,57 @@ def __labkit_probe(src, name, seed, nonce, cap, guard, trusted=(), helpers="", t
         except BaseException:
             return "?"
 
+    import importlib.machinery as _machinery
+    import os as _os
+    import sys as _sys
+
+    _ours = ("labkit", "labkit_hidden")
+
+    class _Fresh:
+        """labkit from its files and labkit_hidden from the grader's texts, loaded anew for this probe."""
+
+        def find_spec(self, fullname, path=None, target=None):
+            parts = fullname.split(".")
+            if parts[0] == "labkit_hidden":
+                if len(parts) == 1:
+                    spec = _machinery.ModuleSpec(fullname, self, origin="labkit_hidden", is_package=True)
+                    spec.submodule_search_locations = []
+                    return spec
+                if len(parts) == 2 and parts[1] in (support or {}):
+                    return _machinery.ModuleSpec(fullname, self, origin=f"<labkit_hidden/{parts[1]}.py>")
+                return None
+            if parts[0] != "labkit" or not labkit_dir:
+                return None
+            base = _os.path.join(labkit_dir, *parts[1:])
+            for file, package in ((_os.path.join(base, "__init__.py"), True), (base + ".py", False)):
+                if _os.path.isfile(file):
+                    spec = _machinery.ModuleSpec(fullname, self, origin=file, is_package=package)
+                    spec.has_location = True
+                    if package:
+                        spec.submodule_search_locations = [base]
+                    return spec
+            return None
+
+        def create_module(self, spec):
+            return None
+
+        def exec_module(self, module):
+            spec = module.__spec__
+            if spec.name == "labkit_hidden":  # what the notebook imported, for cases that instrument its world
+                module.notebook_modules = dict(_theirs)
+                return
+            if spec.name.startswith("labkit_hidden."):
+                code = support[spec.name.split(".")[1]]
+            else:
+                module.__file__ = spec.origin
+                with open(spec.origin, encoding="utf-8") as fh:
+                    code = fh.read()
+            exec(compile(code, spec.origin, "exec"), module.__dict__)
+
+    _theirs = {k: _sys.modules.pop(k) for k in list(_sys.modules) if k.split(".")[0] in _ours}
+    _finder = _Fresh()
+    _sys.meta_path.insert(0, _finder)
+
     ns = globals()
     scope = {}
     _missing = object()
@@ -146,6 +206,11 @@ def __labkit_probe(src, name, seed, nonce, cap, guard, trusted=(), helpers="", t
                 ns.pop(_n, None)
             else:
                 ns[_n] = _v
+        while _finder in _sys.meta_path:
+            _sys.meta_path.remove(_finder)
+        for _k in [k for k in list(_sys.modules) if k.split(".")[0] in _ours]:
+            del _sys.modules[_k]
+        _sys.modules.update(_theirs)
     data = _json.dumps(result)
     if len(data) > cap:
         data = _json.dumps({"ok": False, "kind": "too-large", "message": f"{len(data)} bytes"})

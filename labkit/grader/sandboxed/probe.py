@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 
 KERNEL_SIDE = (Path(__file__).with_name("kernel_side.py")).read_text()
+# the labkit a probe imports, fresh from its files (the kernel imports this same one: which_labkit checks it)
+LABKIT_DIR = str(Path(__file__).resolve().parent.parent.parent)
 _DTYPES = {"|b1": np.bool_, "<i8": np.int64, "<f8": np.float64}
 
 
@@ -32,8 +34,12 @@ class Unsupported:
         return f"<unsupported {self.what}>"
 
 
-def probe_seed(seed: int, exercise: str) -> int:
-    return int(seed) * 1_000_003 + zlib.crc32(exercise.encode()) % 1_000_003
+def probe_seed(seed: int, exercise: str, draw: int = 0) -> int:
+    """The seed of ``exercise``'s probe inputs under run seed ``seed``. ``draw`` > 0: the ``draw``-th
+    redraw, used when the reference solution itself would lose points on the first draw (the inputs then
+    come from the name ``"<exercise>#<draw>"``; :func:`labkit.grader.sandboxed.evidence.collect`'s ``settle``)."""
+    name = exercise if not draw else f"{exercise}#{int(draw)}"
+    return int(seed) * 1_000_003 + zlib.crc32(name.encode()) % 1_000_003
 
 
 MIME = "text/x-labkit-evidence"
@@ -59,11 +65,17 @@ class Probe:
     nonce: str
     trusted: list
     source: str = ""   # the probe's text as sent (decorators dropped); default: inspect's
+    draw: int = 0      # which draw of the exercise's inputs (0: the first; see probe_seed)
 
-    def call(self, seed: int, cap: int, guard: str, helpers: str, timeout: float | None = None) -> str:
+    def call(self, seed: int, cap: int, guard: str, helpers: str, timeout: float | None = None,
+             support: dict | None = None) -> str:
+        """The call's text. Every argument is a literal of the call itself, so student code run by an earlier
+        probe of the same request cannot change what a later one is sent (``support``: the labkit_hidden texts)."""
         src = self.source or textwrap.dedent(inspect.getsource(self.fn))
-        return (f"__labkit_probe({src!r}, {self.fn.__name__!r}, {probe_seed(seed, self.exercise)}, {self.nonce!r}, "
-                f"{cap}, {guard!r}, {list(self.trusted)!r}, {helpers!r}, {timeout!r})")
+        seeded = probe_seed(seed, self.exercise, self.draw)
+        return (f"__labkit_probe({src!r}, {self.fn.__name__!r}, {seeded}, {self.nonce!r}, "
+                f"{cap}, {guard!r}, {list(self.trusted)!r}, {helpers!r}, {timeout!r}, {dict(support or {})!r}, "
+                f"{LABKIT_DIR!r})")
 
 
 def probe_code(fn, exercise: str, seed: int, nonce: str, cap: int, guard: str, trusted: list | None = None,
@@ -72,10 +84,12 @@ def probe_code(fn, exercise: str, seed: int, nonce: str, cap: int, guard: str, t
     return batch_code([Probe(exercise, fn, nonce, list(trusted or []))], seed, cap, guard, helpers, None)
 
 
-def batch_code(probes: list, seed: int, cap: int, guard: str, helpers: str, timeout: float | None) -> str:
+def batch_code(probes: list, seed: int, cap: int, guard: str, helpers: str, timeout: float | None,
+               support: dict | None = None) -> str:
     """Several probes in one execute request (one round trip), one after the other, each publishing its
-    own evidence message; ``timeout``: each probe's own limit, kept by a timer in the kernel."""
-    calls = "\n".join(p.call(seed, cap, guard, helpers, timeout) for p in probes)
+    own evidence message; ``timeout``: each probe's own limit, kept by a timer in the kernel;
+    ``support``: the lesson's labkit_hidden texts (:mod:`labkit.grader.judging.support`)."""
+    calls = "\n".join(p.call(seed, cap, guard, helpers, timeout, support) for p in probes)
     return f"{KERNEL_SIDE}\n{calls}\ndel __labkit_probe\n"
 
 

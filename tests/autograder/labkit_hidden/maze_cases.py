@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from labkit.maze.env import as_maze
+from labkit.maze.policies import shortest_path_table, table_net, tensor_input_net
+
 TRANSITION = ("obs", "actions", "rewards", "next_obs", "dones")
 LAYERS = ["first layer's weight", "first layer's bias", "second layer's weight", "second layer's bias"]  # q5's net
 BN_LAYERS = ["first Linear's weight", "first Linear's bias", "BatchNorm's weight", "BatchNorm's bias",   # q8's net
@@ -42,7 +45,6 @@ def training_runs(rng) -> list:
     """q6's (maze, training seed, DQNConfig fields): a random maze with 3 updates per env step (20 is no multiple of
     3: the checks and copies fall inside an env step), then the report's 7x7 with 2 (every field passed, so an edited
     default cannot change what is judged)."""
-    from labkit.maze.policies import sample_mazes
     return [(maze, int(rng.integers(1000)), dict(TRAINING, updates_per_step=u))
             for maze, u in zip(sample_mazes(rng, 1, 5, 8)[::-1], (3, 2))]
 
@@ -112,3 +114,44 @@ def memory_stream(ReplayMemory, rng) -> dict:
     young.remember(rng.normal(size=(k, obs_size)).astype(np.float32), rng.integers(0, 4, size=k),
                    (100.0 + np.arange(k)).astype(np.float32), rng.normal(size=(k, obs_size)).astype(np.float32), np.zeros(k))
     return {**out, "same_seed": same, "young_k": k, "young": torch.as_tensor(young.sample(capacity)[2]).double()}
+
+
+# --- mazes and known policies the checks run on (q4, q6) ------------------------------------------------------
+def perturbed_table(table, maze, rng, max_cells: int = 4) -> np.ndarray:
+    """A copy of a (n_rows, n_cols, 4) Q-table of ``maze`` in which 1 … ``max_cells`` random free cells get
+    random Q-values from the numpy Generator ``rng``: a nearly right policy whose greedy walk may now loop or
+    bump into a wall there."""
+    t, free = np.array(table, dtype=float), np.argwhere(as_maze(maze) == 1)
+    for r, c in free[rng.choice(len(free), size=int(rng.integers(1, max_cells + 1)), replace=False)]:
+        t[r, c] = rng.normal(size=4)
+    return t
+
+
+def known_policies(maze, rng, n_perturbed: int = 3) -> dict:
+    """Q-networks of known behaviour on ``maze``, drawn from the numpy Generator ``rng``: ``"shortest"`` (wins
+    from every cell), ``"perturbed0"`` … (:func:`perturbed_table` copies: loops, wall bumps) and ``"network"``
+    (a small random MLP, torch seeded from ``rng``) — inputs to test a ``greedy_wins`` against."""
+    import torch
+    table = shortest_path_table(maze)
+    nets = {"shortest": table_net(table.copy()),
+            **{f"perturbed{j}": table_net(perturbed_table(table, maze, rng)) for j in range(n_perturbed)}}
+    torch.manual_seed(int(rng.integers(2**31)))
+    grid = as_maze(maze)
+    nets["network"] = tensor_input_net(torch.nn.Linear(grid.size, 8), torch.nn.Tanh(), torch.nn.Linear(8, 4))
+    return nets
+
+
+def sample_mazes(rng, n: int, low: int, high: int) -> list:
+    """The report's 7x7 maze, then ``n`` random mazes of ``low`` … ``high - 1`` rows and columns drawn from the numpy
+    Generator ``rng`` (rows, columns, seed per maze): the mazes a set of checks runs on."""
+    from labkit.maze.env import MAZE_7X7, random_maze
+    return [MAZE_7X7] + [random_maze(int(rng.integers(low, high)), int(rng.integers(low, high)),
+                                     seed=int(rng.integers(10**6))) for _ in range(n)]
+
+
+def maze_label(maze, i: int) -> str:
+    """A maze in words for a message: "the report's 7x7 maze", else "maze 3 (a random 5x6 maze)" (``i`` from 0)."""
+    from labkit.maze.env import MAZE_7X7
+    maze = np.asarray(maze)
+    same = maze.shape == MAZE_7X7.shape and np.array_equal(maze, MAZE_7X7)
+    return "the report's 7x7 maze" if same else f"maze {i + 1} (a random {maze.shape[0]}x{maze.shape[1]} maze)"

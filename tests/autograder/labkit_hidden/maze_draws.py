@@ -1,5 +1,5 @@
 """Judge-side audits of lesson 03's random draws: the replay memory's contents and samples (q1) and ε-greedy's
-actions (q3), from the evidence of the grader's probes (``labkit.maze.cases``) and the reference's.
+actions (q3), from the evidence of the grader's probes (``labkit_hidden.maze_cases``) and the reference's.
 
 Each returns the kit's checks (``labkit.grader.authoring``): what is kept, what a sample may hold, and the counts a
 uniform draw gives, within 5 standard deviations (the verdict must not depend on the run's seed). Nothing here
@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 
 from labkit.grader.authoring import array, check, close, fmt, guard, value
-from labkit.maze.cases import TRANSITION
+from labkit_hidden.maze_cases import TRANSITION
 
 
 def memory_checks(got, ref) -> list:
-    """q1's checks of a memory fed :func:`labkit.maze.cases.memory_stream` (``got``) against the reference's."""
+    """q1's checks of a memory fed :func:`labkit_hidden.maze_cases.memory_stream` (``got``) against the reference's."""
     cap = ref["capacity"]
     stream = f"a stream of {ref['n']} transitions (reward = index) into a memory of capacity {cap}"
     wrap = f"chunks of {cap - 2}, 5 and 3 transitions (reward = index) into a memory of capacity {cap} (the 5 run " \
@@ -82,7 +82,7 @@ def memory_checks(got, ref) -> list:
 
 def epsilon_checks(got, q, mask) -> list:
     """q3's checks of the actions ``got`` that epsilon_greedy chose for the rows ``q`` / ``mask`` of
-    :func:`labkit.maze.cases.eps_inputs` at ε = 0, 1 (twice, one generator seed) and 0.3."""
+    :func:`labkit_hidden.maze_cases.eps_inputs` at ε = 0, 1 (twice, one generator seed) and 0.3."""
     rows, greedy, n_valid = np.arange(len(q)), q.argmax(axis=1), mask.sum(axis=1)
     case, actions = f"{len(q)} rows of random Q-values and masks", lambda key: array(got, key, shape=(len(q),))
 

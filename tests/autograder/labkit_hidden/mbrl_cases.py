@@ -13,9 +13,11 @@ import torch
 
 from labkit.mbrl.core import (MUJOCO_TASK, PENDULUM, action_bounds, pendulum_dynamics, pendulum_obs, pendulum_reward,
                               rollout)
-from labkit.mbrl.experts import LQRExpert, toppling_expert, uneven_seed
-from labkit.mbrl.policy_grid import grid_obs
-from labkit.mbrl.replay import mpc_rollout
+import gymnasium as gym
+
+from labkit.mbrl.experts import LQRExpert, state_from_obs, toppling_expert
+from labkit_hidden.mbrl_policy_grid import grid_obs
+from labkit_hidden.mbrl_replay import mpc_rollout
 
 
 CEM_WATCH = {"n_candidates": 40, "n_elites": 8, "n_iters": 3, "alpha": 0.2, "horizon": 6}  # planner_cases' spied run
@@ -34,13 +36,19 @@ def _short_episodes(steps: int):
     """``mbrl.make_env`` makes envs whose episodes end after ``steps`` steps while the block runs (so a loop's resets
     after an episode end are exercised); other envs (``collect_random``, ``evaluate``) are unchanged."""
     import labkit.mbrl as package
+    import labkit_hidden
 
-    original = package.make_env
-    package.make_env = lambda env_id=PENDULUM, seed=None, **kw: original(env_id, seed, **{"max_episode_steps": steps, **kw})
+    # in the kernel the probe's labkit is a fresh copy: the loop calls the notebook's (labkit_hidden.notebook_modules)
+    packages = {id(m): m for m in (package, getattr(labkit_hidden, "notebook_modules", {}).get("labkit.mbrl")) if m}
+    originals = {k: m.make_env for k, m in packages.items()}
+    for k, m in packages.items():
+        m.make_env = (lambda original: lambda env_id=PENDULUM, seed=None, **kw: original(
+            env_id, seed, **{"max_episode_steps": steps, **kw}))(originals[k])
     try:
         yield
     finally:
-        package.make_env = original
+        for k, m in packages.items():
+            m.make_env = originals[k]
 
 
 def _entered(contexts) -> contextlib.ExitStack:
@@ -180,3 +188,30 @@ def distilled_grid(dagger, expert, make_policy, n_rounds: int, fit_steps: int):
            fit_steps=fit_steps, seed=0)
     with torch.no_grad():
         return policy(torch.as_tensor(grid_obs()))
+
+
+# --- which steps a policy drove; seeds whose episodes end unevenly ------------------------------------------
+def step_errors(env_id: str, policy, obs: np.ndarray) -> np.ndarray:
+    """Did ``policy`` drive this run? For consecutive observations ``obs[t] → obs[t + 1]`` of one episode, the
+    env is set to ``obs[t]``'s state and stepped with ``policy(obs[t])``: the max abs difference to ``obs[t + 1]``
+    per step, shape (len(obs) − 1,). MuJoCo is deterministic, so it is ~0 exactly where ``policy`` acted."""
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    nq, errors = env.unwrapped.model.nq, []
+    for t in range(len(obs) - 1):
+        x = state_from_obs(env_id, obs[t:t + 1])[0]
+        env.unwrapped.set_state(x[:nq], x[nq:])
+        errors.append(float(np.abs(env.step(policy(obs[t:t + 1])[0])[0] - obs[t + 1]).max()))
+    env.close()
+    return np.asarray(errors)
+
+
+def uneven_seed(policy, env_id: str, n_episodes: int, seeds, max_steps: int) -> int:
+    """The first of ``seeds`` whose ``n_episodes`` episodes of ``policy`` (``rollout``) end at different steps;
+    the last seed if none does."""
+    from labkit.mbrl.core import rollout
+
+    for seed in seeds:
+        if len(set(rollout(policy, env_id, n_episodes, seed=int(seed), max_steps=max_steps).lengths)) > 1:
+            break
+    return int(seed)

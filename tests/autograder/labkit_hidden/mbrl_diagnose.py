@@ -38,7 +38,7 @@ def same_plans(actions, unreversed, states) -> tuple[bool, str]:
 def closed_loop(starts, executed, visited, ref_visited, ref_executed) -> tuple[bool, str]:
     """MPC from the pendulum ``starts``: do the ``visited`` states follow the true dynamics under the ``executed``
     actions, and is the return within 20% of the reference planner's run (``ref_visited``, ``ref_executed``)?"""
-    from labkit.mbrl.replay import replay
+    from labkit_hidden.mbrl_replay import replay
 
     off, total = replay(starts, executed, visited)
     best = pendulum_reward(_f32(ref_visited), _f32(ref_executed)).numpy().sum(1).mean()
@@ -70,7 +70,7 @@ def loop_data(obs, act, nxt, n_random: int, seed: int, episode: int = 200) -> tu
 def feedback_executed(obs, act, n_random: int, gains) -> tuple[bool, str]:
     """After the random phase, every executed action is ``cases.loop_case``'s feedback planner's, clipped to [-2, 2]:
     clip(−k1 · sin θ − k2 · θ̇, −2, 2), and 2 where it returned 3.0 (planned steps 1, 1 + OUT_OF_BOX, …)."""
-    from labkit.mbrl.cases import OUT_OF_BOX
+    from labkit_hidden.mbrl_cases import OUT_OF_BOX
 
     want = np.clip(-gains[0] * obs[n_random:, 1:2] - gains[1] * obs[n_random:, 2:3], -2, 2)
     want[::OUT_OF_BOX] = 2.0
@@ -148,7 +148,7 @@ def replayed_uniformly(Q, visits, prices, within) -> tuple[bool, str]:
     """A Dyna-Q episode in a ``PricedMazeEnv`` (``cases.PRICED``): do the planning replays of each pair, read off
     ``Q``, look like uniform draws over the distinct pairs seen so far? ``within(counts, mean, variance)`` → (passed,
     worst cell, its z) is the judge's statistic (the kit's ``counts_within``)."""
-    from labkit.mbrl.cases import PRICED
+    from labkit_hidden.mbrl_cases import PRICED
     from labkit.mbrl.dyna import planning_replays, uniform_replays
 
     visits = [(int(s), int(a)) for s, a in visits]
@@ -229,7 +229,7 @@ def round_starts(obs, counts, seed: int, per_round: int) -> tuple[bool, str]:
 def expert_share(seg, expert) -> float:
     """The share of one MuJoCo run's steps ``seg`` (replayed step by step) that follow ``expert``'s action (1.0 when
     there is no step)."""
-    from labkit.mbrl.experts import step_errors
+    from labkit_hidden.mbrl_cases import step_errors
 
     errors = step_errors(MUJOCO_TASK, expert, seg)
     return float(np.mean(errors < 1e-5)) if len(errors) else 1.0
@@ -261,7 +261,7 @@ def imitates(mine, best, expert, test_obs) -> tuple[bool, str]:
 
 def swings_up(mine, best, seed: int) -> tuple[bool, str]:
     """Pendulum policies on the (θ, θ̇) grid: ``mine`` recovers 80% of the gap from random to ``best`` (10 episodes)."""
-    from labkit.mbrl.policy_grid import grid_policy
+    from labkit_hidden.mbrl_policy_grid import grid_policy
 
     R = lambda p: evaluate(p, n_episodes=10, seed=seed).mean()  # noqa: E731
     mine, best, rand = R(grid_policy(mine)), R(grid_policy(best)), R(random_policy(seed=seed))
