@@ -98,6 +98,57 @@ def student_readme(root: Path, lessons: dict, requirements: str) -> str:
                                torch=torch_pin, first=stems[0] if stems else "01_l2_regularization")
 
 
+# The packages lessons import: lesson code. It must never import the grader (labkit.grader, the instructor's tools,
+# ships with labkit as a tool, as does its authoring kit, but nothing a lesson runs may depend on it).
+LESSON_CODE = ("l2reg", "humanoid", "maze", "mbrl", "gan", "w2v", "selfcheck", "session.py", "render_backend.py")
+
+
+def _imports(text: str) -> set[str]:
+    import ast
+
+    try:
+        tree = ast.parse(text)
+    except SyntaxError:
+        return set()
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            out |= {node.module} | {f"{node.module}.{a.name}" for a in node.names}
+    return out
+
+
+def grader_only_code(root: Path, package: Path, notebooks: list) -> list[str]:
+    """What a student bundle must not hold (``package``: its labkit folder): a module outside ``labkit.grader``
+    that the hidden checks (``root/tests/autograder``) import and no shipped code does (no other labkit module,
+    no lesson notebook), and lesson code that imports the grader. Returns one line per problem."""
+    def dotted(p: Path) -> str:
+        parts = p.relative_to(package.parent).with_suffix("").parts
+        return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+    modules = {dotted(p): p for p in package.rglob("*.py")}
+    shipped = {name: _imports(p.read_text(encoding="utf-8")) for name, p in modules.items()}
+    for nb in notebooks:
+        shipped[str(nb)] = _imports("\n".join(c.source for c in contract.read(nb).cells if c.cell_type == "code"
+                                              and not c.source.lstrip().startswith(("%", "!"))))
+    hidden = set().union(*(_imports(p.read_text(encoding="utf-8")) for p in (root / "tests" / "autograder").rglob("*.py")))
+    only: set = set()   # hidden-only modules, to a fixed point: what only they import is hidden-only too
+    while True:
+        wanted = hidden.union(*(shipped[m] for m in only))
+        more = {name for name in modules if name in wanted and not name.startswith("labkit.grader") and not any(
+            name in used for who, used in shipped.items() if who != name and who not in only)}
+        if more <= only:
+            break
+        only |= more
+    problems = [f"{name} is imported only by hidden checks" for name in sorted(only)]
+    for name, p in sorted(modules.items()):
+        rel = p.relative_to(package).parts
+        if rel[0] in LESSON_CODE and any(m == "labkit.grader" or m.startswith("labkit.grader.") for m in shipped[name]):
+            problems.append(f"{name} (lesson code) imports the grader")
+    return problems
+
+
 def write_bundle(root: Path, dest: Path, lessons: dict) -> None:
     """What students receive: lessons/, the labkit package, requirements.txt, pyproject.toml (to install
     labkit) and a README written for students — no solutions, no hidden tests, no test tooling."""
@@ -115,4 +166,9 @@ def write_bundle(root: Path, dest: Path, lessons: dict) -> None:
     leaks += [dest / d for d in ("solutions", "tests") if (dest / d).exists()]
     if leaks:
         raise ValueError(f"bundle would leak solutions or hidden tests: {leaks}")
+    problems = grader_only_code(root, dest / "labkit", list((dest / "lessons").glob("*.ipynb")))
+    if problems:
+        shutil.rmtree(dest)
+        raise ValueError("bundle would ship grader-only code: " + "; ".join(problems) + " (move it to "
+                         "tests/autograder/labkit_hidden, docs/authoring.md)")
     print(f"bundle written to {dest}")

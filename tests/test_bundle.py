@@ -136,3 +136,27 @@ def test_bundle_installs_in_a_venv_and_runs_lesson_01(bundle, tmp_path):
     assert f"labkit from {venv}" in out[1] and f"python {venv}" in out[1], out[1]
     assert "not written yet" in out[3] and "✓" not in out[3], out[3]
     assert re.search(r"q1_l2_penalty: (\d+)/\1 public checks passed", out[5]), out[5]
+
+
+def test_the_bundle_holds_no_grader_only_module_and_lesson_code_never_imports_the_grader(tmp_path):
+    """Issue 33: code only hidden checks import (cases, audits, diagnoses) lives in tests/autograder/labkit_hidden,
+    never in the shipped package; ``write_bundle`` refuses a bundle that would carry such a module."""
+    assert release.grader_only_code(REPO, REPO / "labkit", sorted((REPO / "lessons").glob("*.ipynb"))) == []
+    course = tmp_path / "course"
+    pkg = course / "labkit"
+    (pkg / "maze").mkdir(parents=True)
+    (course / "tests" / "autograder").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "maze" / "__init__.py").write_text("from labkit.maze.env import MazeEnv\n")
+    (pkg / "maze" / "env.py").write_text("class MazeEnv: ...\n")
+    (pkg / "session.py").write_text("from labkit.maze import MazeEnv\n")   # shipped code that uses the env
+    (pkg / "maze" / "cases.py").write_text("from labkit.maze.draws import draw\n")   # a case module and what it uses
+    (pkg / "maze" / "draws.py").write_text("def draw(rng): ...\n")
+    (pkg / "maze" / "audit.py").write_text("from labkit.grader.authoring import check\n")
+    (course / "tests" / "autograder" / "03_maze_dqn.py").write_text(
+        "from labkit.maze import MazeEnv\nfrom labkit.maze.cases import x\nimport labkit.maze.audit\n")
+    problems = release.grader_only_code(course, pkg, [])
+    assert problems == ["labkit.maze.audit is imported only by hidden checks",
+                        "labkit.maze.cases is imported only by hidden checks",
+                        "labkit.maze.draws is imported only by hidden checks",
+                        "labkit.maze.audit (lesson code) imports the grader"], problems

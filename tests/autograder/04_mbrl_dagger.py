@@ -183,7 +183,7 @@ def dyna_q_checks(got, ref, ctx):
                       ("the Q-learning update (one episode, no planning)", 1, True, lambda: one_update(Q("Q0"), ref["alpha"])),
                       ("planning spreads the reward after every real step", 1, True,
                        lambda: spreads(Q("Q2"), np.count_nonzero(array(ref, "Q2")))),
-                      ("Dyna-Q with 50 planning steps: a near-shortest greedy path after 15 episodes", 1.5, True,
+                      ("Dyna-Q with 50 planning steps: after 15 episodes the greedy path reaches the goal", 1.5, True,
                        lambda: near_shortest(Q("Q"), array(got, "steps", shape=(15,)), env)),
                       ("planning draws every stored (s, a) uniformly, not by how often it was visited", 1, True,
                        lambda: replayed_uniformly(Q("priced_Q"), value(got, "visits", []), ref["prices"], counts_within)),

@@ -129,14 +129,24 @@ def spreads(Q2, want: int) -> tuple[bool, str]:
                                 f"reference's {want}: replay n_planning stored (s, a) pairs after EVERY real step")
 
 
+# How much longer than the shortest path the reference's greedy path may be after 15 episodes with 50 planning steps.
+# Measured over 1000 drawn (start, seed) cases (benchmarks/seed_robustness.py's method, issue 33): 79 % shortest,
+# then +2 (13.6 %), +4 (5.2 %), +6 (0.9 %), +8 (0.7 %), +10 (0.4 %), +12 (0.1 %): ε-greedy Dyna-Q settles on a longer
+# route now and then. The old margin of 4 failed the reference in 2.1 % of draws. A Dyna-Q that does not plan never
+# reaches the goal in 65 % of draws and is otherwise within 2 steps, so the margin is not what catches it.
+NEAR_MARGIN = 16
+
+
 def near_shortest(Q, steps, env) -> tuple[bool, str]:
-    """After 15 episodes: a greedy path within 4 steps of the shortest, and no episode shorter than the shortest path."""
+    """After 15 episodes: a greedy path to the goal at most ``NEAR_MARGIN`` steps longer than the shortest, and no
+    episode shorter than the shortest path."""
     from labkit.mbrl.dyna import greedy_path_length, shortest_path_length
 
     length, shortest = greedy_path_length(Q, env), shortest_path_length(env)
-    return length is not None and length <= shortest + 4 and np.all(steps >= shortest), (
-        f"after 15 episodes your greedy path takes {length} steps (None: never reaches the goal), within "
-        f"{shortest + 4} expected" + ("" if np.all(steps >= shortest) else f"; an episode of {int(steps.min())} steps"))
+    return length is not None and length <= shortest + NEAR_MARGIN and np.all(steps >= shortest), (
+        f"after 15 episodes your greedy path takes {length} steps (None: never reaches the goal), at most "
+        f"{shortest + NEAR_MARGIN} expected" + ("" if np.all(steps >= shortest) else
+                                                f"; an episode of {int(steps.min())} steps"))
 
 
 def counted_steps(steps, n_real: int) -> tuple[bool, str]:
