@@ -2,7 +2,7 @@
 
     run(job, slot) -> Graded          a grading job (:class:`labkit.grader.records.results.Job`)
     run(job, slot) -> evidence        a reference job (:class:`labkit.grader.records.results.ReferenceJob`;
-                                      with ``also``: seed -> evidence)
+                                      with ``also``: seed -> evidence; with ``submission``: (evidence, Graded))
 
 The process pool (:mod:`labkit.grader.backends.pool`), a Dask worker (:mod:`labkit.grader.backends.dask_cluster`) and a
 Gradescope container (:mod:`labkit.grader.backends.gradescope`) all call :func:`run`; they differ only in how they
@@ -21,6 +21,10 @@ def run(job: Job | ReferenceJob, slot: int):
     """Run ``job`` in sandbox uid slot ``slot``. A grading job never raises (a grader bug is a status);
     a reference job raises when the solution fails its own probes (the instructor's problem)."""
     job = replace(job, mask=local_mask(job.mask))
+    if isinstance(job, ReferenceJob) and job.submission is not None:  # the solution, submitted: one run for both
+        from labkit.grader.submission import grade_as_reference
+
+        return grade_as_reference(replace(job, submission=replace(job.submission, mask=job.mask)), slot)
     if isinstance(job, ReferenceJob):
         from labkit.grader.judging.reference import compute
 

@@ -159,25 +159,33 @@ def grade_jobs(run: Run) -> None:
     with _pool(run) as backend:
         lessons = {f.lesson.stem: f.lesson for f in run.todo}
         refs = {stem: _cached_references(run, lesson) for stem, lesson in lessons.items()}
-        waiting, jobs = {}, {}  # reference future -> (lesson, its seeds); grading future -> Found
+        waiting, jobs = {}, {}  # reference future -> (lesson, its seeds, the solution's own submission); grading -> Found
         for stem, lesson in sorted(lessons.items()):
             missing = [s for s in (run.seed, *run.also_seeds) if refs[stem].get(s) is None]
             if missing:
                 job = reference.job(lesson, missing[0], run.limits, mask, tuple(missing[1:]), redraw=not run.seed_fixed)
-                waiting[backend.run(job)] = (lesson, missing)
+                same = _solution_submitted(run, lesson, job.solution) if len(missing) == 1 + len(run.also_seeds) else None
+                if same is not None:  # the solution's bytes, submitted: its reference run grades it too
+                    job = replace(job, submission=_job(run, same, {}, mask))
+                waiting[backend.run(job)] = (lesson, missing, same)
         bar = tqdm(total=len(run.todo), desc="grading", unit="nb", disable=not run.progress)
         for stem in lessons:
-            if stem not in {lesson.stem for lesson, _ in waiting.values()}:
+            if stem not in {w[0].stem for w in waiting.values()}:
                 jobs.update(_send(run, backend, stem, refs[stem], mask))
         try:
             while waiting or jobs:
                 done, _ = wait([*waiting, *jobs], return_when=FIRST_COMPLETED)
                 for fut in done:
                     if fut in waiting:
-                        lesson, seeds = waiting.pop(fut)
-                        refs[lesson.stem].update(_new_references(run, lesson, seeds, fut.result()))  # a broken solution raises
+                        lesson, seeds, same = waiting.pop(fut)
+                        answer = fut.result()  # a broken solution raises
+                        if same is not None:
+                            answer, graded = answer
+                            _record_answer(run, same, _Done(graded), bar)
+                        refs[lesson.stem].update(_new_references(run, lesson, seeds, answer))
                         bar.set_postfix_str(f"reference {lesson.stem} ready")
-                        jobs.update(_send(run, backend, lesson.stem, refs[lesson.stem], mask))
+                        jobs.update(_send(run, backend, lesson.stem, refs[lesson.stem], mask,
+                                          skip=() if same is None else (same.key,)))
                     else:
                         _record_answer(run, jobs.pop(fut), fut, bar)
         except BaseException:
@@ -283,12 +291,34 @@ def _new_references(run: Run, lesson, seeds: list, answer: dict) -> dict:
     return by_seed
 
 
-def _send(run: Run, backend, stem: str, refs: dict, mask: list) -> dict:
-    """Grading future -> Found, for every submission of lesson ``stem`` (its reference evidence in ``refs``)."""
-    return {backend.run(Job(_read(f.path) or b"", f.lesson, run.seed, refs[run.seed], run.limits, tuple(mask),
-                            f.path.name, f.student, True, tuple((s, refs[s]) for s in run.also_seeds),
-                            _also_only(run, f))): f
-            for f in run.todo if f.lesson.stem == stem}
+def _job(run: Run, f: Found, refs: dict, mask: list) -> Job:
+    """The grading job of ``f`` (``refs``: seed -> reference evidence; empty for the reference run's own submission)."""
+    return Job(_read(f.path) or b"", f.lesson, run.seed, refs.get(run.seed, {}), run.limits, tuple(mask), f.path.name,
+               f.student, True, tuple((s, refs.get(s, {})) for s in run.also_seeds), _also_only(run, f))
+
+
+def _send(run: Run, backend, stem: str, refs: dict, mask: list, skip=()) -> dict:
+    """Grading future -> Found, for every submission of lesson ``stem`` (its reference evidence in ``refs``), less
+    those in ``skip`` (graded by the reference run itself)."""
+    return {backend.run(_job(run, f, refs, mask)): f for f in run.todo if f.lesson.stem == stem and f.key not in skip}
+
+
+def _solution_submitted(run: Run, lesson, solution: bytes) -> Found | None:
+    """The first submission of ``lesson`` whose bytes are its solution's (redrawn under every extra seed), if any."""
+    for f in run.todo:
+        if f.lesson.stem == lesson.stem and _also_only(run, f) is None and _read(f.path) == solution:
+            return f
+    return None
+
+
+class _Done:
+    """An answer already at hand, read as a future's (``_record_answer``)."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def result(self):
+        return self.value
 
 
 def _record_answer(run: Run, f: Found, fut, bar) -> None:

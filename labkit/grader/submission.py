@@ -71,7 +71,30 @@ def grade_submission(job: Job, slot: int = 0) -> Graded:
         alarm()
 
 
-def _grade(loaded, job: Job, limits: Limits, slot: int, log: list) -> Graded:
+def grade_as_reference(ref_job, slot: int = 0) -> tuple:
+    """One run of the solution notebook that is both a lesson's reference run (``ref_job``, a
+    :class:`labkit.grader.records.results.ReferenceJob`) and the grading of ``ref_job.submission``, a submission
+    whose bytes are the solution's: ``(evidence as reference.compute returns it, Graded)``. Raises as
+    :func:`labkit.grader.judging.reference.compute` does (the reference is the instructor's problem)."""
+    from labkit.grader.judging import reference
+    from labkit.grader.sandboxed.evidence import collect
+    from labkit.grader.sandboxed.load import load
+
+    job = ref_job.submission
+    lesson, log = job.lesson, []
+    limits = lesson.limits(job.limits or Limits())
+    loaded = load(Path(job.name), job.raw)
+    if not loaded.ok or loaded.lesson != lesson.stem:
+        raise RuntimeError(f"the solution of {lesson.stem} does not load as a submission: {loaded.message}")
+    ev = collect(loaded.nb, Path(job.name).name, lesson, job.seed, limits, slot, job.mask, also=tuple(ref_job.also),
+                 settle="redraw" if ref_job.redraw else "refuse")
+    by_seed = reference.checked(lesson, job.seed, ev)
+    job = replace(job, reference=by_seed[job.seed], also=tuple((s, by_seed[s]) for s in ref_job.also))
+    graded = _grade(loaded, job, limits, slot, log, ev)
+    return (by_seed if ref_job.also else by_seed[job.seed]), graded
+
+
+def _grade(loaded, job: Job, limits: Limits, slot: int, log: list, ev=None) -> Graded:
     from labkit.grader.judging import judge as judge_step
     from labkit.grader.judging.checks import Context
     from labkit.grader.sandboxed.evidence import collect
@@ -83,8 +106,9 @@ def _grade(loaded, job: Job, limits: Limits, slot: int, log: list) -> Graded:
 
     lesson = job.lesson
     draws = {job.seed: draws_of(job.reference), **{s: draws_of(ref) for s, ref in job.also}}
-    ev = collect(loaded.nb, Path(job.name).name, lesson, job.seed, limits, slot, job.mask,
-                 also=tuple(s for s, _ in job.also), also_only=job.also_only, draws=draws)
+    if ev is None:  # else: the run of the reference itself (grade_as_reference)
+        ev = collect(loaded.nb, Path(job.name).name, lesson, job.seed, limits, slot, job.mask,
+                     also=tuple(s for s, _ in job.also), also_only=job.also_only, draws=draws)
     log += ev.log
     hidden = lesson.hidden()
 

@@ -38,13 +38,20 @@ def compute(lesson, seed: int, limits: Limits | None = None, slot: int = 0, mask
     nb = nbformat.reads(solution.decode("utf-8"), as_version=4)
     ev = collect(nb, f"{lesson.stem}.ipynb", lesson, seed, limits or Limits(), slot, mask, also=tuple(also),
                  settle="redraw" if redraw else "refuse")
+    by_seed = checked(lesson, seed, ev)
+    return by_seed if also else ev.messages
+
+
+def checked(lesson, seed: int, ev) -> dict:
+    """seed -> evidence of a reference run (:class:`labkit.grader.sandboxed.evidence.Evidence`); raises when the
+    solution fails its own probes or a cell of it failed."""
     by_seed = {seed: ev.messages, **ev.also}
     for s, messages in by_seed.items():
         broken = {k: m for k, m in messages.items() if not m.get("ok")}
         if broken or ev.bad_cells:
             raise RuntimeError(f"the reference solution of {lesson.stem} does not pass its own probes (seed {s}): "
                                f"{json.dumps(broken)[:800]} cells: {ev.bad_cells}")
-    return by_seed if also else ev.messages
+    return by_seed
 
 
 def draws_of(evidence: dict) -> dict:

@@ -140,6 +140,7 @@ class ReferenceJob:
     solution: bytes = b""
     also: tuple = ()    # further seeds probed in the same run of the solution: the answer is then seed -> evidence
     redraw: bool = True  # an exercise the solution would lose points on is redrawn (False: the seed was fixed: refuse)
+    submission: object = None  # a Job whose bytes are the solution's: graded by this same run (the answer: (evidence, Graded))
 
 
 @dataclass(frozen=True)
