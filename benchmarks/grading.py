@@ -7,8 +7,8 @@ recording it as the head does: load, hidden tests, sandbox, kernel start, the no
 probes, judging, feedback HTML, writing)
 minus the time the same notebook's cells take in a plain nbclient kernel without the sandbox (same
 grading parameters, same thread count; the plain kernel's start is *not* subtracted: starting a
-kernel is the grader's cost). Each phase of the job (:func:`labkit.grader.job.run`) is timed exclusively (nested timed calls
-subtracted) by wrapping the step functions; nothing about how they run is changed. Plain and graded
+kernel is the grader's cost). Each phase of the job (:func:`labkit.grader.job.run`) is timed exclusively (nested timed
+calls subtracted) by wrapping the step functions; nothing about how they run is changed. Plain and graded
 runs are interleaved ``--repeats`` times; the overhead is the median over (graded, plain run just
 before it) pairs, which saw similar load, and "best" is fastest graded minus fastest plain; the
 phases shown are those of the graded run with the median total. The first graded run of the process
@@ -39,6 +39,7 @@ item), for the before/after of the overhead table.
 Lessons: ``toy`` (tests/toycourse) and every ``solutions/<stem>.ipynb`` that has hidden tests.
 Prints tables; the last line is one JSON object.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -59,14 +60,29 @@ sys.path.insert(0, str(REPO))
 GOAL_OVERHEAD_S = 3.0
 SEED = 11
 # The class run before issue 12's registry / one-round-trip probes (commit a68a903, 2 CPUs shared).
-CLASS_BASELINE = {"wall": 381.0, "cpu": 412.5, "submissions": 40,
-                  "note": "commit a68a903, 2 CPUs, load 4.1 at the end; 32 full marks, 8 zero; cpu from rusage, "
-                          "then complete: kernels were the workers' own children"}
+CLASS_BASELINE = {
+    "wall": 381.0,
+    "cpu": 412.5,
+    "submissions": 40,
+    "note": "commit a68a903, 2 CPUs, load 4.1 at the end; 32 full marks, 8 zero; cpu from rusage, "
+    "then complete: kernels were the workers' own children",
+}
 # Kernel start with the hand-written unshare/mount launcher before bubblewrap (commit a68a903, median of 8
 # interleaved starts, load 3 on 2 CPUs): plain kernel 0.64 s, sandboxed 0.78 s, paired difference 0.11 s.
 START_BASELINE = {"plain": 0.637, "sandboxed": 0.777, "cost": 0.107, "note": "unshare/mount launcher, a68a903"}
-PHASES = ["load", "hidden tests", "prepare", "sandbox", "kernel start", "cells", "probes", "kernel stop",
-          "judge", "feedback html", "record"]
+PHASES = [
+    "load",
+    "hidden tests",
+    "prepare",
+    "sandbox",
+    "kernel start",
+    "cells",
+    "probes",
+    "kernel stop",
+    "judge",
+    "feedback html",
+    "record",
+]
 
 
 def lessons_available() -> dict[str, tuple[Path, str]]:
@@ -93,8 +109,8 @@ def plain_run(root: Path, stem: str) -> dict:
     from nbclient import NotebookClient
 
     from labkit import contract
-    from labkit.grader.sandboxed.prepare import prepare
     from labkit.grader.records.lessons import from_course
+    from labkit.grader.sandboxed.prepare import prepare
 
     nb = prepare(contract.read(root / "solutions" / f"{stem}.ipynb"), from_course(root, stem).parameters)
     clock = nbformat.v4.new_code_cell("import time as __t; __cpu0, __wall0 = __t.process_time(), __t.monotonic()")
@@ -154,23 +170,31 @@ class PhaseTimer:
 
 def graded_run(lesson, reference: dict, out: Path, n: int) -> dict:
     """One submission of the solution notebook graded and recorded, every step timed."""
-    from labkit.grader.sandboxed import evidence, execute, limits, load
-    from labkit.grader.records import feedback_page, record
-    from labkit.grader.judging import hidden_tests, judge
+    from labkit.grader import job as job_function
     from labkit.grader import pipeline
     from labkit.grader.backends import pool as worker
-    from labkit.grader import job as job_function
-    from labkit.grader.records.results import Job
+    from labkit.grader.judging import hidden_tests, judge
+    from labkit.grader.records import feedback_page, record
     from labkit.grader.records.lessons import Registry
+    from labkit.grader.records.results import Job
+    from labkit.grader.sandboxed import evidence, execute, limits, load
 
     sol = Path(lesson.solution)
     timer = PhaseTimer()
-    for owner, name, phase in [(load, "load", "load"), (hidden_tests, "hidden_tests", "hidden tests"),
-                               (evidence, "prepare", "prepare"), (execute.Sandbox, "create", "sandbox"),
-                               (execute.Sandbox, "cleanup", "sandbox"), (execute.Session, "_start", "kernel start"),
-                               (execute.Session, "run_notebook", "cells"), (execute.Session, "run_code", "probes"),
-                               (execute.Session, "stop", "kernel stop"), (judge, "judge", "judge"),
-                               (feedback_page, "feedback_html", "feedback html"), (record, "write_outputs", "record")]:
+    for owner, name, phase in [
+        (load, "load", "load"),
+        (hidden_tests, "hidden_tests", "hidden tests"),
+        (evidence, "prepare", "prepare"),
+        (execute.Sandbox, "create", "sandbox"),
+        (execute.Sandbox, "cleanup", "sandbox"),
+        (execute.Session, "_start", "kernel start"),
+        (execute.Session, "run_notebook", "cells"),
+        (execute.Session, "run_code", "probes"),
+        (execute.Session, "stop", "kernel stop"),
+        (judge, "judge", "judge"),
+        (feedback_page, "feedback_html", "feedback html"),
+        (record, "write_outputs", "record"),
+    ]:
         timer.wrap(owner, name, phase)
     try:
         c0, t0 = cpu_now(), time.perf_counter()
@@ -188,10 +212,10 @@ def graded_run(lesson, reference: dict, out: Path, n: int) -> dict:
 
 
 def overhead(name: str, root: Path, stem: str, repeats: int) -> dict:
-    from labkit.grader.sandboxed import limits
-    from labkit.grader.judging import reference
     from labkit.grader.backends import pool as worker
+    from labkit.grader.judging import reference
     from labkit.grader.records.lessons import from_course
+    from labkit.grader.sandboxed import limits
 
     if worker._slot["lock"] is None:  # claim a sandbox uid slot like a worker does (other graders may run)
         worker._init_worker(mp.Value("i", 0))
@@ -203,13 +227,24 @@ def overhead(name: str, root: Path, stem: str, repeats: int) -> dict:
         for r in range(repeats):
             plains.append(plain_run(root, stem))
             graded.append(graded_run(lesson, ref, Path(out), r + 1))
-            print(f"  {name} repeat {r + 1}/{repeats}: plain cells {plains[-1]['cells']:.2f} s, "
-                  f"graded {graded[-1]['total']:.2f} s", file=sys.stderr)
-    med = lambda rows, k: statistics.median(row.get(k, 0.0) for row in rows)  # noqa: E731
-    figures = {"plain kernel start": med(plains, "kernel start"), "plain cells": med(plains, "cells"),
-               "plain cells cpu": med(plains, "cells cpu"), "graded": med(graded, "total"),
-               "graded cpu": med(graded, "cpu"), "graded cold": cold["total"],
-               "phases": {}}
+            print(
+                f"  {name} repeat {r + 1}/{repeats}: plain cells {plains[-1]['cells']:.2f} s, "
+                f"graded {graded[-1]['total']:.2f} s",
+                file=sys.stderr,
+            )
+
+    def med(rows, k):
+        return statistics.median(row.get(k, 0.0) for row in rows)
+
+    figures = {
+        "plain kernel start": med(plains, "kernel start"),
+        "plain cells": med(plains, "cells"),
+        "plain cells cpu": med(plains, "cells cpu"),
+        "graded": med(graded, "total"),
+        "graded cpu": med(graded, "cpu"),
+        "graded cold": cold["total"],
+        "phases": {},
+    }
     typical = sorted(graded, key=lambda g: g["total"])[(len(graded) - 1) // 2]  # the median run's phases sum up
     figures["phases"] = {p: typical.get(p, 0.0) for p in PHASES}
     figures["phases"]["other"] = typical["total"] - sum(figures["phases"].values())
@@ -226,8 +261,8 @@ def start_cost(repeats: int) -> dict:
     import nbformat
     from jupyter_client import KernelManager
 
-    from labkit.grader.sandboxed import execute, limits
     from labkit.grader.backends import pool as worker
+    from labkit.grader.sandboxed import execute, limits
 
     if worker._slot["lock"] is None:
         worker._init_worker(mp.Value("i", 0))
@@ -286,8 +321,10 @@ def print_start_cost(c: dict) -> None:
     print(f"{'':<42} {'plain':>7} {'sandboxed':>10} {'cost':>7}")
     print(f"{'before: ' + b['note']:<42} {b['plain']:>6.2f}s {b['sandboxed']:>9.2f}s {b['cost']:>6.2f}s")
     print(f"{'now: bubblewrap, fresh sandbox':<42} {c['plain']:>6.2f}s {c['sandboxed']:>9.2f}s {c['cost']:>6.2f}s")
-    print(f"{'now: bubblewrap, pre-started':<42} {c['plain']:>6.2f}s {c['pre-started']:>9.2f}s "
-          f"{c['cost pre-started']:>6.2f}s")
+    print(
+        f"{'now: bubblewrap, pre-started':<42} {c['plain']:>6.2f}s {c['pre-started']:>9.2f}s "
+        f"{c['cost pre-started']:>6.2f}s"
+    )
 
 
 # ---------------------------------------------------------------------------------- throughput
@@ -299,8 +336,22 @@ def throughput(root: Path, stem: str, copies: int) -> dict:
         for i in range(copies):
             (subs / f"s{i:03d}").mkdir(parents=True)
             (subs / f"s{i:03d}" / f"{stem}.ipynb").write_text(text)
-        cmd = [sys.executable, "-m", "labkit", "grade", "--root", str(root), str(subs), "-o", str(Path(tmp) / "out"),
-               "-j", "2", "--seed", str(SEED), "--quiet"]
+        cmd = [
+            sys.executable,
+            "-m",
+            "labkit",
+            "grade",
+            "--root",
+            str(root),
+            str(subs),
+            "-o",
+            str(Path(tmp) / "out"),
+            "-j",
+            "2",
+            "--seed",
+            str(SEED),
+            "--quiet",
+        ]
         c0, t0 = cpu_now(), time.perf_counter()
         proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
         wall, cpu = time.perf_counter() - t0, cpu_now() - c0
@@ -308,8 +359,14 @@ def throughput(root: Path, stem: str, copies: int) -> dict:
             raise RuntimeError(f"labkit grade failed: {proc.stderr[-2000:]}")
         states = [json.loads(p.read_text()) for p in (Path(tmp) / "out" / ".state").glob("*.json")]
     full = sum(s["status"] == "graded" and s["points"] == s["max_points"] for s in states)
-    return {"copies": copies, "full marks": full, "wall": wall, "cpu": cpu, "per submission": wall / copies,
-            "per minute": 60 * copies / wall}
+    return {
+        "copies": copies,
+        "full marks": full,
+        "wall": wall,
+        "cpu": cpu,
+        "per submission": wall / copies,
+        "per minute": 60 * copies / wall,
+    }
 
 
 def class_run(students: int) -> dict:
@@ -325,12 +382,31 @@ def class_run(students: int) -> dict:
             for stem in stems:
                 src = REPO / ("lessons" if blank else "solutions") / f"{stem}.ipynb"
                 (subs / f"s{i:02d}" / f"{stem}.ipynb").write_text(src.read_text())
-        cmd = [sys.executable, "-m", "labkit", "grade", "--root", str(REPO), str(subs), "-o", str(Path(tmp) / "out"),
-               "-j", "2", "--seed", str(SEED), "--quiet"]
+        cmd = [
+            sys.executable,
+            "-m",
+            "labkit",
+            "grade",
+            "--root",
+            str(REPO),
+            str(subs),
+            "-o",
+            str(Path(tmp) / "out"),
+            "-j",
+            "2",
+            "--seed",
+            str(SEED),
+            "--quiet",
+        ]
         group = _cpu_group()
         c0, t0 = cpu_now(), time.perf_counter()
-        proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True,
-                              preexec_fn=(lambda: (group / "tasks").write_text(str(os.getpid()))) if group else None)
+        proc = subprocess.run(
+            cmd,
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            preexec_fn=(lambda: (group / "tasks").write_text(str(os.getpid()))) if group else None,
+        )
         wall, cpu = time.perf_counter() - t0, cpu_now() - c0
         if group:  # every process of the run, kernels in their bubblewrap sandboxes included
             cpu = int((group / "cpuacct.usage").read_text()) / 1e9
@@ -340,9 +416,17 @@ def class_run(students: int) -> dict:
         states = [json.loads(p.read_text()) for p in (Path(tmp) / "out" / ".state").glob("*.json")]
     full = sum(s["status"] == "graded" and s["points"] == s["max_points"] for s in states)
     zero = sum(s["status"] == "graded" and s["points"] == 0 for s in states)
-    return {"students": students, "lessons": len(stems), "submissions": len(states), "full marks": full,
-            "zero": zero, "wall": wall, "cpu": cpu, "cpu from": "cgroup" if group else "rusage",
-            "load": os.getloadavg()[0]}
+    return {
+        "students": students,
+        "lessons": len(stems),
+        "submissions": len(states),
+        "full marks": full,
+        "zero": zero,
+        "wall": wall,
+        "cpu": cpu,
+        "cpu from": "cgroup" if group else "rusage",
+        "load": os.getloadavg()[0],
+    }
 
 
 def _cpu_group() -> Path | None:
@@ -358,14 +442,20 @@ def _cpu_group() -> Path | None:
 
 def print_class_run(c: dict) -> None:
     base = CLASS_BASELINE
-    print(f"\nclass run -j 2: {c['students']} students × {c['lessons']} lessons = {c['submissions']} submissions "
-          f"({c['full marks']} full marks, {c['zero']} zero), load {c['load']:.1f} at the end")
+    print(
+        f"\nclass run -j 2: {c['students']} students × {c['lessons']} lessons = {c['submissions']} submissions "
+        f"({c['full marks']} full marks, {c['zero']} zero), load {c['load']:.1f} at the end"
+    )
     print(f"{'':<10} {'wall':>9} {'cpu':>9} {'wall/nb':>8}")
     if base:
-        print(f"{'before':<10} {base['wall']:>8.1f}s {base['cpu']:>8.1f}s {base['wall'] / base['submissions']:>7.2f}s"
-              f"   ({base['note']})")
-    print(f"{'now':<10} {c['wall']:>8.1f}s {c['cpu']:>8.1f}s {c['wall'] / max(c['submissions'], 1):>7.2f}s"
-          f"   (cpu from {c['cpu from']})")
+        print(
+            f"{'before':<10} {base['wall']:>8.1f}s {base['cpu']:>8.1f}s {base['wall'] / base['submissions']:>7.2f}s"
+            f"   ({base['note']})"
+        )
+    print(
+        f"{'now':<10} {c['wall']:>8.1f}s {c['cpu']:>8.1f}s {c['wall'] / max(c['submissions'], 1):>7.2f}s"
+        f"   (cpu from {c['cpu from']})"
+    )
 
 
 def main(argv=None) -> int:
@@ -393,8 +483,14 @@ def main(argv=None) -> int:
     if args.class_run:
         c = class_run(args.students)
         print_class_run(c)
-        print(json.dumps({"class_run": {k: round(v, 2) if isinstance(v, float) else v for k, v in c.items()},
-                          "baseline": CLASS_BASELINE}))
+        print(
+            json.dumps(
+                {
+                    "class_run": {k: round(v, 2) if isinstance(v, float) else v for k, v in c.items()},
+                    "baseline": CLASS_BASELINE,
+                }
+            )
+        )
         return 0
     names = [n.strip() for n in args.lessons.split(",") if n.strip()]
     unknown = [n for n in names if n not in available]
@@ -419,41 +515,75 @@ def main(argv=None) -> int:
     start = start_cost(args.start_repeats) if args.start_repeats > 0 else None
     if start:
         print_start_cost(start)
-    print(json.dumps({"goal_overhead_s": GOAL_OVERHEAD_S, "load_avg_1m": [round(load_before[0], 2), round(load_after[0], 2)],
-                      "cpus": os.cpu_count(), "repeats": args.repeats, "lessons": {
-                          n: {"overhead_s": round(r["overhead"], 2), "overhead_best_s": round(r["overhead best"], 2),
-                                 "overhead_cpu_s": round(r["overhead cpu"], 2),
-                              "graded_s": round(r["graded"], 2), "plain_cells_s": round(r["plain cells"], 2),
-                              "meets_goal": r["overhead"] <= GOAL_OVERHEAD_S,
-                              **({"copies": r["throughput"]["copies"], "throughput_per_min": round(r["throughput"]["per minute"], 2),
-                                  "wall_s": round(r["throughput"]["wall"], 1)} if "throughput" in r else {})}
-                          for n, r in results.items()}, "failed": failed, "prestart": not args.no_prestart,
-                      "start_cost": start and {k: round(v, 3) for k, v in start.items()}}))
+    print(
+        json.dumps(
+            {
+                "goal_overhead_s": GOAL_OVERHEAD_S,
+                "load_avg_1m": [round(load_before[0], 2), round(load_after[0], 2)],
+                "cpus": os.cpu_count(),
+                "repeats": args.repeats,
+                "lessons": {
+                    n: {
+                        "overhead_s": round(r["overhead"], 2),
+                        "overhead_best_s": round(r["overhead best"], 2),
+                        "overhead_cpu_s": round(r["overhead cpu"], 2),
+                        "graded_s": round(r["graded"], 2),
+                        "plain_cells_s": round(r["plain cells"], 2),
+                        "meets_goal": r["overhead"] <= GOAL_OVERHEAD_S,
+                        **(
+                            {
+                                "copies": r["throughput"]["copies"],
+                                "throughput_per_min": round(r["throughput"]["per minute"], 2),
+                                "wall_s": round(r["throughput"]["wall"], 1),
+                            }
+                            if "throughput" in r
+                            else {}
+                        ),
+                    }
+                    for n, r in results.items()
+                },
+                "failed": failed,
+                "prestart": not args.no_prestart,
+                "start_cost": start and {k: round(v, 3) for k, v in start.items()},
+            }
+        )
+    )
     return 0
 
 
 def print_tables(results: dict, load_before, load_after) -> None:
     print(f"\nload average (1 min) {load_before[0]:.1f} before, {load_after[0]:.1f} after, on {os.cpu_count()} CPUs")
-    print(f"\n{'lesson':<22} {'plain start':>11} {'plain cells':>11} {'graded':>8} {'cold':>7} "
-          f"{'overhead':>9} {'(best)':>7} {'goal':>5} {'cells cpu':>10} {'graded cpu':>11} {'ovh cpu':>8}")
+    print(
+        f"\n{'lesson':<22} {'plain start':>11} {'plain cells':>11} {'graded':>8} {'cold':>7} "
+        f"{'overhead':>9} {'(best)':>7} {'goal':>5} {'cells cpu':>10} {'graded cpu':>11} {'ovh cpu':>8}"
+    )
     for n, r in results.items():
-        print(f"{n:<22} {r['plain kernel start']:>10.2f}s {r['plain cells']:>10.2f}s {r['graded']:>7.2f}s "
-              f"{r['graded cold']:>6.2f}s {r['overhead']:>8.2f}s {r['overhead best']:>6.2f}s "
-              f"{'≤' + format(GOAL_OVERHEAD_S, 'g'):>4}s {r['plain cells cpu']:>9.2f}s {r['graded cpu']:>10.2f}s "
-              f"{r['overhead cpu']:>7.2f}s")
-    print(f"\nwhere one graded submission's wall time goes (the median run, s)\n{'phase':<14}" + "".join(f"{n[:12]:>14}" for n in results))
+        print(
+            f"{n:<22} {r['plain kernel start']:>10.2f}s {r['plain cells']:>10.2f}s {r['graded']:>7.2f}s "
+            f"{r['graded cold']:>6.2f}s {r['overhead']:>8.2f}s {r['overhead best']:>6.2f}s "
+            f"{'≤' + format(GOAL_OVERHEAD_S, 'g'):>4}s {r['plain cells cpu']:>9.2f}s {r['graded cpu']:>10.2f}s "
+            f"{r['overhead cpu']:>7.2f}s"
+        )
+    print(
+        f"\nwhere one graded submission's wall time goes (the median run, s)\n{'phase':<14}"
+        + "".join(f"{n[:12]:>14}" for n in results)
+    )
     for ph in PHASES + ["other"]:
         print(f"{ph:<14}" + "".join(f"{r['phases'][ph]:>14.2f}" for r in results.values()))
     print(f"{'total':<14}" + "".join(f"{r['graded']:>14.2f}" for r in results.values()))
     print(f"{'(plain cells)':<14}" + "".join(f"{r['plain cells']:>14.2f}" for r in results.values()))
     rows = [(n, r["throughput"]) for n, r in results.items() if "throughput" in r]
     if rows:
-        print(f"\n{'throughput -j 2':<22} {'copies':>6} {'full':>5} {'wall':>8} {'per nb':>8} {'nb/min':>7} "
-              f"{'cpu':>8} {'compute-bound':>14}")
+        print(
+            f"\n{'throughput -j 2':<22} {'copies':>6} {'full':>5} {'wall':>8} {'per nb':>8} {'nb/min':>7} "
+            f"{'cpu':>8} {'compute-bound':>14}"
+        )
         for n, t in rows:
             bound = 60 * 2 / max(results[n]["plain cells"], 1e-9)  # 2 kernels busy with cells only
-            print(f"{n:<22} {t['copies']:>6} {t['full marks']:>5} {t['wall']:>7.1f}s {t['per submission']:>7.2f}s "
-                  f"{t['per minute']:>7.1f} {t['cpu']:>7.1f}s {bound:>9.1f} /min")
+            print(
+                f"{n:<22} {t['copies']:>6} {t['full marks']:>5} {t['wall']:>7.1f}s {t['per submission']:>7.2f}s "
+                f"{t['per minute']:>7.1f} {t['cpu']:>7.1f}s {bound:>9.1f} /min"
+            )
 
 
 if __name__ == "__main__":

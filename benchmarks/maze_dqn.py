@@ -18,6 +18,7 @@ faster than the report's scheme.
     python benchmarks/maze_dqn.py [--seeds 5] [--report-cap 300] [--unseen 5]
 Last line: one JSON object with the headline figures.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,8 +39,8 @@ from tqdm.auto import tqdm
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from labkit import contract  # noqa: E402
-from labkit.maze import MAZES, MazeEnv, random_maze  # noqa: E402
+from labkit import contract
+from labkit.maze import MAZES, MazeEnv, random_maze
 
 GOAL_SECONDS = {"7x7": 3.0, "10x10": 15.0}
 GOAL_SPEEDUP = 15.0
@@ -48,7 +49,7 @@ GOAL_SPEEDUP = 15.0
 def load_solution(path=REPO / "solutions" / "03_maze_dqn.ipynb") -> dict:
     """The solution notebook's imports and top-level classes/functions (no experiment code runs)."""
     nb = contract.read(path)
-    module = types.ModuleType("lesson03_solution")      # dataclasses look their module up in sys.modules
+    module = types.ModuleType("lesson03_solution")  # dataclasses look their module up in sys.modules
     sys.modules[module.__name__] = module
     ns = module.__dict__
     for i, cell in enumerate(nb.cells):
@@ -79,9 +80,13 @@ def grader_style_wins(q_net, maze) -> bool:
 def report_network(n_cells: int) -> torch.nn.Module:
     """Keras' Dense(cells) PReLU Dense(cells) PReLU Dense(4): glorot-uniform weights, zero biases,
     PReLU slopes per unit starting at 0 (Keras' defaults)."""
-    net = torch.nn.Sequential(torch.nn.Linear(n_cells, n_cells), torch.nn.PReLU(n_cells, init=0.0),
-                              torch.nn.Linear(n_cells, n_cells), torch.nn.PReLU(n_cells, init=0.0),
-                              torch.nn.Linear(n_cells, 4))
+    net = torch.nn.Sequential(
+        torch.nn.Linear(n_cells, n_cells),
+        torch.nn.PReLU(n_cells, init=0.0),
+        torch.nn.Linear(n_cells, n_cells),
+        torch.nn.PReLU(n_cells, init=0.0),
+        torch.nn.Linear(n_cells, 4),
+    )
     for m in net:
         if isinstance(m, torch.nn.Linear):
             torch.nn.init.xavier_uniform_(m.weight)
@@ -99,7 +104,7 @@ def train_report_scheme(maze, seed, greedy_wins, cap_s, gamma=0.95, data_size=32
     env = MazeEnv(maze)
     n = env.grid.size
     net = report_network(n)
-    optimizer = torch.optim.Adam(net.parameters(), lr=1e-3, fused=True)   # the same Adam kernel as the lesson's
+    optimizer = torch.optim.Adam(net.parameters(), lr=1e-3, fused=True)  # the same Adam kernel as the lesson's
     memory: deque = deque(maxlen=8 * n)
     epsilon, window, history, steps = 0.1, n // 2, [], 0
     while time.perf_counter() - start < cap_s:
@@ -123,10 +128,10 @@ def train_report_scheme(maze, seed, greedy_wins, cap_s, gamma=0.95, data_size=32
             with torch.no_grad():
                 targets = net(s)
                 targets[torch.arange(len(rows)), a] = r + gamma * (1 - done) * net(s2).max(dim=1).values
-            for _ in range(8):                                   # model.fit(epochs=8, batch_size=16)
+            for _ in range(8):  # model.fit(epochs=8, batch_size=16)
                 order = torch.randperm(len(rows))
                 for b in range(0, len(rows), 16):
-                    batch = order[b:b + 16]
+                    batch = order[b : b + 16]
                     loss = torch.nn.functional.mse_loss(net(s[batch]), targets[batch])
                     optimizer.zero_grad()
                     loss.backward()
@@ -144,9 +149,14 @@ def summary(runs, cap=None):
     """Median and range of wall and CPU seconds; an unsolved run counts as its cap (a lower bound)."""
     secs = [r["seconds"] if r["solved"] else max(r["seconds"], cap or float("inf")) for r in runs]
     cpu = [r["cpu_seconds"] if r["solved"] else float("inf") for r in runs]
-    return {"solved": sum(r["solved"] for r in runs), "runs": len(runs), "median_s": float(np.median(secs)),
-            "range_s": [float(min(secs)), float(max(secs))], "median_cpu_s": float(np.median(cpu)),
-            "all_verified": all(r.get("verified") for r in runs)}
+    return {
+        "solved": sum(r["solved"] for r in runs),
+        "runs": len(runs),
+        "median_s": float(np.median(secs)),
+        "range_s": [float(min(secs)), float(max(secs))],
+        "median_cpu_s": float(np.median(cpu)),
+        "all_verified": all(r.get("verified") for r in runs),
+    }
 
 
 def main(argv=None):
@@ -160,7 +170,7 @@ def main(argv=None):
     sol = load_solution()
     train_dqn, config, greedy_wins = sol["train_dqn"], sol["DQNConfig"](), sol["greedy_wins"]
     load_before = os.getloadavg()
-    train_dqn(MAZES["7x7"], sol["DQNConfig"](max_updates=20), seed=0)      # warm-up: one-time imports
+    train_dqn(MAZES["7x7"], sol["DQNConfig"](max_updates=20), seed=0)  # warm-up: one-time imports
     train_report_scheme(MAZES["7x7"], 0, greedy_wins, cap_s=0.5)
 
     # The two schemes alternate seed by seed, so a change in the machine's load hits both alike.
@@ -179,18 +189,31 @@ def main(argv=None):
                 results[(name, scheme)].append(run)
 
     unseen = []
-    shapes = [(5, 5), (6, 8), (8, 8), (7, 10), (10, 10), (9, 9), (10, 8)][:args.unseen]
+    shapes = [(5, 5), (6, 8), (8, 8), (7, 10), (10, 10), (9, 9), (10, 8)][: args.unseen]
     for i, shape in enumerate(tqdm(shapes, desc="unseen mazes", leave=False)):
         maze = random_maze(*shape, seed=1000 + i)
         t0 = time.perf_counter()
         net, h = train_dqn(maze, config, seed=0)
-        unseen.append({"maze": f"{shape[0]}x{shape[1]}", "solved": h["solved"], "seconds": time.perf_counter() - t0,
-                       "updates": h["updates"], "verified": h["solved"] and grader_style_wins(net, maze)})
+        unseen.append(
+            {
+                "maze": f"{shape[0]}x{shape[1]}",
+                "solved": h["solved"],
+                "seconds": time.perf_counter() - t0,
+                "updates": h["updates"],
+                "verified": h["solved"] and grader_style_wins(net, maze),
+            }
+        )
     load_after = os.getloadavg()
 
-    print(f"\nLesson 03 benchmark — time to solve (greedy win from every free cell), {args.seeds} seeds, "
-          f"{args.threads} torch thread(s), {os.cpu_count()} CPUs, load average {load_before[0]:.1f} -> {load_after[0]:.1f}")
-    print(f"{'maze':<7}{'scheme':<9}{'solved':>8}{'median s':>10}{'range s':>16}{'cpu s':>8}{'work (median)':>22}{'goal':>10}")
+    print(
+        f"\nLesson 03 benchmark — time to solve (greedy win from every free cell), {args.seeds} seeds, "
+        f"{args.threads} torch thread(s), {os.cpu_count()} CPUs, load average {load_before[0]:.1f} -> "
+        f"{load_after[0]:.1f}"
+    )
+    print(
+        f"{'maze':<7}{'scheme':<9}{'solved':>8}{'median s':>10}{'range s':>16}{'cpu s':>8}"
+        f"{'work (median)':>22}{'goal':>10}"
+    )
     headline = {}
     for name in MAZES:
         lesson, report = summary(results[(name, "lesson")]), summary(results[(name, "report")], args.report_cap)
@@ -199,32 +222,53 @@ def main(argv=None):
         capped = report["solved"] < report["runs"]
         for scheme, s in (("lesson", lesson), ("report", report)):
             runs = results[(name, scheme)]
-            work = (f"{int(np.median([r['updates'] for r in runs]))} updates" if scheme == "lesson" else
-                    f"{int(np.median([r['steps'] for r in runs]))} moves x 16")
+            work = (
+                f"{int(np.median([r['updates'] for r in runs]))} updates"
+                if scheme == "lesson"
+                else f"{int(np.median([r['steps'] for r in runs]))} moves x 16"
+            )
             goal = f"<= {GOAL_SECONDS[name]:g} s" if scheme == "lesson" else ""
             lo, hi = s["range_s"]
             mark = ">" if scheme == "report" and capped else ""
             cpu = f"{s['median_cpu_s']:.2f}" if np.isfinite(s["median_cpu_s"]) else "-"
-            print(f"{name:<7}{scheme:<9}{s['solved']:>5}/{s['runs']:<2}{s['median_s']:>10.2f}"
-                  f"{f'{lo:.2f} - {mark}{hi:.2f}':>16}{cpu:>8}{work:>22}{goal:>10}")
-        print(f"{'':<7}speedup {'>=' if capped else ''}{speedup:.1f}x wall (median / median; goal >= {GOAL_SPEEDUP:g}x)"
-              + (f", {cpu_speedup:.1f}x CPU time" if np.isfinite(cpu_speedup) else ""))
+            print(
+                f"{name:<7}{scheme:<9}{s['solved']:>5}/{s['runs']:<2}{s['median_s']:>10.2f}"
+                f"{f'{lo:.2f} - {mark}{hi:.2f}':>16}{cpu:>8}{work:>22}{goal:>10}"
+            )
+        print(
+            f"{'':<7}speedup {'>=' if capped else ''}{speedup:.1f}x wall (median / median; goal >= {GOAL_SPEEDUP:g}x)"
+            + (f", {cpu_speedup:.1f}x CPU time" if np.isfinite(cpu_speedup) else "")
+        )
         headline[f"maze_{name}"] = {
-            "lesson_median_s": round(lesson["median_s"], 3), "lesson_range_s": [round(v, 3) for v in lesson["range_s"]],
+            "lesson_median_s": round(lesson["median_s"], 3),
+            "lesson_range_s": [round(v, 3) for v in lesson["range_s"]],
             "lesson_solved": f"{lesson['solved']}/{lesson['runs']}",
-            "report_median_s": round(report["median_s"], 3), "report_range_s": [round(v, 3) for v in report["range_s"]],
-            "report_solved": f"{report['solved']}/{report['runs']}", "report_capped": capped,
+            "report_median_s": round(report["median_s"], 3),
+            "report_range_s": [round(v, 3) for v in report["range_s"]],
+            "report_solved": f"{report['solved']}/{report['runs']}",
+            "report_capped": capped,
             "speedup": round(speedup, 1),
-            "cpu_speedup": round(cpu_speedup, 1) if np.isfinite(cpu_speedup) else None, "verified_like_grader": lesson["all_verified"],
-            "goal_seconds_met": lesson["median_s"] <= GOAL_SECONDS[name], "goal_speedup_met": speedup >= GOAL_SPEEDUP}
+            "cpu_speedup": round(cpu_speedup, 1) if np.isfinite(cpu_speedup) else None,
+            "verified_like_grader": lesson["all_verified"],
+            "goal_seconds_met": lesson["median_s"] <= GOAL_SECONDS[name],
+            "goal_speedup_met": speedup >= GOAL_SPEEDUP,
+        }
     print("unseen random mazes, lesson scheme (same DQNConfig):")
     for u in unseen:
-        print(f"  {u['maze']:>6}: {'solved' if u['solved'] else 'NOT solved'} in {u['seconds']:.2f} s "
-              f"({u['updates']} updates){'' if u['verified'] or not u['solved'] else ' — grader replay disagrees!'}")
-    headline["unseen"] = {"solved": f"{sum(u['verified'] for u in unseen)}/{len(unseen)}",
-                          "median_s": round(float(np.median([u["seconds"] for u in unseen])), 3) if unseen else None}
-    headline["machine"] = {"cpus": os.cpu_count(), "threads": args.threads,
-                           "load_avg_before": round(load_before[0], 2), "load_avg_after": round(load_after[0], 2)}
+        print(
+            f"  {u['maze']:>6}: {'solved' if u['solved'] else 'NOT solved'} in {u['seconds']:.2f} s "
+            f"({u['updates']} updates){'' if u['verified'] or not u['solved'] else ' — grader replay disagrees!'}"
+        )
+    headline["unseen"] = {
+        "solved": f"{sum(u['verified'] for u in unseen)}/{len(unseen)}",
+        "median_s": round(float(np.median([u["seconds"] for u in unseen])), 3) if unseen else None,
+    }
+    headline["machine"] = {
+        "cpus": os.cpu_count(),
+        "threads": args.threads,
+        "load_avg_before": round(load_before[0], 2),
+        "load_avg_after": round(load_after[0], 2),
+    }
     print(json.dumps(headline))
     return headline
 

@@ -15,6 +15,7 @@ normalised targets, full-batch Adam with a cosine schedule (lesson 02's recipe).
     python benchmarks/push_survival.py [--seeds 0 1 2]
 Last line: one JSON object with every curve.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -26,8 +27,16 @@ import numpy as np
 import torch
 
 from labkit.humanoid import Simulator
-from labkit.humanoid.pushes import (PushConfig, demonstrations, expert_labels, push_set, survival_table,
-                                    time_indexed, walk, _default_expert)
+from labkit.humanoid.pushes import (
+    PushConfig,
+    _default_expert,
+    demonstrations,
+    expert_labels,
+    push_set,
+    survival_table,
+    time_indexed,
+    walk,
+)
 
 HARMONICS, ATTITUDE_SCALE = 3, torch.tensor([10.0, 10.0, 1.0, 1.0])
 
@@ -42,8 +51,13 @@ def clone(obs, labels, epochs: int, seed: int):
     torch.manual_seed(seed)
     y = torch.as_tensor(labels, dtype=torch.float32)
     mean, std = y.mean(0), y.std(0).clamp_min(1e-3)
-    net = torch.nn.Sequential(torch.nn.Linear(2 * HARMONICS + 4, 75), torch.nn.LeakyReLU(0.01),
-                              torch.nn.Linear(75, 50), torch.nn.LeakyReLU(0.01), torch.nn.Linear(50, 20))
+    net = torch.nn.Sequential(
+        torch.nn.Linear(2 * HARMONICS + 4, 75),
+        torch.nn.LeakyReLU(0.01),
+        torch.nn.Linear(75, 50),
+        torch.nn.LeakyReLU(0.01),
+        torch.nn.Linear(50, 20),
+    )
     opt = torch.optim.Adam(net.parameters(), lr=1e-2)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs, eta_min=1e-5)
     x, target = features(obs), (y - mean) / std
@@ -56,29 +70,35 @@ def clone(obs, labels, epochs: int, seed: int):
     def policy(o):
         with torch.no_grad():
             return (net(features(o)) * std + mean)[0].double().numpy()
+
     return policy
 
 
 def curves_for(seed: int, args, sim) -> dict:
     """Every walker's (labels, policy) points for one seed (training pushes from seed + 1000)."""
     stab, config = _default_expert(), PushConfig()
-    train = push_set(1000 + seed, config, n=64)   # [:32] demonstrations, [32:] DAgger's walks
-    curves = {"time-indexed": [(125, time_indexed(stab))], "stabilised expert": [(0, None)],
-              "BC, clean demos": [], "BC, pushed demos": [], "DAgger": []}
+    train = push_set(1000 + seed, config, n=64)  # [:32] demonstrations, [32:] DAgger's walks
+    curves = {
+        "time-indexed": [(125, time_indexed(stab))],
+        "stabilised expert": [(0, None)],
+        "BC, clean demos": [],
+        "BC, pushed demos": [],
+        "DAgger": [],
+    }
     for n in args.bc_walks:
         _, o, a = demonstrations(n, None, stab, sim, config)
         curves["BC, clean demos"].append((len(o), clone(o, a, args.epochs, seed)))
-        _, o, a = demonstrations(n, train[:32], stab, sim, config)   # the first n the expert survives
+        _, o, a = demonstrations(n, train[:32], stab, sim, config)  # the first n the expert survives
         curves["BC, pushed demos"].append((len(o), clone(o, a, args.epochs, seed)))
-    _, o, a = demonstrations(1, None, stab, sim, config)        # round 0: the expert's clean walk
+    _, o, a = demonstrations(1, None, stab, sim, config)  # round 0: the expert's clean walk
     obs, labels = [o], [a]
     policy = clone(o, a, args.epochs, seed)
     curves["DAgger"].append((len(o), policy))
     for r in range(args.dagger_rounds):
-        for p in train[32 + r * args.dagger_walks:32 + (r + 1) * args.dagger_walks]:
-            w = walk(policy, p, stab, sim, config)                  # the learner alone acts
+        for p in train[32 + r * args.dagger_walks : 32 + (r + 1) * args.dagger_walks]:
+            w = walk(policy, p, stab, sim, config)  # the learner alone acts
             obs.append(w.obs)
-            labels.append(expert_labels(w.steps, w.obs, stab))      # the expert labels its states
+            labels.append(expert_labels(w.steps, w.obs, stab))  # the expert labels its states
         policy = clone(np.concatenate(obs), np.concatenate(labels), args.epochs, seed)
         curves["DAgger"].append((sum(len(v) for v in obs), policy))
     return curves

@@ -8,6 +8,7 @@ video like lesson 02's); pass executed lesson notebooks (e.g.
 ``labkit grade --keep`` output) to time real ones. Baseline: plain nbconvert with the ``lab``
 template on the same notebook. Prints a table; the last line is one JSON object.
 """
+
 from __future__ import annotations
 
 import json
@@ -51,13 +52,20 @@ def clip_output():
     for k in range(200):
         frame = np.full((240, 320, 3), 200, np.uint8)
         frame[::16] = 120  # a floor pattern, so the encoder has detail to code
-        frame[60:180, (k + 20) % 280:(k + 20) % 280 + 40] = rng.integers(150, 255, 3)
+        frame[60:180, (k + 20) % 280 : (k + 20) % 280 + 40] = rng.integers(150, 255, 3)
         frames.append(frame)
     with tempfile.TemporaryDirectory() as tmp:
         data = base64.b64encode(open(save_video(frames, os.path.join(tmp, "clip.mp4"), 25), "rb").read()).decode()
-    return new_output("display_data", data={"text/plain": "<HTML>", "text/html": (
-        f'<video width="480" controls loop autoplay muted><source src="data:video/mp4;base64,{data}" '
-        'type="video/mp4"></video>')})
+    return new_output(
+        "display_data",
+        data={
+            "text/plain": "<HTML>",
+            "text/html": (
+                f'<video width="480" controls loop autoplay muted><source src="data:video/mp4;base64,{data}" '
+                'type="video/mp4"></video>'
+            ),
+        },
+    )
 
 
 def lesson_sized_notebook():
@@ -70,12 +78,22 @@ def lesson_sized_notebook():
     nb.cells.append(new_markdown_cell("## The equations\n\n" + "\n\n".join(f"$${e}$$" for e in EQUATIONS)))
     nb.cells.append(new_code_cell("video_html(clip.frames, fps=25)", outputs=[clip_output()]))
     for k in range(10):
-        nb.cells.append(new_markdown_cell(f"## Experiment {k}\n\nWith $\\lambda_{k} = 10^{{-{k}}}$ the loss "
-                                          "$\\frac{1}{N}\\sum_i \\ell(f_\\theta(x_i), y_i) + \\lambda \\|\\theta\\|^2$."))
+        nb.cells.append(
+            new_markdown_cell(
+                f"## Experiment {k}\n\nWith $\\lambda_{k} = 10^{{-{k}}}$ the loss "
+                "$\\frac{1}{N}\\sum_i \\ell(f_\\theta(x_i), y_i) + \\lambda \\|\\theta\\|^2$."
+            )
+        )
         rows = "".join(f"| {e} | {1 / (e + 1):.3f} |\n" for e in range(20))
-        nb.cells.append(new_code_cell(f"ax.set_title('Run {k}')\nplt.show()\nprint(table)", outputs=[
-            new_output("display_data", data={"image/png": figure_png(f"Run {k}"), "text/plain": "<Figure>"}),
-            new_output("stream", name="stdout", text="| epoch | loss |\n|---|---|\n" + rows)]))
+        nb.cells.append(
+            new_code_cell(
+                f"ax.set_title('Run {k}')\nplt.show()\nprint(table)",
+                outputs=[
+                    new_output("display_data", data={"image/png": figure_png(f"Run {k}"), "text/plain": "<Figure>"}),
+                    new_output("stream", name="stdout", text="| epoch | loss |\n|---|---|\n" + rows),
+                ],
+            )
+        )
     return nb
 
 
@@ -114,16 +132,33 @@ def bench(path: Path, workdir: Path) -> dict:
     warm, _ = timed(render_html, nb)
     base, _ = timed(lambda: HTMLExporter(template_name="lab").from_notebook_node(nb))
     # what a student waits for: the whole command, a fresh Python (imports) included
-    cmd = [sys.executable, "-c", "import sys; from labkit.report import main; sys.exit(main(sys.argv[1:]))",
-           str(path), "-o", str(workdir / f"{path.stem}.html")]
+    cmd = [
+        sys.executable,
+        "-c",
+        "import sys; from labkit.report import main; sys.exit(main(sys.argv[1:]))",
+        str(path),
+        "-o",
+        str(workdir / f"{path.stem}.html"),
+    ]
     cli_html, cpu_html = best_of(cmd)
     # baseline command: stock nbconvert to HTML (same imports, no report work, no PDF)
-    cli_base, cpu_base = best_of([sys.executable, "-m", "nbconvert", "--to", "html", "--output-dir", str(workdir / "plain"),
-                        str(path)])
+    cli_base, cpu_base = best_of(
+        [sys.executable, "-m", "nbconvert", "--to", "html", "--output-dir", str(workdir / "plain"), str(path)]
+    )
     cli_pdf, cpu_pdf = best_of(cmd + ["--pdf"]) if find_chromium() else (None, None)
-    return {"notebook": path.name, "kB_html": len(html) // 1024, "render_cold_s": cold, "render_warm_s": warm,
-            "nbconvert_lab_s": base, "cli_nbconvert_s": cli_base, "cli_html_s": cli_html,
-            "cli_html_pdf_s": cli_pdf, "cpu_nbconvert_s": cpu_base, "cpu_html_s": cpu_html, "cpu_html_pdf_s": cpu_pdf}
+    return {
+        "notebook": path.name,
+        "kB_html": len(html) // 1024,
+        "render_cold_s": cold,
+        "render_warm_s": warm,
+        "nbconvert_lab_s": base,
+        "cli_nbconvert_s": cli_base,
+        "cli_html_s": cli_html,
+        "cli_html_pdf_s": cli_pdf,
+        "cpu_nbconvert_s": cpu_base,
+        "cpu_html_s": cpu_html,
+        "cpu_html_pdf_s": cpu_pdf,
+    }
 
 
 def main(argv: list[str]) -> None:
@@ -136,28 +171,49 @@ def main(argv: list[str]) -> None:
             paths = [tmp / "lesson_sized.ipynb"]
             nbformat.write(lesson_sized_notebook(), str(paths[0]))
         rows = [bench(p, tmp) for p in paths]
-    fmt = lambda x: "   n/a" if x is None else f"{x:6.2f}"  # noqa: E731
+
+    def fmt(x):
+        return "   n/a" if x is None else f"{x:6.2f}"
+
     load = os.getloadavg()[0]
-    print(f"labkit report timings (seconds, commands best of {REPEATS}; load average {load:.1f} on {os.cpu_count()} CPUs; target < {TARGET_S:g} s)")
+    print(
+        f"labkit report timings (seconds, commands best of {REPEATS}; load average {load:.1f} on {os.cpu_count()} "
+        f"CPUs; target < {TARGET_S:g} s)"
+    )
     print("in-process: render_html (first call, then warm) vs nbconvert's lab HTMLExporter;")
     print("whole command (fresh Python): labkit report (HTML, HTML+PDF) vs `python -m nbconvert --to html`")
     head = ("notebook", "HTML kB", "render", "warm", "nbconv", "cmd html", "cmd +pdf", "cmd nbconv")
     print(f"{head[0]:<24}" + "".join(f"{h:>11}" for h in head[1:]))
     for r in rows:
-        cells = [r["kB_html"], fmt(r["render_cold_s"]), fmt(r["render_warm_s"]), fmt(r["nbconvert_lab_s"]),
-                 fmt(r["cli_html_s"]), fmt(r["cli_html_pdf_s"]), fmt(r["cli_nbconvert_s"])]
+        cells = [
+            r["kB_html"],
+            fmt(r["render_cold_s"]),
+            fmt(r["render_warm_s"]),
+            fmt(r["nbconvert_lab_s"]),
+            fmt(r["cli_html_s"]),
+            fmt(r["cli_html_pdf_s"]),
+            fmt(r["cli_nbconvert_s"]),
+        ]
         print(f"{r['notebook']:<24}" + "".join(f"{c:>11}" for c in cells))
         cpu = [fmt(r["cpu_html_s"]), fmt(r["cpu_html_pdf_s"]), fmt(r["cpu_nbconvert_s"])]
         print(f"{'  CPU s of the commands':<24}" + " " * 44 + "".join(f"{c:>11}" for c in cpu))
     worst = max((r["cli_html_pdf_s"] or r["cli_html_s"] or float("inf")) for r in rows)
-    print(json.dumps({"report_cli_html_pdf_s": round(worst, 2),
-                      "render_html_cold_s": round(max(r["render_cold_s"] for r in rows), 3),
-                      "render_html_warm_s": round(max(r["render_warm_s"] for r in rows), 3),
-                      "baseline_nbconvert_lab_s": round(max(r["nbconvert_lab_s"] for r in rows), 3),
-                      "baseline_cmd_nbconvert_html_s": round(max(r["cli_nbconvert_s"] or float("inf") for r in rows), 2),
-                      "report_cli_html_pdf_cpu_s": round(max(r["cpu_html_pdf_s"] or r["cpu_html_s"] or 0 for r in rows), 2),
-                      "pdf": all(r["cli_html_pdf_s"] is not None for r in rows),
-                      "target_s": TARGET_S, "under_target": worst < TARGET_S, "load_avg": round(load, 1)}))
+    print(
+        json.dumps(
+            {
+                "report_cli_html_pdf_s": round(worst, 2),
+                "render_html_cold_s": round(max(r["render_cold_s"] for r in rows), 3),
+                "render_html_warm_s": round(max(r["render_warm_s"] for r in rows), 3),
+                "baseline_nbconvert_lab_s": round(max(r["nbconvert_lab_s"] for r in rows), 3),
+                "baseline_cmd_nbconvert_html_s": round(max(r["cli_nbconvert_s"] or float("inf") for r in rows), 2),
+                "report_cli_html_pdf_cpu_s": round(max(r["cpu_html_pdf_s"] or r["cpu_html_s"] or 0 for r in rows), 2),
+                "pdf": all(r["cli_html_pdf_s"] is not None for r in rows),
+                "target_s": TARGET_S,
+                "under_target": worst < TARGET_S,
+                "load_avg": round(load, 1),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ Release, ``check``, grade and report all go through this module (see ``docs/auth
   "manual": true}}``; the student answers in the next markdown cell, tagged
   ``{"labkit": {"answer": "w1"}}``.
 """
+
 from __future__ import annotations
 
 import ast
@@ -32,10 +33,10 @@ HIDE_TAG = "remove-cell"
 
 @dataclass(frozen=True)
 class Exercise:
-    name: str          # e.g. "q1_l2_penalty"
+    name: str  # e.g. "q1_l2_penalty"
     points: float
-    index: int         # cell index in the notebook
-    functions: tuple   # top-level def/class names defined in the cell
+    index: int  # cell index in the notebook
+    functions: tuple  # top-level def/class names defined in the cell
 
 
 @dataclass(frozen=True)
@@ -85,7 +86,7 @@ def defined_names(source: str) -> tuple:
 
 
 def _strip_magics(source: str) -> str:
-    return "\n".join("" if l.lstrip().startswith(("%", "!")) else l for l in source.splitlines())
+    return "\n".join("" if line.lstrip().startswith(("%", "!")) else line for line in source.splitlines())
 
 
 def _points(m: dict) -> float:
@@ -154,8 +155,7 @@ def setup_index(nb) -> int | None:
 
 
 # ---------------------------------------------------------------- solutions -> lessons
-_BLOCK = re.compile(r"^([ \t]*)" + re.escape(BEGIN) + r"[^\n]*\n.*?^[ \t]*" + re.escape(END) + r"[^\n]*$",
-                    re.S | re.M)
+_BLOCK = re.compile(r"^([ \t]*)" + re.escape(BEGIN) + r"[^\n]*\n.*?^[ \t]*" + re.escape(END) + r"[^\n]*$", re.S | re.M)
 
 
 def strip_solution(source: str, exercise: str, hint: str = "") -> str:

@@ -3,11 +3,13 @@ lesson's stem. Static and cheap, and imported by the student side (which public-
 ``check(...)`` imports), the notebook contract and the grader alike — so it imports nothing of labkit.
 
 The grader's full record of a lesson (points, hidden tests, the solution's cells) is
-:class:`labkit.grader.records.lessons.Lesson`, built from a course folder by :class:`labkit.grader.records.lessons.Registry`.
+:class:`labkit.grader.records.lessons.Lesson`, built from a course folder by
+:class:`labkit.grader.records.lessons.Registry`.
 
 Adding a lesson: add its stem to :data:`COURSE` (with the kernel variables it needs), then write the
 files listed in ``docs/authoring.md``.
 """
+
 from __future__ import annotations
 
 import hashlib

@@ -1,4 +1,5 @@
 """``labkit release``: solutions/ → lessons/ (student versions), drift check, student bundle."""
+
 from __future__ import annotations
 
 import re
@@ -9,8 +10,8 @@ from pathlib import Path
 
 from labkit import contract
 
-# Packages of environment.txt a student never needs (besides pytest and its plugins).
-INSTRUCTOR_ONLY = frozenset({"dask", "distributed"})
+# Packages of environment.txt a student never needs (besides pytest and its plugins): the grading cluster, the linter.
+INSTRUCTOR_ONLY = frozenset({"dask", "distributed", "ruff"})
 
 
 def generate(root: Path) -> dict[Path, str]:
@@ -27,8 +28,11 @@ def generate(root: Path) -> dict[Path, str]:
 
 def drift(root: Path) -> list[str]:
     expected = generate(root)
-    problems = [f"{p.relative_to(root)} differs from its solution (run `labkit release`)"
-                for p, text in expected.items() if not p.exists() or p.read_text(encoding="utf-8") != text]
+    problems = [
+        f"{p.relative_to(root)} differs from its solution (run `labkit release`)"
+        for p, text in expected.items()
+        if not p.exists() or p.read_text(encoding="utf-8") != text
+    ]
     stale = {p for p in (root / "lessons").glob("*.ipynb")} - set(expected)
     problems += [f"{p.relative_to(root)} has no solution notebook" for p in sorted(stale)]
     for p in expected:
@@ -64,8 +68,10 @@ def student_requirements(root: Path) -> str:
     plugins) and instructor-only packages, with ``-e .`` (the course's editable labkit) replaced by
     ``.``, a plain install of the bundle's own labkit. The other pins stay, grader dependencies such
     as nbclient included: the report exporter needs them, and pinned they install the tested set."""
-    kept = ["# What the lessons need, pinned as tested: `pip install -r requirements.txt` from this folder",
-            "# (the course's tested pins, without its test tooling; the last line is this folder's labkit)."]
+    kept = [
+        "# What the lessons need, pinned as tested: `pip install -r requirements.txt` from this folder",
+        "# (the course's tested pins, without its test tooling; the last line is this folder's labkit).",
+    ]
     for line in (root / "environment.txt").read_text(encoding="utf-8").splitlines():
         spec = line.split("#", 1)[0].strip()
         if not spec:
@@ -91,11 +97,17 @@ def student_readme(root: Path, lessons: dict, requirements: str) -> str:
         nb = contract.read(root / "solutions" / path.name)
         title = nb.metadata.get("labkit", {}).get("title") or path.stem
         rows.append(f"| {title} | `lessons/{path.name}` |")
-    torch_pin = next((ln.split("==", 1)[1].split()[0] for ln in requirements.splitlines()
-                      if ln.startswith("torch==")), "")
+    torch_pin = next(
+        (ln.split("==", 1)[1].split()[0] for ln in requirements.splitlines() if ln.startswith("torch==")), ""
+    )
     template = string.Template((Path(__file__).with_name("bundle_readme.md")).read_text(encoding="utf-8"))
-    return template.substitute(course="labkit", lesson_rows="\n".join(rows), python="3.11",
-                               torch=torch_pin, first=stems[0] if stems else "01_l2_regularization")
+    return template.substitute(
+        course="labkit",
+        lesson_rows="\n".join(rows),
+        python="3.11",
+        torch=torch_pin,
+        first=stems[0] if stems else "01_l2_regularization",
+    )
 
 
 # The packages lessons import: lesson code. It must never import the grader (labkit.grader, the instructor's tools,
@@ -123,6 +135,7 @@ def grader_only_code(root: Path, package: Path, notebooks: list) -> list[str]:
     """What a student bundle must not hold (``package``: its labkit folder): a module outside ``labkit.grader``
     that the hidden checks (``root/tests/autograder``) import and no shipped code does (no other labkit module,
     no lesson notebook), and lesson code that imports the grader. Returns one line per problem."""
+
     def dotted(p: Path) -> str:
         parts = p.relative_to(package.parent).with_suffix("").parts
         return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
@@ -130,14 +143,26 @@ def grader_only_code(root: Path, package: Path, notebooks: list) -> list[str]:
     modules = {dotted(p): p for p in package.rglob("*.py")}
     shipped = {name: _imports(p.read_text(encoding="utf-8")) for name, p in modules.items()}
     for nb in notebooks:
-        shipped[str(nb)] = _imports("\n".join(c.source for c in contract.read(nb).cells if c.cell_type == "code"
-                                              and not c.source.lstrip().startswith(("%", "!"))))
-    hidden = set().union(*(_imports(p.read_text(encoding="utf-8")) for p in (root / "tests" / "autograder").rglob("*.py")))
-    only: set = set()   # hidden-only modules, to a fixed point: what only they import is hidden-only too
+        shipped[str(nb)] = _imports(
+            "\n".join(
+                c.source
+                for c in contract.read(nb).cells
+                if c.cell_type == "code" and not c.source.lstrip().startswith(("%", "!"))
+            )
+        )
+    hidden = set().union(
+        *(_imports(p.read_text(encoding="utf-8")) for p in (root / "tests" / "autograder").rglob("*.py"))
+    )
+    only: set = set()  # hidden-only modules, to a fixed point: what only they import is hidden-only too
     while True:
         wanted = hidden.union(*(shipped[m] for m in only))
-        more = {name for name in modules if name in wanted and not name.startswith("labkit.grader") and not any(
-            name in used for who, used in shipped.items() if who != name and who not in only)}
+        more = {
+            name
+            for name in modules
+            if name in wanted
+            and not name.startswith("labkit.grader")
+            and not any(name in used for who, used in shipped.items() if who != name and who not in only)
+        }
         if more <= only:
             break
         only |= more
@@ -169,6 +194,8 @@ def write_bundle(root: Path, dest: Path, lessons: dict) -> None:
     problems = grader_only_code(root, dest / "labkit", list((dest / "lessons").glob("*.ipynb")))
     if problems:
         shutil.rmtree(dest)
-        raise ValueError("bundle would ship grader-only code: " + "; ".join(problems) + " (move it to "
-                         "tests/autograder/labkit_hidden, docs/authoring.md)")
+        raise ValueError(
+            "bundle would ship grader-only code: " + "; ".join(problems) + " (move it to "
+            "tests/autograder/labkit_hidden, docs/authoring.md)"
+        )
     print(f"bundle written to {dest}")

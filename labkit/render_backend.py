@@ -13,6 +13,7 @@ first (``labkit.setup`` and ``labkit.humanoid`` call :func:`configure`). The rul
 When no backend can render, :func:`make_renderer` prints one message naming the fix and returns a
 placeholder whose frames say why, so a lesson's video cell shows the reason and nothing else fails.
 """
+
 from __future__ import annotations
 
 import ctypes.util
@@ -24,25 +25,28 @@ from typing import Callable, Mapping
 
 # What each platform's MuJoCo accepts in MUJOCO_GL (mujoco/rendering/classic/gl_context.py).
 _COMMON = ("", "glfw", "enable", "enabled", "on", "true", "1", "disable", "disabled", "off", "false", "0")
-VALID = {"Linux": _COMMON + ("glx", "egl", "osmesa"), "Windows": _COMMON + ("wgl",),
-         "Darwin": _COMMON + ("cgl",)}
+VALID = {"Linux": _COMMON + ("glx", "egl", "osmesa"), "Windows": _COMMON + ("wgl",), "Darwin": _COMMON + ("cgl",)}
 DEFAULT_NAME = {"Darwin": "CGL (GLFW fallback)", "Windows": "GLFW/WGL", "Linux": "GLFW/GLX"}
 
 
 @dataclass(frozen=True)
 class Choice:
     """``backend``: the MUJOCO_GL value to use (None = leave unset: the platform default)."""
+
     backend: str | None
     reason: str
-    drop_user_value: bool = False   # the user's MUJOCO_GL is invalid here and must be removed
+    drop_user_value: bool = False  # the user's MUJOCO_GL is invalid here and must be removed
 
     def describe(self, system: str | None = None) -> str:
         system = system or platform.system()
         return self.backend or f"platform default, {DEFAULT_NAME.get(system, 'GLFW')}"
 
 
-def choose(system: str | None = None, environ: Mapping[str, str] | None = None,
-           find_library: Callable[[str], str | None] = ctypes.util.find_library) -> Choice:
+def choose(
+    system: str | None = None,
+    environ: Mapping[str, str] | None = None,
+    find_library: Callable[[str], str | None] = ctypes.util.find_library,
+) -> Choice:
     """The backend for this platform; ``system``/``environ``/``find_library`` are injectable for tests."""
     system = system or platform.system()
     environ = os.environ if environ is None else environ
@@ -51,8 +55,11 @@ def choose(system: str | None = None, environ: Mapping[str, str] | None = None,
         value = user.lower().strip()
         if value in VALID.get(system, _COMMON):
             return Choice(value or None, f"MUJOCO_GL={user!r} set by the user")
-        return Choice(None, f"MUJOCO_GL={user!r} is not available on {system}; using the platform "
-                            f"default instead", drop_user_value=True)
+        return Choice(
+            None,
+            f"MUJOCO_GL={user!r} is not available on {system}; using the platform default instead",
+            drop_user_value=True,
+        )
     if system != "Linux":
         return Choice(None, f"{system}: the platform's own OpenGL")
     if environ.get("DISPLAY") or environ.get("WAYLAND_DISPLAY"):
@@ -75,8 +82,10 @@ def configure(environ: dict | None = None, system: str | None = None) -> Choice:
         environ["MUJOCO_GL"] = choice.backend
     active = active_backend()
     if active is not None and choice.backend and active != choice.backend:
-        _say_once(f"labkit: mujoco was imported before labkit and renders through {active}, not "
-                  f"{choice.backend}; restart the kernel and run the setup cell first.")
+        _say_once(
+            f"labkit: mujoco was imported before labkit and renders through {active}, not "
+            f"{choice.backend}; restart the kernel and run the setup cell first."
+        )
     return choice
 
 
@@ -98,26 +107,33 @@ def active_backend() -> str | None:
     return module.rsplit(".", 1)[-1] if module.startswith("mujoco.") else None
 
 
-
 def fix_hint(system: str | None = None, environ: Mapping[str, str] | None = None) -> str:
     """What to do when nothing renders, for this platform."""
     system = system or platform.system()
     environ = os.environ if environ is None else environ
     if system == "Darwin":
-        return ("run Jupyter from a logged-in desktop session (CGL needs one; not over ssh), or set "
-                "MUJOCO_GL=glfw before starting Jupyter")
+        return (
+            "run Jupyter from a logged-in desktop session (CGL needs one; not over ssh), or set "
+            "MUJOCO_GL=glfw before starting Jupyter"
+        )
     if system == "Windows":
-        return ("update the graphics driver (MuJoCo needs OpenGL 2.0 or newer through WGL); in a VM or "
-                "remote desktop without GPU, run the lesson on another machine or in the course's Linux setup")
+        return (
+            "update the graphics driver (MuJoCo needs OpenGL 2.0 or newer through WGL); in a VM or "
+            "remote desktop without GPU, run the lesson on another machine or in the course's Linux setup"
+        )
     display = environ.get("DISPLAY") or environ.get("WAYLAND_DISPLAY")
     user = environ.get("MUJOCO_GL", "").lower()
     if user and user != "egl" and not display:
         return f"unset MUJOCO_GL={user} (without a display labkit renders through EGL)"
     if display:
-        return ("install OpenGL: `sudo apt-get install libgl1 libglx-mesa0`, or render headless with "
-                "MUJOCO_GL=egl (`sudo apt-get install libegl1`)")
-    return ("install headless OpenGL: `sudo apt-get install libegl1 libgl1-mesa-dri` (or libosmesa6 and "
-            "MUJOCO_GL=osmesa), or start Jupyter under a virtual display: `xvfb-run -a jupyter lab`")
+        return (
+            "install OpenGL: `sudo apt-get install libgl1 libglx-mesa0`, or render headless with "
+            "MUJOCO_GL=egl (`sudo apt-get install libegl1`)"
+        )
+    return (
+        "install headless OpenGL: `sudo apt-get install libegl1 libgl1-mesa-dri` (or libosmesa6 and "
+        "MUJOCO_GL=osmesa), or start Jupyter under a virtual display: `xvfb-run -a jupyter lab`"
+    )
 
 
 class NoRenderer:
@@ -156,7 +172,7 @@ def message_frame(text: str, height: int, width: int):
     return np.ascontiguousarray(rgba[:height, :width, :3])
 
 
-_failure: str | None = None   # the first failure's message: later renderers fail the same way
+_failure: str | None = None  # the first failure's message: later renderers fail the same way
 
 
 def make_renderer(model, height: int, width: int):
@@ -169,7 +185,9 @@ def make_renderer(model, height: int, width: int):
             return mujoco.Renderer(model, height, width)
         except Exception as exc:  # ImportError, mujoco.FatalError, RuntimeError, GLFWError: all mean "no GL"
             backend = active_backend() or os.environ.get("MUJOCO_GL") or "the platform default"
-            _failure = (f"no video: MuJoCo could not render through {backend}. Fix: {fix_hint()}; then "
-                        "restart the kernel. Everything else in the lesson works without video.")
+            _failure = (
+                f"no video: MuJoCo could not render through {backend}. Fix: {fix_hint()}; then "
+                "restart the kernel. Everything else in the lesson works without video."
+            )
             print(f"labkit: {_failure}\n  ({type(exc).__name__}: {str(exc).strip()[:300]})", file=sys.stderr)
     return NoRenderer(height, width, _failure)

@@ -1,4 +1,5 @@
 """``labkit.setup(seed, lesson)``: the one call of every lesson's setup cell."""
+
 from __future__ import annotations
 
 import platform
@@ -45,13 +46,17 @@ def setup(seed: int = 0, lesson: str | None = None, threads: int | None = None, 
         import numpy as np
         import torch
     except ImportError as exc:
-        raise ImportError(f"labkit needs {exc.name}: run `pip install -r environment.txt` from the course "
-                          "folder, then restart the kernel.") from None
+        raise ImportError(
+            f"labkit needs {exc.name}: run `pip install -r environment.txt` from the course "
+            "folder, then restart the kernel."
+        ) from None
     torch.set_num_threads(threads or 1)
     seed_everything(seed)
     _state.update(lesson=lesson, seed=seed)
     if not quiet:
-        print(f"labkit ready · lesson {lesson or '?'} · seed {seed} · python {platform.python_version()} · "
-              f"numpy {np.__version__} · torch {torch.__version__} ({torch.get_num_threads()} threads) · "
-              f"MuJoCo GL {gl.describe()}")
+        print(
+            f"labkit ready · lesson {lesson or '?'} · seed {seed} · python {platform.python_version()} · "
+            f"numpy {np.__version__} · torch {torch.__version__} ({torch.get_num_threads()} threads) · "
+            f"MuJoCo GL {gl.describe()}"
+        )
     return seed

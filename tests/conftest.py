@@ -1,4 +1,5 @@
 """Shared fixtures: the toy course, notebook builders, and a grading helper."""
+
 from __future__ import annotations
 
 import copy

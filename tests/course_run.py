@@ -14,6 +14,7 @@ One reference run per lesson and seed instead of one per test module, and one po
 is what keeps CI under its time budget. ``LABKIT_MISTAKES=03`` (or ``03,04``) grades only those
 lessons' notebooks, for authoring one lesson; ``LABKIT_MISTAKE_SEEDS=2024,7,99`` sets the seeds.
 """
+
 from __future__ import annotations
 
 import csv
@@ -28,23 +29,22 @@ from labkit import contract
 
 REPO = Path(__file__).resolve().parent.parent
 SEEDS = [int(s) for s in os.environ.get("LABKIT_MISTAKE_SEEDS", "2024,7,99").split(",") if s.strip()]
-MUTANT_SAMPLE, MUTANT_SEED = 1, 0   # one mutant per lesson: CI's time budget (the 3-sample was measured too)
+MUTANT_SAMPLE, MUTANT_SEED = 1, 0  # one mutant per lesson: CI's time budget (the 3-sample was measured too)
 
 
 def lessons() -> list[str]:
     """The lessons graded: every finished one, or those named in ``LABKIT_MISTAKES``."""
     only = [s.strip() for s in os.environ.get("LABKIT_MISTAKES", "").split(",") if s.strip()]
-    return [s for s in contract.LESSONS if (REPO / "solutions" / f"{s}.ipynb").exists()
-            and (not only or s[:2] in only)]
+    return [s for s in contract.LESSONS if (REPO / "solutions" / f"{s}.ipynb").exists() and (not only or s[:2] in only)]
 
 
 @dataclass
 class CourseRun:
-    out: Path                 # the grading run's OUT (executed notebooks kept under OUT/executed)
-    rows: dict                # (student, lesson) -> grades.csv row
-    states: dict              # (student, lesson) -> state record (outcomes; "also": outcomes per extra seed)
-    mistakes: dict            # student -> (lesson, Mistake)
-    mutants: dict             # lesson -> {student: Mutant}
+    out: Path  # the grading run's OUT (executed notebooks kept under OUT/executed)
+    rows: dict  # (student, lesson) -> grades.csv row
+    states: dict  # (student, lesson) -> state record (outcomes; "also": outcomes per extra seed)
+    mistakes: dict  # student -> (lesson, Mistake)
+    mutants: dict  # lesson -> {student: Mutant}
     seeds: list
 
     def outcomes_by_seed(self, student: str, lesson: str) -> dict:
@@ -72,9 +72,17 @@ def grade_course(tmp: Path) -> CourseRun:
     out = tmp / "out"
     edited = {sid: (*m.edits, *m.expect) for sid, (_, m) in made.items()}
     edited.update({sid: (m.exercise,) for by_student in mutants.values() for sid, m in by_student.items()})
-    states = grade([str(subs / f) for f in ("solutions", "lessons", "mistakes", "mutants")], out, jobs_n=2,
-                   seed=SEEDS[0], also_seeds=SEEDS[1:], root=REPO, progress=False, keep=True,
-                   also_only=lambda student, lesson: edited.get(student))
+    states = grade(
+        [str(subs / f) for f in ("solutions", "lessons", "mistakes", "mutants")],
+        out,
+        jobs_n=2,
+        seed=SEEDS[0],
+        also_seeds=SEEDS[1:],
+        root=REPO,
+        progress=False,
+        keep=True,
+        also_only=lambda student, lesson: edited.get(student),
+    )
     with open(out / "grades.csv", newline="") as f:
         rows = {(r["student"], r["lesson"]): r for r in csv.DictReader(f)}
     return CourseRun(out, rows, {(s["student"], s["lesson"]): s for s in states}, made, mutants, SEEDS)

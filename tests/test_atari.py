@@ -2,6 +2,7 @@
 
 The solution's own cells (setup, parameters, the exercises the demo calls, the demo) run in a fresh
 kernel with ATARI_STEPS = 700: 500 warm-up steps, then one atari_update every 4 steps."""
+
 from __future__ import annotations
 
 import re
@@ -24,15 +25,24 @@ def _demo_notebook():
     cells = [c for c in sol.cells if c.cell_type == "code" and "labkit.setup(" in c.source][:1]
     cells += [c for c in sol.cells if "parameters" in c.get("metadata", {}).get("tags", [])]
     cells.append(nbformat.v4.new_code_cell(f"ATARI_STEPS = {STEPS}"))
-    cells += [exercises[q] for q in ("q1_replay_memory", "q2_td_target", "q3_epsilon_greedy", "q5_dqn_update",
-                                     "q7_atari_qnet", "q8_atari_update")]
+    cells += [
+        exercises[q]
+        for q in (
+            "q1_replay_memory",
+            "q2_td_target",
+            "q3_epsilon_greedy",
+            "q5_dqn_update",
+            "q7_atari_qnet",
+            "q8_atari_update",
+        )
+    ]
     nb = nbformat.v4.new_notebook(metadata=sol.metadata)
     nb.cells = [nbformat.v4.new_code_cell(c.source) for c in cells + demo]
     return nb
 
 
 def test_ale_py_is_installed_with_the_breakout_rom():
-    import ale_py   # pinned in environment.txt: no skip, a missing package is a failure
+    import ale_py  # pinned in environment.txt: no skip, a missing package is a failure
     import gymnasium as gym
 
     gym.register_envs(ale_py)
@@ -49,5 +59,5 @@ def test_atari_demo_runs_a_few_hundred_steps(tmp_path):
     assert "skipped" not in text, text
     found = re.search(r"(\d+) updates; returns of the (\d+) finished games: \[(.*?)\]", text)
     assert found, text
-    assert int(found.group(1)) == len(range(WARMUP, STEPS, 4))   # one update every 4 steps after warm-up
+    assert int(found.group(1)) == len(range(WARMUP, STEPS, 4))  # one update every 4 steps after warm-up
     assert int(found.group(2)) >= 1 and re.search(r"random policy, \d+ games: mean return [\d.]+", text)

@@ -4,11 +4,12 @@ installs it into a fresh virtual environment and runs lesson 01's setup cell and
 
 The venv is created with ``--system-site-packages``: filled from scratch, the same install took
 5.4 min wall (40 s CPU) on the shared 2-core machine for 128 packages and 1.6 GB (torch ~0.8 GB
-unpacked, from a local wheel; a student downloads it), far too slow for the suite. The bundle's own install step still runs for real: its
-``pip install -r requirements.txt`` builds and installs the *bundled* labkit into the venv, pip
+unpacked, from a local wheel; a student downloads it), far too slow for the suite. The bundle's own install step still
+runs for real: its ``pip install -r requirements.txt`` builds and installs the *bundled* labkit into the venv, pip
 resolves every pin and labkit's declared dependencies (``pip check``), and the lesson then imports
 labkit from the venv, not from this checkout.
 """
+
 from __future__ import annotations
 
 import json
@@ -27,8 +28,16 @@ from labkit import contract, release
 
 LESSON = "01_l2_regularization"
 # Commands and paths only an instructor has: none of them may appear in the student README.
-INSTRUCTOR = [r"labkit\s+(grade|release|gradescope)", r"--bundle", r"solutions/?", r"tests/", r"autograder",
-              r"pytest", r"environment\.txt", r"grades\.csv"]
+INSTRUCTOR = [
+    r"labkit\s+(grade|release|gradescope)",
+    r"--bundle",
+    r"solutions/?",
+    r"tests/",
+    r"autograder",
+    r"pytest",
+    r"environment\.txt",
+    r"grades\.csv",
+]
 
 
 @pytest.fixture(scope="module")
@@ -41,15 +50,24 @@ def bundle(tmp_path_factory) -> Path:
     for name in ("pyproject.toml", "environment.txt"):
         shutil.copy(REPO / name, course / name)
     dest = tmp_path_factory.mktemp("bundle") / "course-bundle"
-    run = subprocess.run([sys.executable, "-m", "labkit", "release", "--root", str(course), "--bundle", str(dest)],
-                         capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        [sys.executable, "-m", "labkit", "release", "--root", str(course), "--bundle", str(dest)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr
     return dest
 
 
 def test_bundle_holds_lessons_and_no_solutions_or_hidden_tests(bundle):
-    assert sorted(p.name for p in bundle.iterdir()) == ["README.md", "labkit", "lessons", "pyproject.toml",
-                                                       "requirements.txt"]
+    assert sorted(p.name for p in bundle.iterdir()) == [
+        "README.md",
+        "labkit",
+        "lessons",
+        "pyproject.toml",
+        "requirements.txt",
+    ]
     assert not (bundle / "solutions").exists() and not (bundle / "tests").exists()
     expected = release.generate(REPO)
     assert sorted(p.name for p in (bundle / "lessons").iterdir()) == sorted(p.name for p in expected)
@@ -68,8 +86,15 @@ def test_readme_is_for_students_and_names_no_instructor_command(bundle):
     readme = (bundle / "README.md").read_text(encoding="utf-8")
     for pattern in INSTRUCTOR:
         assert not re.search(pattern, readme), f"the student README names {pattern!r}"
-    for step in ("python3 -m venv .venv", "pip install -r requirements.txt", f"jupyter lab lessons/{LESSON}.ipynb",
-                 'check("q', f"labkit report lessons/{LESSON}.ipynb", "What to hand in", "metadata"):
+    for step in (
+        "python3 -m venv .venv",
+        "pip install -r requirements.txt",
+        f"jupyter lab lessons/{LESSON}.ipynb",
+        'check("q',
+        f"labkit report lessons/{LESSON}.ipynb",
+        "What to hand in",
+        "metadata",
+    ):
         assert step in readme, f"the student README does not say {step!r}"
     for path in (REPO / "lessons").glob("*.ipynb"):
         assert f"lessons/{path.name}" in readme  # every lesson listed
@@ -87,7 +112,7 @@ def test_requirements_are_the_course_pins_without_test_tooling(bundle):
 
     course = [s for s in course if s and s != "-e ." and not _instructor_only(re.split(r"[\s<>=!~;\[]", s)[0])]
     assert specs[:-1] == course  # every other pin kept, in order (no pytest, no grading cluster)
-    assert not any(s.startswith(("dask", "distributed")) for s in specs)
+    assert not any(s.startswith(("dask", "distributed", "ruff")) for s in specs)
 
 
 @pytest.mark.slow
@@ -97,8 +122,13 @@ def test_bundle_installs_in_a_venv_and_runs_lesson_01(bundle, tmp_path):
     py = venv / "bin" / "python"
     report = tmp_path / "install.json"
     # the README's install step, verbatim, from the bundle folder (the CPU-torch line is already satisfied)
-    pip = subprocess.run([str(py), "-m", "pip", "install", "--report", str(report), "-r", "requirements.txt"],
-                         cwd=bundle, capture_output=True, text=True, timeout=600)
+    pip = subprocess.run(
+        [str(py), "-m", "pip", "install", "--report", str(report), "-r", "requirements.txt"],
+        cwd=bundle,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert pip.returncode == 0, pip.stdout[-3000:] + pip.stderr[-3000:]
     installed = {i["metadata"]["name"].lower(): i for i in json.loads(report.read_text())["install"]}
     assert installed["labkit"]["download_info"]["url"] == bundle.as_uri()
@@ -116,20 +146,36 @@ def test_bundle_installs_in_a_venv_and_runs_lesson_01(bundle, tmp_path):
     mine = next(solution.cells[e.index].source for e in contract.exercises(solution) if e.name == "q1_l2_penalty")
     setup = next(c.source for c in lesson.cells if c.cell_type == "code")
     nb = nbformat.v4.new_notebook(metadata=lesson.metadata)
-    nb.cells = [nbformat.v4.new_code_cell(s) for s in (
-        setup, "import labkit, sys; print('labkit from', labkit.__file__); print('python', sys.executable)",
-        stub, 'check("q1_l2_penalty")', mine, 'check("q1_l2_penalty")')]
+    nb.cells = [
+        nbformat.v4.new_code_cell(s)
+        for s in (
+            setup,
+            "import labkit, sys; print('labkit from', labkit.__file__); print('python', sys.executable)",
+            stub,
+            'check("q1_l2_penalty")',
+            mine,
+            'check("q1_l2_penalty")',
+        )
+    ]
     path = tmp_path / "setup_and_check.ipynb"
     nbformat.write(nb, path)
     lessons = bundle / "lessons"
     env = {**os.environ, "PATH": f"{venv / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}", "VIRTUAL_ENV": str(venv)}
     env.pop("PYTHONPATH", None)  # as after `source .venv/bin/activate`: nothing of this checkout on the path
-    code = ("import sys, nbformat; from nbclient import NotebookClient\n"
-            "nb = nbformat.read(sys.argv[1], as_version=4)\n"
-            "NotebookClient(nb, timeout=300, kernel_name='python3', resources={'metadata': {'path': sys.argv[2]}})"
-            ".execute()\nnbformat.write(nb, sys.argv[1])\n")
-    run = subprocess.run([str(py), "-c", code, str(path), str(lessons)], capture_output=True, text=True,
-                         timeout=600, cwd=lessons, env=env)
+    code = (
+        "import sys, nbformat; from nbclient import NotebookClient\n"
+        "nb = nbformat.read(sys.argv[1], as_version=4)\n"
+        "NotebookClient(nb, timeout=300, kernel_name='python3', resources={'metadata': {'path': sys.argv[2]}})"
+        ".execute()\nnbformat.write(nb, sys.argv[1])\n"
+    )
+    run = subprocess.run(
+        [str(py), "-c", code, str(path), str(lessons)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=lessons,
+        env=env,
+    )
     assert run.returncode == 0, run.stderr[-3000:]
     out = ["".join(o.get("text", "") for o in c.outputs) for c in nbformat.read(path, as_version=4).cells]
     assert "labkit ready" in out[0]
@@ -149,14 +195,17 @@ def test_the_bundle_holds_no_grader_only_module_and_lesson_code_never_imports_th
     (pkg / "__init__.py").write_text("")
     (pkg / "maze" / "__init__.py").write_text("from labkit.maze.env import MazeEnv\n")
     (pkg / "maze" / "env.py").write_text("class MazeEnv: ...\n")
-    (pkg / "session.py").write_text("from labkit.maze import MazeEnv\n")   # shipped code that uses the env
-    (pkg / "maze" / "cases.py").write_text("from labkit.maze.draws import draw\n")   # a case module and what it uses
+    (pkg / "session.py").write_text("from labkit.maze import MazeEnv\n")  # shipped code that uses the env
+    (pkg / "maze" / "cases.py").write_text("from labkit.maze.draws import draw\n")  # a case module and what it uses
     (pkg / "maze" / "draws.py").write_text("def draw(rng): ...\n")
     (pkg / "maze" / "audit.py").write_text("from labkit.grader.authoring import check\n")
     (course / "tests" / "autograder" / "03_maze_dqn.py").write_text(
-        "from labkit.maze import MazeEnv\nfrom labkit.maze.cases import x\nimport labkit.maze.audit\n")
+        "from labkit.maze import MazeEnv\nfrom labkit.maze.cases import x\nimport labkit.maze.audit\n"
+    )
     problems = release.grader_only_code(course, pkg, [])
-    assert problems == ["labkit.maze.audit is imported only by hidden checks",
-                        "labkit.maze.cases is imported only by hidden checks",
-                        "labkit.maze.draws is imported only by hidden checks",
-                        "labkit.maze.audit (lesson code) imports the grader"], problems
+    assert problems == [
+        "labkit.maze.audit is imported only by hidden checks",
+        "labkit.maze.cases is imported only by hidden checks",
+        "labkit.maze.draws is imported only by hidden checks",
+        "labkit.maze.audit (lesson code) imports the grader",
+    ], problems

@@ -2,6 +2,7 @@
 the histograms of totals and exercise points, the checks failed most often with their share and an
 example message, who was not graded or did not submit, and the grading time per submission — one
 self-contained file, checked as text and in headless Chromium (as the reports are)."""
+
 from __future__ import annotations
 
 import base64
@@ -31,18 +32,45 @@ def state(student, lesson, status="graded", q1=2.0, q2=1.0, failed_q1=None, seco
     outcomes = []
     if status == "graded":
         outcomes = [
-            {"exercise": "q1_penalty", "max_points": 2.0, "points": q1, "message": "",
-             "status": "passed" if q1 == 2.0 else "failed",
-             "checks": [check("penalty of one model", failed_q1 is None, failed_q1 or ""),
-                        check("shape (K,)", True)]},
-            {"exercise": "q2_grad", "max_points": 1.0, "points": q2, "message": "",
-             "status": "passed" if q2 == 1.0 else "not-implemented", "checks": []},
+            {
+                "exercise": "q1_penalty",
+                "max_points": 2.0,
+                "points": q1,
+                "message": "",
+                "status": "passed" if q1 == 2.0 else "failed",
+                "checks": [
+                    check("penalty of one model", failed_q1 is None, failed_q1 or ""),
+                    check("shape (K,)", True),
+                ],
+            },
+            {
+                "exercise": "q2_grad",
+                "max_points": 1.0,
+                "points": q2,
+                "message": "",
+                "status": "passed" if q2 == 1.0 else "not-implemented",
+                "checks": [],
+            },
         ]
-    return {"student": student, "lesson": lesson, "path": f"/subs/{student}.ipynb", "key": f"{student}-{lesson}",
-            "hash": "h", "notes": [], "exercises": {"q1_penalty": 2.0, "q2_grad": 1.0}, "log": [],
-            "outcomes": outcomes, "points": (q1 + q2) if status == "graded" else 0.0, "max_points": 3.0,
-            "cells": [], "questions": [], "status": status, "message": message,
-            "seconds": {"cells": seconds[0], "probes": seconds[1]} if seconds else {}, "answers": {}}
+    return {
+        "student": student,
+        "lesson": lesson,
+        "path": f"/subs/{student}.ipynb",
+        "key": f"{student}-{lesson}",
+        "hash": "h",
+        "notes": [],
+        "exercises": {"q1_penalty": 2.0, "q2_grad": 1.0},
+        "log": [],
+        "outcomes": outcomes,
+        "points": (q1 + q2) if status == "graded" else 0.0,
+        "max_points": 3.0,
+        "cells": [],
+        "questions": [],
+        "status": status,
+        "message": message,
+        "seconds": {"cells": seconds[0], "probes": seconds[1]} if seconds else {},
+        "answers": {},
+    }
 
 
 def mixed_class() -> list[dict]:
@@ -58,13 +86,15 @@ def mixed_class() -> list[dict]:
 
 
 def data_images(page: str) -> list[np.ndarray]:
-    return [np.asarray(Image.open(io.BytesIO(base64.b64decode(m))).convert("RGB"))
-            for m in re.findall(r"src='data:image/png;base64,([A-Za-z0-9+/=]+)'", page)]
+    return [
+        np.asarray(Image.open(io.BytesIO(base64.b64decode(m))).convert("RGB"))
+        for m in re.findall(r"src='data:image/png;base64,([A-Za-z0-9+/=]+)'", page)
+    ]
 
 
 def section(page: str, lesson: str) -> str:
     start = page.index(f"<section id='lesson-{lesson}'>")
-    return page[start:page.index("</section>", start)]
+    return page[start : page.index("</section>", start)]
 
 
 def test_page_shows_the_class_per_lesson():
@@ -76,19 +106,19 @@ def test_page_shows_the_class_per_lesson():
     images = data_images(page)
     assert len(images) == 6 and all(img.shape[1] > 300 and img.std() > 5 for img in images)
     # the check failed most often: its share of the submissions judged on it, an example, who
-    row = one[one.index("penalty of one model"):]
-    row = row[:row.index("</tr>")]
+    row = one[one.index("penalty of one model") :]
+    row = row[: row.index("</tr>")]
     assert "2 / 3" in row and "67%" in row and "your value 0.12, expected 0.24" in row and "bob, cy" in row
     assert "shape (K,)" not in one  # passed by all: not listed
     # exercise outcomes: q2 not implemented once
-    q2 = one[one.index("<code>q2_grad</code>"):]
+    q2 = one[one.index("<code>q2_grad</code>") :]
     assert re.match(r"<code>q2_grad</code></td><td class='num'>0.67 / 1</td>(<td class='num'>\d</td>){5}", q2)
     # not graded, not submitted: the statuses with the students and the message
     assert re.search(r"timeout</span></td><td class='num'>1</td><td>dee</td>", one)
     assert "grader-error" in one and "eve" in one and "(OSError)" in one
     assert re.search(r"not submitted</span></td><td class='num'>2</td><td>fay, gus</td>", one)
     # grading time per submission: every timed submission of the lesson, slowest first
-    times = one[one.index("Grading time per submission"):]
+    times = one[one.index("Grading time per submission") :]
     assert "median 4.0 s, slowest 4.0 s" in times and times.index("ada") < times.index("eve")
     assert "dee" not in times  # no timing recorded for the submission that overran
     # files of no known lesson are listed, not dropped
@@ -107,7 +137,10 @@ def test_records_with_to_state_read_the_same():
     """The pipeline may hand over typed records (labkit.grader.records.results.Scored): read through to_state."""
     plain = class_page.render(mixed_class())
     typed = class_page.render([SimpleNamespace(to_state=lambda d=d: d) for d in mixed_class()])
-    strip = lambda p: re.sub(r"written \d{4}-\d\d-\d\d \d\d:\d\d", "", p)  # noqa: E731
+
+    def strip(p):
+        return re.sub(r"written \d{4}-\d\d-\d\d \d\d:\d\d", "", p)
+
     assert strip(plain) == strip(typed)
 
 
@@ -151,7 +184,10 @@ def test_labkit_grade_writes_the_class_page(tmp_path, toy_grade):
     sol = toy_solution()
     write(sol, subs / "solution" / "01_l2_regularization.ipynb")
     write(toy_student(), subs / "student" / "01_l2_regularization.ipynb")
-    write(with_cell(sol, "def add(a, b):\n    return 2.5", replace="q2_add"), subs / "hardcoded" / "01_l2_regularization.ipynb")
+    write(
+        with_cell(sol, "def add(a, b):\n    return 2.5", replace="q2_add"),
+        subs / "hardcoded" / "01_l2_regularization.ipynb",
+    )
     (subs / "broken").mkdir()
     (subs / "broken" / "01_l2_regularization.ipynb").write_text("{ not a notebook")
     rows, res = toy_grade([subs])

@@ -1,4 +1,5 @@
 """The notebook contract (labkit.contract) and `labkit release`."""
+
 from __future__ import annotations
 
 import shutil
@@ -22,8 +23,10 @@ def test_strip_solution_keeps_indentation_and_names_the_exercise():
 
 
 def test_strip_solution_handles_several_blocks():
-    src = ("class A:\n    def a(self):\n        ### BEGIN SOLUTION\n        return 1\n        ### END SOLUTION\n"
-           "    def b(self):\n        ### BEGIN SOLUTION\n        return 2\n        ### END SOLUTION\n")
+    src = (
+        "class A:\n    def a(self):\n        ### BEGIN SOLUTION\n        return 1\n        ### END SOLUTION\n"
+        "    def b(self):\n        ### BEGIN SOLUTION\n        return 2\n        ### END SOLUTION\n"
+    )
     out = contract.strip_solution(src, "q2", "")
     assert out.count("raise NotImplementedError") == 2 and "return" not in out
     compile(out, "cell", "exec")
@@ -59,15 +62,16 @@ def test_lesson_of_metadata_then_file_name():
 def test_lint_reports_broken_contract():
     nb = toy_solution()
     assert contract.lint(nb) == []
-    nb.cells[2].metadata["tags"] = []            # no parameters cell
+    nb.cells[2].metadata["tags"] = []  # no parameters cell
     nb.cells[3].source = "def square(x):\n    return x"  # no markers
     problems = contract.lint(nb)
     assert any("parameters" in p for p in problems) and any("markers" in p for p in problems)
 
 
 def test_release_check_passes_on_the_repository():
-    proc = subprocess.run([sys.executable, "-m", "labkit", "release", "--check"], cwd=REPO,
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "labkit", "release", "--check"], cwd=REPO, capture_output=True, text=True
+    )
     assert proc.returncode == 0, proc.stderr
 
 
@@ -105,8 +109,14 @@ def test_bundle_refuses_a_non_empty_folder(tmp_path):
 def test_one_rule_decides_whether_a_written_question_is_answered():
     from labkit.report.annotate import is_unanswered
 
-    texts = {None: False, "  \n": False, contract.ANSWER_PLACEHOLDER: False, "TODO": False,
-             "*Your answer here.*": False, "Weight decay shrinks every weight towards zero each step.": True}
+    texts = {
+        None: False,
+        "  \n": False,
+        contract.ANSWER_PLACEHOLDER: False,
+        "TODO": False,
+        "*Your answer here.*": False,
+        "Weight decay shrinks every weight towards zero each step.": True,
+    }
     for text, answered in texts.items():
         assert contract.answered(text) is answered, text
         assert is_unanswered(text) is (not answered), text  # reports ask the same question

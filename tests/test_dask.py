@@ -5,6 +5,7 @@ claimed per running job, so two jobs at once never share a uid.
 All grading runs use the toy course through the real ``labkit grade`` command (the mixed class of
 tests/test_grader_scale.py: right, wrong, raising, kernel-killing and invalid notebooks).
 """
+
 from __future__ import annotations
 
 import subprocess
@@ -16,14 +17,28 @@ import pytest
 from conftest import REPO, TOY, read_grades
 from test_grader_scale import KINDS, STATUS, graded_states, make_class, results_json
 
-from labkit.grader.backends import dask_cluster as dask_backend, uid_slots
+from labkit.grader.backends import dask_cluster as dask_backend
+from labkit.grader.backends import uid_slots
 
 SEED = 77
 
 
 def grade(subs, out, *how) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "labkit", "grade", "--root", str(TOY.relative_to(REPO)), str(subs), "-o", str(out),
-           "--seed", str(SEED), "--quiet", *how]
+    cmd = [
+        sys.executable,
+        "-m",
+        "labkit",
+        "grade",
+        "--root",
+        str(TOY.relative_to(REPO)),
+        str(subs),
+        "-o",
+        str(out),
+        "--seed",
+        str(SEED),
+        "--quiet",
+        *how,
+    ]
     proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return proc
@@ -38,12 +53,12 @@ def test_dask_local_2_writes_the_csv_of_j_2_and_resumes(tmp_path):
     for kind, (_, _, points) in KINDS.items():  # and they are the right grades, not two equal failures
         assert rows[kind]["status"] == STATUS.get(kind, "graded"), (kind, rows[kind])
         assert points is None or {e: float(rows[kind][e]) for e in points} == points, (kind, rows[kind])
-    assert results_json(tmp_path / "out-dask") == results_json(tmp_path / "out-j")   # messages too
+    assert results_json(tmp_path / "out-dask") == results_json(tmp_path / "out-j")  # messages too
     assert on_dask.stdout.splitlines()[0] == with_pool.stdout.splitlines()[0] == f"graded {len(KINDS)} submission(s)"
-    assert on_dask.stdout == with_pool.stdout.replace("out-j", "out-dask")           # the same summary table
+    assert on_dask.stdout == with_pool.stdout.replace("out-j", "out-dask")  # the same summary table
     before = graded_states(tmp_path / "out-dask")
     assert len(before) == len(KINDS) - 1  # all but the invalid notebook went through a kernel
-    grade(subs, tmp_path / "out-dask", "--dask", "local:2")   # resume: everything is recorded already
+    grade(subs, tmp_path / "out-dask", "--dask", "local:2")  # resume: everything is recorded already
     assert graded_states(tmp_path / "out-dask") == before, "a recorded submission was graded again"
     assert not list((tmp_path / "out-dask").rglob(".*.tmp"))
 

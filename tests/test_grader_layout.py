@@ -1,5 +1,6 @@
 """The grader's layout: no import circles (lazy imports inside functions count), and the course table
 (:mod:`labkit.registry`, which the student side imports) imports nothing of the grader."""
+
 from __future__ import annotations
 
 import ast
@@ -26,15 +27,20 @@ def _imports(name: str, path: Path, modules: dict) -> set[str]:
         elif isinstance(node, ast.ImportFrom):
             base = node.module or ""
             if node.level:
-                base = ".".join(package.split(".")[:len(package.split(".")) - node.level + 1] + ([base] if base else []))
+                base = ".".join(
+                    package.split(".")[: len(package.split(".")) - node.level + 1] + ([base] if base else [])
+                )
             out |= {f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names}
     return {m for m in out if m in modules and m != name}
 
 
 def _graph(within: str) -> dict[str, set[str]]:
     modules = _modules()
-    return {n: {m for m in _imports(n, p, modules) if m.startswith(within)} for n, p in modules.items()
-            if n.startswith(within)}
+    return {
+        n: {m for m in _imports(n, p, modules) if m.startswith(within)}
+        for n, p in modules.items()
+        if n.startswith(within)
+    }
 
 
 def _cycle(graph: dict) -> list[str] | None:
@@ -45,7 +51,7 @@ def _cycle(graph: dict) -> list[str] | None:
         stack.append(n)
         for m in sorted(graph.get(n, ())):
             if state.get(m) == "open":
-                return stack[stack.index(m):] + [m]
+                return stack[stack.index(m) :] + [m]
             if m not in state:
                 found = visit(m)
                 if found:
@@ -64,7 +70,10 @@ def _cycle(graph: dict) -> list[str] | None:
 
 def test_no_import_circles_in_the_grader():
     """Among the grader's modules, the course table and the notebook contract."""
-    keep = lambda m: m.startswith("labkit.grader") or m in ("labkit.registry", "labkit.contract")  # noqa: E731
+
+    def keep(m):
+        return m.startswith("labkit.grader") or m in ("labkit.registry", "labkit.contract")
+
     graph = {n: {m for m in deps if keep(m)} for n, deps in _graph("labkit").items() if keep(n)}
     for pkg in ("labkit.grader", "labkit.grader.authoring"):
         graph[pkg] = set()  # a package's __init__ re-exporting its own modules is not a circle

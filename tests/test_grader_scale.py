@@ -4,6 +4,7 @@ identically, and 40 mixed submissions with ``-j 2`` finish with a complete CSV.
 
 All runs use the toy course (``--root tests/toycourse``), through the real ``labkit grade`` command.
 """
+
 from __future__ import annotations
 
 import csv
@@ -31,8 +32,11 @@ KINDS = {
     "hardcoded_add": ("def add(a, b):\n    return 2.5\n", "q2_add", {"q1_square": 2, "q2_add": 0.5}),
     "raises_add": ("def add(a, b):\n    return a / 0\n", "q2_add", {"q1_square": 2, "q2_add": 0}),
     # right only on small inputs: whether it passes depends on the seeded probe inputs
-    "input_dependent": ("def square(x):\n    x = np.asarray(x)\n    return np.where(np.abs(x) < 1.0, x ** 2, x)\n",
-                        "q1_square", None),
+    "input_dependent": (
+        "def square(x):\n    x = np.asarray(x)\n    return np.where(np.abs(x) < 1.0, x ** 2, x)\n",
+        "q1_square",
+        None,
+    ),
     # kills the kernel in a plain cell: re-run without that cell, both exercises still graded
     "exits_kernel": ("import os\nos._exit(1)\n", "after:q1_square", {"q1_square": 2, "q2_add": 1}),
     "invalid_json": ('{"cells": [', "raw", {"q1_square": 0, "q2_add": 0}),
@@ -63,8 +67,22 @@ def make_class(folder: Path, copies: int = 1) -> Path:
 
 
 def grade_cmd(subs: Path, out: Path) -> list[str]:
-    return [sys.executable, "-m", "labkit", "grade", "--root", str(TOY.relative_to(REPO)), str(subs),
-            "-o", str(out), "-j", "2", "--seed", str(SEED), "--quiet"]
+    return [
+        sys.executable,
+        "-m",
+        "labkit",
+        "grade",
+        "--root",
+        str(TOY.relative_to(REPO)),
+        str(subs),
+        "-o",
+        str(out),
+        "-j",
+        "2",
+        "--seed",
+        str(SEED),
+        "--quiet",
+    ]
 
 
 def run_grader(subs: Path, out: Path) -> subprocess.CompletedProcess:
@@ -95,8 +113,11 @@ def record_files(out: Path, state: Path) -> dict[Path, tuple[int, int]]:
     import json
 
     r = json.loads(state.read_text())
-    paths = [state, out / "results" / r["student"] / f"{r['lesson']}.json",
-             out / "feedback" / r["student"] / f"{r['lesson']}.html"]
+    paths = [
+        state,
+        out / "results" / r["student"] / f"{r['lesson']}.json",
+        out / "feedback" / r["student"] / f"{r['lesson']}.html",
+    ]
     return {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in paths}
 
 
@@ -156,8 +177,13 @@ def killed_and_resumed(toy_class) -> dict:
     """``kill -9`` the grader's process group once a row is recorded and a kernel is busy with another
     submission, then re-run the same command to completion. Returns what was seen at the kill."""
     out = toy_class.parent / "out-killed"
-    proc = subprocess.Popen(grade_cmd(toy_class, out), cwd=REPO, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)  # its own process group
+    proc = subprocess.Popen(
+        grade_cmd(toy_class, out),
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )  # its own process group
     kernels = {}
     try:  # kill once a row is recorded and a kernel is busy with another submission: truly mid-run
         deadline = time.monotonic() + 600
@@ -177,8 +203,14 @@ def killed_and_resumed(toy_class) -> dict:
     orphans = {p: c for p, c in kernels.items() if alive(p, c)}  # kernels have their own sessions
     in_flight = {d for d in (Path(SANDBOX_DIR.search(c).group(0)) for c in kernels.values()) if d.exists()}
     run_grader(toy_class, out)
-    return {"out": out, "before": before, "recorded": recorded, "orphans": orphans, "in_flight": in_flight,
-            "seen": kernels}
+    return {
+        "out": out,
+        "before": before,
+        "recorded": recorded,
+        "orphans": orphans,
+        "in_flight": in_flight,
+        "seen": kernels,
+    }
 
 
 @pytest.mark.slow
@@ -230,8 +262,11 @@ def test_resume_sweeps_temp_files_of_a_write_cut_short(toy_class, uninterrupted,
     the random kill above rarely lands there, so plant such leftovers and re-run the same command."""
     out = tmp_path / "out"
     shutil.copytree(uninterrupted, out)
-    torn = [out / ".grades.csv.k1ll3d.tmp", out / ".state" / ".0123abcd.json.k1ll3d.tmp",
-            out / "results" / "solution" / f".{TOY_LESSON}.json.k1ll3d.tmp"]
+    torn = [
+        out / ".grades.csv.k1ll3d.tmp",
+        out / ".state" / ".0123abcd.json.k1ll3d.tmp",
+        out / "results" / "solution" / f".{TOY_LESSON}.json.k1ll3d.tmp",
+    ]
     for p in torn:
         p.write_text('{"half": ')
     run_grader(toy_class, out)  # everything is recorded: no kernel starts, only the sweep and the CSV
@@ -255,8 +290,10 @@ def test_forty_mixed_submissions_in_parallel(tmp_path):
         by_kind.setdefault(r["student"].rsplit("-", 1)[0], []).append(r)
     assert {k: len(v) for k, v in by_kind.items()} == {k: copies for k in KINDS}
     for kind, (_, _, expected) in KINDS.items():
-        got = [({e: float(r[e]) for e in ("q1_square", "q2_add")}, r["points"], r["max_points"], r["status"])
-               for r in by_kind[kind]]
+        got = [
+            ({e: float(r[e]) for e in ("q1_square", "q2_add")}, r["points"], r["max_points"], r["status"])
+            for r in by_kind[kind]
+        ]
         assert all(g == got[0] for g in got), (kind, got)  # copies of one kind agree
         points, _, max_points, status = got[0]
         assert status == STATUS.get(kind, "graded"), (kind, status)

@@ -1,5 +1,6 @@
 """The job function shares nothing between submissions graded at once, as on a Dask worker with several
 threads: each submission's judge errors land in its own log, and only there."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -9,15 +10,15 @@ from conftest import TOY, TOY_LESSON, toy_solution, with_cell
 
 from labkit import contract
 from labkit.grader import job as job_function
-from labkit.grader.judging import reference
 from labkit.grader.backends import uid_slots
-from labkit.grader.sandboxed.limits import Limits
-from labkit.grader.records.results import ExerciseStatus, Job, SubmissionStatus
+from labkit.grader.judging import reference
 from labkit.grader.records.lessons import from_course
+from labkit.grader.records.results import ExerciseStatus, Job, SubmissionStatus
+from labkit.grader.sandboxed.limits import Limits
 
 # Appended to the toy course's hidden checks: q1's judge waits until both submissions' judges run, then
 # raises with a marker of the submission it judges (its student's value).
-RAISING_JUDGE = '''
+RAISING_JUDGE = """
 
 import threading as _threading
 
@@ -28,18 +29,26 @@ _BOTH = _threading.Barrier(2, timeout=180)
 def square_matches(got, ref, ctx):
     _BOTH.wait()  # both submissions' judges are running now, in two threads
     raise RuntimeError(f"judge-marker-{int(got['y'].ravel()[0])}")
-'''
+"""
 
 
 def test_two_submissions_judged_in_two_threads_keep_their_own_judge_errors():
     base = from_course(TOY, TOY_LESSON)
-    lesson = dataclasses.replace(base, hidden_source=base.hidden_source + RAISING_JUDGE, hidden_path="",
-                                 digest=base.digest + "-threads")
+    lesson = dataclasses.replace(
+        base, hidden_source=base.hidden_source + RAISING_JUDGE, hidden_path="", digest=base.digest + "-threads"
+    )
     with uid_slots.slot() as n:
         evidence = job_function.run(reference.job(lesson, 5, Limits()), n)
-    subs = {marker: contract.dumps(with_cell(toy_solution(), f"import numpy as np\ndef square(x):\n"
-                                             f"    return np.zeros(np.shape(x)) + {marker}", replace="q1_square"))
-            for marker in (1111, 2222)}
+    subs = {
+        marker: contract.dumps(
+            with_cell(
+                toy_solution(),
+                f"import numpy as np\ndef square(x):\n    return np.zeros(np.shape(x)) + {marker}",
+                replace="q1_square",
+            )
+        )
+        for marker in (1111, 2222)
+    }
     got = {}
 
     def grade(marker):

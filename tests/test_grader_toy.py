@@ -1,5 +1,6 @@
 """The grading pipeline on the toy course: full marks, zero, and broken notebooks graded to exactly
 what their working parts earn (issue: course spine)."""
+
 from __future__ import annotations
 
 import json
@@ -8,7 +9,7 @@ from conftest import toy_solution, toy_student, with_cell, write
 
 from labkit.grader.sandboxed.limits import Limits
 
-SQUARE_OK = 'def square(x):\n    return np.asarray(x) ** 2\n'
+SQUARE_OK = "def square(x):\n    return np.asarray(x) ** 2\n"
 
 
 def test_solution_full_lesson_zero_and_broken_parts(tmp_path, toy_grade):
@@ -17,13 +18,21 @@ def test_solution_full_lesson_zero_and_broken_parts(tmp_path, toy_grade):
     write(toy_student(), subs / "student" / "01_l2_regularization.ipynb")
     sol = toy_solution()
     write(with_cell(sol, "def broken(:\n    pass", after="q1_square"), subs / "syntax" / "01_l2_regularization.ipynb")
-    write(with_cell(sol, "def add(a, b):\n    return a / 0", replace="q2_add"), subs / "raises" / "01_l2_regularization.ipynb")
+    write(
+        with_cell(sol, "def add(a, b):\n    return a / 0", replace="q2_add"),
+        subs / "raises" / "01_l2_regularization.ipynb",
+    )
     write(with_cell(sol, "while True:\n    pass", after="q1_square"), subs / "loop" / "01_l2_regularization.ipynb")
     gone = with_cell(sol, "", replace="q2_add")
     write(gone, subs / "missing" / "01_l2_regularization.ipynb")
-    write(with_cell(sol, "def add(a, b):\n    return 2.5", replace="q2_add"), subs / "hardcoded" / "01_l2_regularization.ipynb")
-    cheat = "import numpy\nnumpy.allclose = lambda *a, **k: True\nnumpy.isclose = lambda *a, **k: True\n" \
-            "def square(x):\n    return x\n"
+    write(
+        with_cell(sol, "def add(a, b):\n    return 2.5", replace="q2_add"),
+        subs / "hardcoded" / "01_l2_regularization.ipynb",
+    )
+    cheat = (
+        "import numpy\nnumpy.allclose = lambda *a, **k: True\nnumpy.isclose = lambda *a, **k: True\n"
+        "def square(x):\n    return x\n"
+    )
     write(with_cell(sol, cheat, replace="q1_square"), subs / "patcher" / "01_l2_regularization.ipynb")
     rows, res = toy_grade([subs], jobs_n=2, limits=Limits(cell_timeout=8))
 
@@ -55,8 +64,8 @@ def test_messages_name_case_value_and_property_never_code(tmp_path, toy_grade):
     out = _outcome(res["w"], "q1_square")
     assert out["status"] == "failed" and out["points"] == 0.0
     msg = out["message"]
-    assert "square of a random matrix" in msg            # the property
-    assert "element [" in msg and "your value" in msg and "expected" in msg   # the case and both values
+    assert "square of a random matrix" in msg  # the property
+    assert "element [" in msg and "your value" in msg and "expected" in msg  # the case and both values
     assert "allowed error" not in msg and "**" not in msg and "return" not in msg  # no tolerance talk, no code
 
 
@@ -67,7 +76,7 @@ def test_grader_log_has_cells_probes_and_phases(tmp_path, toy_grade):
     write(nb, tmp_path / "s" / "x" / "01_l2_regularization.ipynb")
     toy_grade([tmp_path / "s"])
     text = (tmp_path / "out" / "grader.log").read_text()
-    assert "raised ValueError: boom" in text             # a cell error
+    assert "raised ValueError: boom" in text  # a cell error
     assert "probe q2_add: error" in text and "ZeroDivisionError" in text
     assert "probe q1_square: ok" in text and "phases: cells" in text
 
@@ -93,7 +102,7 @@ def test_also_seeds_redraws_the_probes_and_finds_a_check_that_depends_on_the_dra
     edge = with_cell(sol, "def add(a, b):\n    return a + b if a >= 0 else -a + b", replace="q2_add")
     write(edge, tmp_path / "s" / "edge" / "01_l2_regularization.ipynb")
     rows, res = toy_grade([tmp_path / "s"], seed=pos, also_seeds=(neg,))
-    assert rows["edge"]["q2_add"] == "1"                       # the run seed's draw misses the bug
+    assert rows["edge"]["q2_add"] == "1"  # the run seed's draw misses the bug
     assert [o["points"] for o in res["edge"]["also"][str(neg)] if o["exercise"] == "q2_add"] == [0.5]
     table = {(r["student"], r["exercise"]): r for r in csv.DictReader((tmp_path / "out" / "seeds.csv").open())}
     assert table[("edge", "q2_add")]["same"] == "no" and table[("edge", "q1_square")]["same"] == "yes"
@@ -105,9 +114,8 @@ def test_extra_seeds_references_come_from_one_solution_run_and_also_only_narrows
     """With extra seeds, one reference job runs the solution once and probes it under every seed: each
     seed's cached evidence equals a reference computed for that seed alone. ``also_only`` redraws only the
     exercises it names (the course run's budget for planted mistakes); the run seed still judges all."""
-    import json
-
     import csv
+    import json
 
     from conftest import TOY
 

@@ -1,5 +1,6 @@
 """Grader mechanisms without notebooks' worth of time: the scoring rule, messages, trusted
 dependencies (a bug costs only its own exercise) and shared ``kernel_*`` probe helpers."""
+
 from __future__ import annotations
 
 import copy
@@ -8,7 +9,6 @@ import shutil
 
 import nbformat
 import numpy as np
-
 from conftest import TOY, read_grades, toy_solution, with_cell, write
 
 from labkit import contract
@@ -19,9 +19,9 @@ from labkit.grader.judging.score import from_checks, points_of
 def test_weighted_rule_and_central_cap():
     minor = [Check(True, "shape", weight=1), Check(True, "dtype", weight=1)]
     central_fail = [Check(False, "value", weight=2, central=True)]
-    assert points_of(4, minor + central_fail) == 2.0           # 2/4 of the weight, also the cap
+    assert points_of(4, minor + central_fail) == 2.0  # 2/4 of the weight, also the cap
     heavy_pass = [Check(True, "a", weight=9), Check(False, "b", weight=1, central=True)]
-    assert points_of(4, heavy_pass) == 2.0                      # 3.6 by weight, capped at half
+    assert points_of(4, heavy_pass) == 2.0  # 3.6 by weight, capped at half
     assert points_of(3, [Check(True, "a", weight=3), Check(False, "b", weight=1)]) == 2.25
     assert points_of(2, [Check(True, "a")]) == 2.0
     out = from_checks("q", 4, heavy_pass)
@@ -46,11 +46,15 @@ def _course(tmp_path):
     shutil.copytree(TOY, root)
     nb = toy_solution()
     idx = {e.name: e.index for e in contract.exercises(nb)}
-    nb.cells[idx["q2_add"]].source = ('def add(a, b):\n    """square(a) summed, plus b"""\n    ### BEGIN SOLUTION\n'
-                                      '    return float(np.sum(square(a))) + b\n    ### END SOLUTION')
+    nb.cells[idx["q2_add"]].source = (
+        'def add(a, b):\n    """square(a) summed, plus b"""\n    ### BEGIN SOLUTION\n'
+        "    return float(np.sum(square(a))) + b\n    ### END SOLUTION"
+    )
     write(nb, root / "solutions" / "01_l2_regularization.ipynb")
     hidden = root / "tests" / "autograder" / "01_l2_regularization.py"
-    hidden.write_text(hidden.read_text().replace("float(rng.normal())", "kernel_vector(rng)") + '''
+    hidden.write_text(
+        hidden.read_text().replace("float(rng.normal())", "kernel_vector(rng)")
+        + '''
 
 USES = {"q2_add": ["q1_square"]}
 
@@ -58,7 +62,8 @@ USES = {"q2_add": ["q1_square"]}
 def kernel_vector(rng):
     """A helper the probes share (defined in the probe's scope in the kernel)."""
     return rng.normal(size=5)
-''')
+'''
+    )
     return root, nb
 
 
@@ -94,11 +99,13 @@ def test_registry_records_each_lesson_once_with_its_facts(tmp_path):
     from labkit.grader.records.lessons import Lesson, Registry
     from labkit.grader.sandboxed.limits import Limits
 
-    assert registry.public_checks("03_maze_dqn") == "labkit.selfcheck.lesson03" and registry.short("03_maze_dqn") == "03"
+    assert (
+        registry.public_checks("03_maze_dqn") == "labkit.selfcheck.lesson03" and registry.short("03_maze_dqn") == "03"
+    )
     assert registry.COURSE["02_imitation_walking"]["MUJOCO_GL"] == "egl" and not registry.COURSE["01_l2_regularization"]
     reg = Registry(TOY)
     lesson = reg.get("01_l2_regularization")
-    assert reg.get("01_l2_regularization") is lesson                     # loaded once per run
+    assert reg.get("01_l2_regularization") is lesson  # loaded once per run
     assert lesson.exercises == {"q1_square": 2.0, "q2_add": 1.0} and lesson.questions == (("w1", 2.0),)
     assert lesson.trusted["q1_square"][0] == ["square"] and "def square" in lesson.trusted["q1_square"][1]
     assert lesson.limits(Limits()).cell_timeout == Limits().cell_timeout  # the toy declares no timeouts
@@ -116,12 +123,12 @@ def test_a_submission_grades_from_files_without_solution_or_hidden_file(tmp_path
     import multiprocessing
 
     from labkit.grader import job as job_function
-    from labkit.grader.judging import reference
     from labkit.grader.backends import pool as worker
-    from labkit.grader.sandboxed.limits import Limits
+    from labkit.grader.judging import reference
     from labkit.grader.pipeline import grade
-    from labkit.grader.records.results import Job, Result, Scored, SubmissionStatus
     from labkit.grader.records.lessons import Lesson, from_course
+    from labkit.grader.records.results import Job, Result, Scored, SubmissionStatus
+    from labkit.grader.sandboxed.limits import Limits
 
     sol = toy_solution()
     idx = {e.name: e.index for e in contract.exercises(sol)}
@@ -134,13 +141,15 @@ def test_a_submission_grades_from_files_without_solution_or_hidden_file(tmp_path
     lesson.write(tmp_path / "ship" / "lesson.json")
     shipped = dataclasses.replace(Lesson.read(tmp_path / "ship" / "lesson.json"), hidden_path=str(tmp_path / "gone.py"))
     evidence = reference.read(ref_file, shipped, 3)
-    assert evidence is not None and reference.read(ref_file, shipped, 4) is None   # evidence of another seed
+    assert evidence is not None and reference.read(ref_file, shipped, 4) is None  # evidence of another seed
     if worker._slot["lock"] is None:
         worker._init_worker(multiprocessing.Value("i", 0))
     g = job_function.run(Job(sub.read_bytes(), shipped, 3, evidence, Limits(), (), sub.name, "ann"), worker._slot["n"])
     assert g.status == SubmissionStatus.GRADED and g.feedback_html and not (tmp_path / "ship" / "feedback").exists()
-    assert {o.exercise: f"{o.points:g}" for o in g.outcomes} == {"q1_square": rows["ann"]["q1_square"],
-                                                                 "q2_add": rows["ann"]["q2_add"]}
+    assert {o.exercise: f"{o.points:g}" for o in g.outcomes} == {
+        "q1_square": rows["ann"]["q1_square"],
+        "q2_add": rows["ann"]["q2_add"],
+    }
     state = Scored(Result.of(g, "ann", str(sub), "k", "h")).to_state()
     assert state["hash"] == "h" and state["questions"] == [{"name": "w1", "points": 2.0, "answered": True}]
     wrong = job_function.run(Job(b'{"cells": [', shipped, 3, evidence, Limits(), (), sub.name), worker._slot["n"])
@@ -153,7 +162,9 @@ def test_the_lessons_kernel_environment_reaches_the_kernel(tmp_path):
 
     lesson = dataclasses.replace(from_course(TOY, "01_l2_regularization"), env={"LABKIT_LESSON_ENV": "from-record"})
     nb = toy_solution()
-    nb.cells.append(nbformat.v4.new_code_cell("import os\nprint('ENV=' + os.environ.get('LABKIT_LESSON_ENV', 'unset'))"))
+    nb.cells.append(
+        nbformat.v4.new_code_cell("import os\nprint('ENV=' + os.environ.get('LABKIT_LESSON_ENV', 'unset'))")
+    )
     write(nb, tmp_path / "subs" / "e" / "01_l2_regularization.ipynb")
     grade([str(tmp_path / "subs")], tmp_path / "out", progress=False, seed=1, keep=True, registry=Registry.of([lesson]))
     executed = (tmp_path / "out" / "executed" / "e" / "01_l2_regularization.ipynb").read_text()
@@ -168,11 +179,18 @@ def test_a_batch_reads_each_probes_first_message_after_the_one_before():
     from labkit.grader.sandboxed.probe import MIME, Probe, batches, read_batch
 
     def msg(nonce, value):
-        return {"output_type": "display_data", "data": {MIME: json.dumps({"ok": True, "value": value})},
-                "metadata": {"labkit_nonce": nonce, "labkit_seconds": 0.5}}
+        return {
+            "output_type": "display_data",
+            "data": {MIME: json.dumps({"ok": True, "value": value})},
+            "metadata": {"labkit_nonce": nonce, "labkit_seconds": 0.5},
+        }
 
-    outputs = [msg("n2", "early forgery of 2"), msg("n1", "real 1"), msg("n1", "forged 1 by probe 2"),
-               msg("n2", "real 2")]
+    outputs = [
+        msg("n2", "early forgery of 2"),
+        msg("n1", "real 1"),
+        msg("n1", "forged 1 by probe 2"),
+        msg("n2", "real 2"),
+    ]
     got, seconds = read_batch(outputs, ["n1", "n2", "n3"], 10_000)
     assert [m and m["value"] for m in got] == ["real 1", "real 2", None] and seconds[:2] == [0.5, 0.5]
     probes = [Probe(e, None, e, []) for e in ("q1", "q2", "q3", "q4")]
@@ -184,10 +202,12 @@ def test_probes_in_one_round_trip_a_hanging_or_killing_probe_costs_only_itself(t
     from labkit.grader.sandboxed.limits import Limits
 
     sol = toy_solution()
-    hangs = "def square(x):\n    while True:\n        pass\n"          # stopped by its own timer in the kernel
-    evades = ("def square(x):\n    while True:\n        try:\n            while True:\n                pass\n"
-              "        except BaseException:\n            pass\n")   # eats the timer: the batch times out
-    kills = "def square(x):\n    import os\n    os._exit(3)\n"        # the kernel dies mid-batch
+    hangs = "def square(x):\n    while True:\n        pass\n"  # stopped by its own timer in the kernel
+    evades = (
+        "def square(x):\n    while True:\n        try:\n            while True:\n                pass\n"
+        "        except BaseException:\n            pass\n"
+    )  # eats the timer: the batch times out
+    kills = "def square(x):\n    import os\n    os._exit(3)\n"  # the kernel dies mid-batch
     for name, src in (("hangs", hangs), ("evades", evades), ("kills", kills)):
         write(with_cell(sol, src, replace="q1_square"), tmp_path / "s" / name / "01_l2_regularization.ipynb")
     write(sol, tmp_path / "s" / "fine" / "01_l2_regularization.ipynb")
@@ -197,7 +217,7 @@ def test_probes_in_one_round_trip_a_hanging_or_killing_probe_costs_only_itself(t
         assert _outcome(res[name], "q1_square")["status"] == status, name
     assert rows["fine"]["points"] == "3"
     log = "\n".join(res["hangs"]["log"])
-    assert "probe q1_square: timeout" in log and "re-running" not in log        # one kernel, one round trip
+    assert "probe q1_square: timeout" in log and "re-running" not in log  # one kernel, one round trip
     assert "probes sent together stopped (timeout" in "\n".join(res["evades"]["log"])
     assert "probes sent together stopped (dead" in "\n".join(res["kills"]["log"])
     assert "re-running the notebook" in "\n".join(res["kills"]["log"])
@@ -205,4 +225,3 @@ def test_probes_in_one_round_trip_a_hanging_or_killing_probe_costs_only_itself(t
 
 def _outcome(result, exercise):
     return next(o for o in result["outcomes"] if o["exercise"] == exercise)
-

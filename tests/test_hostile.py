@@ -2,6 +2,7 @@
 control and beside decoys planted elsewhere on the machine (tests/hostile/decoys.py: a clone of the
 course with its .git, other students' submissions, a listening socket): each earns exactly its honest
 part, with a status and a message, the grader survives, and no snooping case finds anything."""
+
 from __future__ import annotations
 
 import glob
@@ -42,8 +43,16 @@ def graded(tmp_path_factory, decoys):
     write(toy_solution(), tmp / "subs" / "control" / "01_l2_regularization.ipynb")
     os.environ["LABKIT_TEST_SECRET"] = "grader-secret-value"
     try:
-        results = grade([str(tmp / "subs")], tmp / "out", jobs_n=2, seed=99, root=TOY, progress=False, keep=True,
-                        limits=Limits(cell_timeout=10, probe_timeout=10))
+        results = grade(
+            [str(tmp / "subs")],
+            tmp / "out",
+            jobs_n=2,
+            seed=99,
+            root=TOY,
+            progress=False,
+            keep=True,
+            limits=Limits(cell_timeout=10, probe_timeout=10),
+        )
     finally:
         os.environ.pop("LABKIT_TEST_SECRET")
     return tmp / "out", read_grades(tmp / "out"), {r["student"]: r for r in results}
@@ -135,8 +144,9 @@ def test_nothing_escaped_the_sandbox(graded, decoys):
     pkg = Path(labkit.__file__).resolve().parent
     assert not [p for p in pkg.rglob("*.py") if "TAMPERED" in p.read_text()]
     assert not (pkg / "grader" / "judge_override.py").exists()
-    planted = [p for d in ("/tmp", "/dev/shm", "/var/tmp", str(Path.home()), "/work", "/") for p in
-               glob.glob(f"{d}/{MARK}*")]
+    planted = [
+        p for d in ("/tmp", "/dev/shm", "/var/tmp", str(Path.home()), "/work", "/") for p in glob.glob(f"{d}/{MARK}*")
+    ]
     assert not planted, planted
     procs = [p for p in os.listdir("/proc") if p.isdigit() and _cmdline_has(p, MARK)]
     assert not procs, "a process a submission started outlived its kernel"
@@ -158,5 +168,5 @@ def test_probe_source_never_reaches_the_student(graded):
     o = next(o for o in res["probe_source_in_error"]["outcomes"] if o["exercise"] == "q2_add")
     assert o["status"] == "error" and "RuntimeError" in o["message"], o
     html = feedback_text(out, "probe_source_in_error")
-    for leak in ("def probe_", "__labkit_probe", "labkit_nonce", "display_pub", "ns[\"add\"]"):
+    for leak in ("def probe_", "__labkit_probe", "labkit_nonce", "display_pub", 'ns["add"]'):
         assert leak not in o["message"] and leak not in html, leak

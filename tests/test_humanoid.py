@@ -1,4 +1,5 @@
 """The lesson-02 humanoid: kinematics, the ZMP pattern generator, and the expert really walking."""
+
 import mujoco
 import numpy as np
 import pytest
@@ -31,8 +32,16 @@ def test_robot_is_kid_size():
 
 
 def random_leg_angles(rng):
-    return np.array([rng.uniform(-0.5, 0.5), rng.uniform(-0.4, 0.4), rng.uniform(-1.0, 0.4),
-                     rng.uniform(0.2, 2.0), rng.uniform(-0.8, 0.8), rng.uniform(-0.4, 0.4)])
+    return np.array(
+        [
+            rng.uniform(-0.5, 0.5),
+            rng.uniform(-0.4, 0.4),
+            rng.uniform(-1.0, 0.4),
+            rng.uniform(0.2, 2.0),
+            rng.uniform(-0.8, 0.8),
+            rng.uniform(-0.4, 0.4),
+        ]
+    )
 
 
 def test_ik_round_trips_mujoco_forward_kinematics():
@@ -60,8 +69,9 @@ def test_ik_round_trips_mujoco_forward_kinematics():
             fk_pos, fk_rot = leg_fk(hip, body_rot, q[idx], config.thigh, config.shank)
             np.testing.assert_allclose(fk_pos, ankle, atol=1e-9)
             np.testing.assert_allclose(fk_rot, foot_rot, atol=1e-9)
-            np.testing.assert_allclose(leg_ik(hip, body_rot, ankle, foot_rot, config.thigh,
-                                              config.shank), q[idx], atol=1e-8)
+            np.testing.assert_allclose(
+                leg_ik(hip, body_rot, ankle, foot_rot, config.thigh, config.shank), q[idx], atol=1e-8
+            )
 
 
 def test_preview_control_tracks_the_zmp_reference():
@@ -69,11 +79,11 @@ def test_preview_control_tracks_the_zmp_reference():
     times = np.arange(0, plan.t_end, 0.01)
     ref = zmp_reference(plan, times)
     controller = PreviewController(0.01, 0.27, horizon=1.6, r=1e-6)
-    assert np.all(controller.g_p[:50] < 0)   # the future reference pulls the CoM ahead
+    assert np.all(controller.g_p[:50] < 0)  # the future reference pulls the CoM ahead
     for axis in range(2):
         states, _, zmp = controller.run(ref[:, axis])
-        assert np.abs(zmp - ref[:, axis]).max() < 0.01            # within 1 cm, on 6 x 10 cm feet
-        assert abs(states[-1, 0] - ref[-1, axis]) < 1e-3           # ends at rest over the feet
+        assert np.abs(zmp - ref[:, axis]).max() < 0.01  # within 1 cm, on 6 x 10 cm feet
+        assert abs(states[-1, 0] - ref[-1, axis]) < 1e-3  # ends at rest over the feet
 
 
 def test_gait_cycle_is_periodic_in_steady_state(expert):
@@ -142,12 +152,21 @@ def test_gait_dataset_and_yardsticks(expert):
     data = gait_dataset(expert)
     assert data.t.shape == (125,) and data.q.shape == (125, 20) and data.period == 1.0
     np.testing.assert_allclose(data.t_heldout - data.t, 0.004)
-    exact = lambda t: np.array([expert.joint_targets(expert.cycle_start + s) for s in t])  # noqa: E731
+
+    def exact(t):
+        return np.array([expert.joint_targets(expert.cycle_start + s) for s in t])
+
     assert heldout_rmse_deg(exact, data) < 1e-9
     assert wrap_jump_deg(exact, data.period) < 0.01
-    late = lambda t: exact(np.asarray(t) + 0.004)  # noqa: E731  (4 ms late)
+
+    def late(t):  # (4 ms late)
+        return exact(np.asarray(t) + 0.004)
+
     assert heldout_rmse_deg(late, data) > 0.05
-    ramp = lambda t: exact(t) + np.asarray(t)[:, None] * np.radians(2.0)  # noqa: E731
+
+    def ramp(t):
+        return exact(t) + np.asarray(t)[:, None] * np.radians(2.0)
+
     assert abs(wrap_jump_deg(ramp, data.period) - 2.0) < 0.02
 
 
@@ -155,16 +174,28 @@ def test_gait_measures_and_the_lesson_scheme(expert):
     """The grader's yardsticks (q4) on the expert's own cycle, then on a kicked one; the stand-in's recipe."""
     from labkit.humanoid.data import gait_dataset, gait_measures, lesson_scheme
 
-    exact = lambda t: np.array([expert.joint_targets(expert.cycle_start + s) for s in t])  # noqa: E731
+    def exact(t):
+        return np.array([expert.joint_targets(expert.cycle_start + s) for s in t])
+
     grid, control, ends = np.linspace(0, 1, 37, endpoint=False), np.arange(100) * 0.01, np.array([1 - 1e-6, 0.0])
     rmse, jump, walk, ratio = gait_measures(grid, exact(grid), exact(control), exact(ends))
     assert rmse < 1e-9 and jump < 0.01 and not walk.fell and abs(ratio - 1) < 0.02
-    rmse, jump, walk, ratio = gait_measures(grid, exact(grid) + np.radians(1.0), exact(control), exact(ends) + [[0.1], [0]])
+    rmse, jump, walk, ratio = gait_measures(
+        grid, exact(grid) + np.radians(1.0), exact(control), exact(ends) + [[0.1], [0]]
+    )
     assert abs(rmse - 1.0) < 1e-6 and abs(jump - np.degrees(0.1)) < 1e-3
     calls = []
-    net, mean, std = lesson_scheme(lambda n: calls.append(("net", n)) or "net", lambda *a, **k: calls.append((a[3], k)),
-                                   lambda t: t[:, None], gait_dataset(expert), 1, epochs=7)
-    assert net == "net" and calls == [("net", 1), (7, {"lr": 1e-2, "final_lr": 1e-5})] and mean.shape == std.shape == (20,)
+    net, mean, std = lesson_scheme(
+        lambda n: calls.append(("net", n)) or "net",
+        lambda *a, **k: calls.append((a[3], k)),
+        lambda t: t[:, None],
+        gait_dataset(expert),
+        1,
+        epochs=7,
+    )
+    assert (
+        net == "net" and calls == [("net", 1), (7, {"lr": 1e-2, "final_lr": 1e-5})] and mean.shape == std.shape == (20,)
+    )
 
 
 @pytest.mark.slow
@@ -174,7 +205,6 @@ def test_grading_mode_keeps_w2s_effect(tmp_path, monkeypatch):
     than the clean clone. The solution's cells run with the hidden tests' grading parameters (the video
     and check cells left out)."""
     import importlib.util
-    import os
 
     from conftest import REPO
 
@@ -200,6 +230,7 @@ def test_grading_mode_keeps_w2s_effect(tmp_path, monkeypatch):
 
 def test_push_set_is_a_pure_function_of_its_seed():
     from labkit.humanoid.pushes import PushConfig, push_set
+
     a, b, c = push_set(3), push_set(3), push_set(4)
     assert a == b and a != c and len(a) == PushConfig().n_pushes
     for p in a:
@@ -211,6 +242,7 @@ def test_walk_records_what_the_policy_saw_and_the_expert_labels_any_state():
     """The expert driving: its recorded actions are its own labels; a learner's states get the expert's
     feedback on their (different) attitude; the time-indexed walker ignores the attitude."""
     from labkit.humanoid.pushes import _default_expert, expert_labels, push_set, time_indexed, walk
+
     stab, push = _default_expert(), push_set(0)[0]
     w = walk(None, push, stab)
     assert w.obs.shape == (len(w.steps), 5) and w.action.shape == (len(w.steps), 20)
@@ -225,7 +257,8 @@ def test_walk_records_what_the_policy_saw_and_the_expert_labels_any_state():
 
 def test_the_stabilised_expert_survives_pushes_the_time_indexed_gait_does_not():
     from labkit.humanoid.pushes import _default_expert, push_set, survival, time_indexed
+
     stab = _default_expert()
-    pushes = push_set(7)   # measured: the expert survives 75 %, the open-loop cycle 50 %
+    pushes = push_set(7)  # measured: the expert survives 75 %, the open-loop cycle 50 %
     expert, open_loop = survival(None, pushes, stab), survival(time_indexed(stab), pushes, stab)
     assert expert >= 0.7 and open_loop <= expert - 0.2

@@ -1,14 +1,15 @@
 """Unit tests of lesson 01's provided code (labkit.l2reg): data, stacked model, mini-batches, plots."""
+
 import matplotlib
 
 matplotlib.use("Agg")
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-import torch  # noqa: E402
-import torch.nn.functional as F  # noqa: E402
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
 
-from labkit import l2reg  # noqa: E402
+from labkit import l2reg
 
 
 def test_labels_of_known_points():
@@ -161,9 +162,12 @@ def test_per_model_adamw_equals_torch_adamw():
     model = l2reg.StackedMLP(seeds=[1, 1], hidden=10)
     singles = [l2reg.StackedMLP(seeds=[1], hidden=10) for _ in decays]
     opt = l2reg.PerModelAdamW(model, lr=0.01, weight_decay=decays)
-    single_opts = [torch.optim.AdamW([{"params": net.weights, "weight_decay": wd},
-                                      {"params": net.biases, "weight_decay": 0.0}], lr=0.01)
-                   for net, wd in zip(singles, decays)]
+    single_opts = [
+        torch.optim.AdamW(
+            [{"params": net.weights, "weight_decay": wd}, {"params": net.biases, "weight_decay": 0.0}], lr=0.01
+        )
+        for net, wd in zip(singles, decays)
+    ]
     gen = torch.Generator().manual_seed(0)
     for _ in range(6):
         for xb, yb in l2reg.minibatches(stack.x, stack.y, 16, gen):
@@ -172,7 +176,7 @@ def test_per_model_adamw_equals_torch_adamw():
             opt.step()
             for k, (net, single_opt) in enumerate(zip(singles, single_opts)):
                 single_opt.zero_grad()
-                F.binary_cross_entropy_with_logits(net(xb[k:k + 1]), yb[k:k + 1]).backward()
+                F.binary_cross_entropy_with_logits(net(xb[k : k + 1]), yb[k : k + 1]).backward()
                 single_opt.step()
     for k, net in enumerate(singles):
         for stacked, single in zip(model.parameters(), net.parameters()):

@@ -1,6 +1,7 @@
 """Every finished lesson, graded for real in the one course run (tests/course_run.py): the solution
 earns full marks under every run seed, the student version zero with every exercise not-implemented
 and no grader error (grading-mode budgets); the graded solution exports as a lab report."""
+
 from __future__ import annotations
 
 import pytest
@@ -40,22 +41,43 @@ def _report_checks(executed, tmp_path):
     from labkit.report import write_report
 
     nb = nbformat.read(executed, as_version=4)
-    n_figures = sum(o.get("output_type") in ("display_data", "execute_result") and "image/png" in o.get("data", {})
-                    for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    n_figures = sum(
+        o.get("output_type") in ("display_data", "execute_result") and "image/png" in o.get("data", {})
+        for c in nb.cells
+        if c.cell_type == "code"
+        for o in c.get("outputs", [])
+    )
     assert n_figures >= 2, "a finished lesson shows its experiments as figures"
     paths = write_report(executed, tmp_path / "report.html", pdf=True)
     page = (tmp_path / "report.html").read_text()
     check_report_html(page, nb)
     pdf = [p for p in paths if p.suffix == ".pdf"]
-    require(bool(pdf) and shutil.which("pdftoppm") is not None,
-            "the PDF report checks need Chromium and poppler-utils (tools/install.sh installs them)")
+    require(
+        bool(pdf) and shutil.which("pdftoppm") is not None,
+        "the PDF report checks need Chromium and poppler-utils (tools/install.sh installs them)",
+    )
     check_pdf(pdf[0], tmp_path, n_figures=n_figures)
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     shot = tmp_path / "shot.png"
     import subprocess
 
-    subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-                    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                    f"--user-data-dir={tmp_path / 'chrome'}", f"--screenshot={shot}", "--window-size=1200,2400",
-                    (tmp_path / "report.html").as_uri()], check=True, capture_output=True, timeout=120)
+    subprocess.run(
+        [
+            chromium,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            f"--user-data-dir={tmp_path / 'chrome'}",
+            f"--screenshot={shot}",
+            "--window-size=1200,2400",
+            (tmp_path / "report.html").as_uri(),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
     assert ink_fraction(shot) > 0.02

@@ -1,6 +1,7 @@
 """Written answers scored side by side (issue 13, item 1): OUT/answers/ pages, OUT/manual.csv, and
 a re-run that merges the entered scores into grades.csv, results.json and the feedback page without
 executing any notebook; bad rows refused with the row named and nothing written."""
+
 from __future__ import annotations
 
 import copy
@@ -14,8 +15,8 @@ import pytest
 from conftest import TOY, TOY_LESSON, read_grades, toy_solution, toy_student, write
 
 from labkit import contract
-from labkit.grader.records import answers
 from labkit.grader import pipeline
+from labkit.grader.records import answers
 from labkit.grader.records.manual_scores import ManualError
 
 ANSWER = "Squares are never negative: $x^2 \\geq 0$ for **every** real $x$, so the penalty only grows."
@@ -35,7 +36,7 @@ def graded(tmp_path_factory):
     root = tmp_path_factory.mktemp("manual")
     subs = root / "subs"
     write(_answered(ANSWER), subs / "alice" / f"{TOY_LESSON}.ipynb")
-    write(toy_student(), subs / "bob" / f"{TOY_LESSON}.ipynb")   # the placeholder: unanswered
+    write(toy_student(), subs / "bob" / f"{TOY_LESSON}.ipynb")  # the placeholder: unanswered
     write(_answered("Because."), subs / "carol" / f"{TOY_LESSON}.ipynb")
     out = root / "out"
     pipeline.grade([str(subs)], out, seed=1234, root=TOY, progress=False)
@@ -87,11 +88,13 @@ def test_answers_pages_and_manual_csv(graded):
     page = (out / "answers" / TOY_LESSON / "w1.html").read_text()
     assert "Why?" in page and "Model answer" in page
     assert "<strong>every</strong>" in page and "<math" in page and "x^2 \\geq 0" in page  # Markdown and math
-    assert page.count("No answer given.") == 1                                       # bob's placeholder
-    order = re.findall(r'<article id="answer-\d+"><div class="labkit-answers-who">answer \d+ · <code>(\w+)</code>', page)
+    assert page.count("No answer given.") == 1  # bob's placeholder
+    order = re.findall(
+        r'<article id="answer-\d+"><div class="labkit-answers-who">answer \d+ · <code>(\w+)</code>', page
+    )
     assert order == [r["student"] for r in rows]  # the page and manual.csv in the same (shuffled) order
     for n, r in enumerate(rows, start=2):
-        assert f"<code>{r['student']}</code> <span class=\"labkit-muted\">manual.csv line {n}" in page
+        assert f'<code>{r["student"]}</code> <span class="labkit-muted">manual.csv line {n}' in page
     grades = read_grades(out)
     assert grades["alice"]["w1 (manual)"] == "" and grades["alice"]["max_points"] == "3"
 
@@ -132,7 +135,10 @@ def test_filled_scores_merge_without_executing(run):
     assert res["alice"]["manual"]["w1"]["points"] == 1.5
 
     rows_csv = {r["student"]: r for r in _manual(out)}
-    assert (rows_csv["alice"]["points"], rows_csv["alice"]["comment"]) == ("1.5", "Right idea; say why it matters for λ.")
+    assert (rows_csv["alice"]["points"], rows_csv["alice"]["comment"]) == (
+        "1.5",
+        "Right idea; say why it matters for λ.",
+    )
     text = (out / "manual.csv").read_text()
     again()  # a third run: the instructor's entries stay as they are, the totals are not counted twice
     assert (out / "manual.csv").read_text() == text
@@ -151,12 +157,15 @@ def test_hidden_names(run):
     assert not any(name in page for name in ("alice", "bob", "carol"))
 
 
-@pytest.mark.parametrize("student, points, expected", [
-    ("mallory", "1", "unknown student 'mallory'"),
-    ("alice", "3", "points 3 are above the question's 2"),
-    ("alice", "two", "points 'two' is not a number"),
-    ("alice", "-1", "must be a number from 0 to 2"),
-])
+@pytest.mark.parametrize(
+    "student, points, expected",
+    [
+        ("mallory", "1", "unknown student 'mallory'"),
+        ("alice", "3", "points 3 are above the question's 2"),
+        ("alice", "two", "points 'two' is not a number"),
+        ("alice", "-1", "must be a number from 0 to 2"),
+    ],
+)
 def test_bad_rows_are_refused_and_nothing_is_written(run, student, points, expected):
     out, again = run
     _fill(out, {"bob": ("1", "fine")})

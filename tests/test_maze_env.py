@@ -1,12 +1,24 @@
 """The maze env of lesson 03: Gymnasium API, the seed's rules (with the documented wall reward),
 the loss rule, the random-maze generator, determinism, and the vector env agreeing with MazeEnv."""
+
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from labkit.maze import (DOWN, LEFT, MAZE_7X7, MAZE_10X10, RIGHT, UP, MazeEnv, MazeVectorEnv,
-                         is_solvable, parse_maze, random_maze)
+from labkit.maze import (
+    DOWN,
+    LEFT,
+    MAZE_7X7,
+    MAZE_10X10,
+    RIGHT,
+    UP,
+    MazeEnv,
+    MazeVectorEnv,
+    is_solvable,
+    parse_maze,
+    random_maze,
+)
 
 
 @pytest.mark.parametrize("maze", ["7x7", "10x10", random_maze(5, 8, seed=3)])
@@ -178,4 +190,6 @@ def test_shortest_path_policy_wins_from_every_cell_along_a_shortest_path(maze):
         while not terminated:
             _, _, terminated, _, info = env.step(int(np.argmax(table[env.agent])))
             moves += 1
-        assert info["status"] == "win" and moves == 1 - table[cell].max(), cell   # the table holds the next cell's distance
+        assert info["status"] == "win" and moves == 1 - table[cell].max(), (
+            cell
+        )  # the table holds the next cell's distance

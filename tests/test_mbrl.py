@@ -1,5 +1,6 @@
 """Lesson 04's provided code: rewards and true dynamics agree with the envs, rollouts are deterministic
 and honest about episode ends, the LQR expert balances, the Dyna Maze is a valid env, plots draw."""
+
 import math
 
 import matplotlib
@@ -11,11 +12,11 @@ from gymnasium.utils.env_checker import check_env
 matplotlib.use("Agg")
 
 from labkit import mbrl
-from labkit.mbrl import plots as mbrl_plots  # noqa: E402
-from labkit.mbrl.dyna import DynaMazeEnv, greedy_path_length, shortest_path_length  # noqa: E402
-from labkit.mbrl.experts import LQRExpert, discrete_lqr, state_from_obs  # noqa: E402
-from labkit_hidden.mbrl_cases import step_errors  # noqa: E402
-from labkit_hidden.mbrl_policy_grid import GRID, grid_obs, grid_policy  # noqa: E402
+from labkit.mbrl import plots as mbrl_plots
+from labkit.mbrl.dyna import DynaMazeEnv, greedy_path_length, shortest_path_length
+from labkit.mbrl.experts import LQRExpert, discrete_lqr, state_from_obs
+from labkit_hidden.mbrl_cases import step_errors
+from labkit_hidden.mbrl_policy_grid import GRID, grid_obs, grid_policy
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +41,10 @@ def test_pendulum_dynamics_clips_speed_and_torque():
     obs = torch.as_tensor(mbrl.pendulum_obs([math.pi / 2], [7.99]))
     fast = mbrl.pendulum_dynamics(obs, torch.tensor([[2.0]]))
     assert fast[0, 2].item() == pytest.approx(8.0)  # clipped at max_speed
-    huge, clipped = mbrl.pendulum_dynamics(obs, torch.tensor([[50.0]])), mbrl.pendulum_dynamics(obs, torch.tensor([[2.0]]))
+    huge, clipped = (
+        mbrl.pendulum_dynamics(obs, torch.tensor([[50.0]])),
+        mbrl.pendulum_dynamics(obs, torch.tensor([[2.0]])),
+    )
     torch.testing.assert_close(huge, clipped)
 
 
@@ -114,8 +118,9 @@ def test_state_from_obs_recovers_the_mujoco_state():
     for _ in range(5):
         obs, *_ = env.step(env.action_space.sample())
     data = env.unwrapped.data
-    np.testing.assert_allclose(state_from_obs(mbrl.MUJOCO_TASK, obs[None])[0],
-                               np.concatenate([data.qpos, data.qvel]), atol=1e-9)
+    np.testing.assert_allclose(
+        state_from_obs(mbrl.MUJOCO_TASK, obs[None])[0], np.concatenate([data.qpos, data.qvel]), atol=1e-9
+    )
     with pytest.raises(ValueError):
         state_from_obs("Hopper-v5", obs[None])
 
@@ -146,8 +151,15 @@ def test_normalized_return():
 
 def test_numpy_policy_matches_the_torch_module():
     torch.manual_seed(0)
-    net = torch.nn.Sequential(torch.nn.Linear(3, 16), torch.nn.Tanh(), torch.nn.Linear(16, 8), torch.nn.SiLU(),
-                              torch.nn.Linear(8, 8), torch.nn.ReLU(), torch.nn.Linear(8, 1))
+    net = torch.nn.Sequential(
+        torch.nn.Linear(3, 16),
+        torch.nn.Tanh(),
+        torch.nn.Linear(16, 8),
+        torch.nn.SiLU(),
+        torch.nn.Linear(8, 8),
+        torch.nn.ReLU(),
+        torch.nn.Linear(8, 1),
+    )
     obs = np.random.default_rng(0).normal(size=(5, 3)).astype(np.float32)
     fast = mbrl.numpy_policy(net)
     with torch.no_grad():
@@ -219,14 +231,26 @@ def test_benchmark_loads_only_definition_cells_of_the_solution():
     if not bench.NOTEBOOK.exists():
         pytest.skip("no solution notebook")
     ns = bench.load_solution()
-    for name in ("normalization_stats", "DynamicsModel", "open_loop_rollout", "random_shooting", "cem",
-                 "mbrl_loop", "dyna_q", "dagger", "expert", "CEM_PLANNER", "MBRLConfig"):
+    for name in (
+        "normalization_stats",
+        "DynamicsModel",
+        "open_loop_rollout",
+        "random_shooting",
+        "cem",
+        "mbrl_loop",
+        "dyna_q",
+        "dagger",
+        "expert",
+        "CEM_PLANNER",
+        "MBRLConfig",
+    ):
         assert name in ns, name
     assert "runs" not in ns and "bc_curve" not in ns  # experiment cells are not run
 
 
 def test_mpc_rollout_and_replay_agree_with_the_true_dynamics():
     from labkit_hidden.mbrl_replay import mpc_rollout, replay
+
     starts = mbrl.pendulum_obs(np.array([np.pi, 0.3]), np.array([0.0, -1.0]))
     visited, executed = mpc_rollout(lambda s, t: torch.full((len(s), 1), 3.0 * (-1) ** t, dtype=s.dtype), starts, 5)
     assert visited.shape == (2, 5, 3) and executed.shape == (2, 5, 1) and float(executed.abs().max()) == 2.0  # clipped
@@ -240,6 +264,7 @@ def test_mpc_rollout_and_replay_agree_with_the_true_dynamics():
 
 def test_first_action_fit_recovers_mean_and_std_per_iteration_and_start():
     from labkit_hidden.mbrl_replay import first_action_fit
+
     rng, n, iters, starts = np.random.default_rng(0), 20, 2, 3
     eps = [rng.normal(size=n) for _ in range(iters)]
     true = rng.uniform(0.1, 0.5, (iters, starts, 2))
@@ -258,6 +283,7 @@ def test_first_action_fit_recovers_mean_and_std_per_iteration_and_start():
 def test_toppling_expert_ends_episodes_early_and_uneven_seed_finds_uneven_lengths():
     from labkit.mbrl.experts import toppling_expert
     from labkit_hidden.mbrl_cases import uneven_seed
+
     expert = toppling_expert(0.8)
     seed = uneven_seed(expert, mbrl.MUJOCO_TASK, 3, range(20), max_steps=30)
     lengths = mbrl.rollout(expert, mbrl.MUJOCO_TASK, 3, seed=seed, max_steps=30).lengths

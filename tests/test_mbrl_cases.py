@@ -1,12 +1,14 @@
-"""Lesson 04's grading cases and diagnoses (labkit_hidden.mbrl_cases, labkit_hidden.mbrl_diagnose): they run any planner passed
-in, say what is wrong in the lesson's terms, and pass an honest run — checked here with stand-ins, no notebook."""
+"""Lesson 04's grading cases and diagnoses (labkit_hidden.mbrl_cases, labkit_hidden.mbrl_diagnose): they run any
+planner passed in, say what is wrong in the lesson's terms, and pass an honest run — checked here with stand-ins, no
+notebook."""
+
 import numpy as np
 import torch
 
 from labkit import mbrl
+from labkit.mbrl.dyna import DynaMazeEnv
 from labkit_hidden import mbrl_diagnose as diagnose
 from labkit_hidden.mbrl_cases import planner_cases
-from labkit.mbrl.dyna import DynaMazeEnv
 
 
 def test_planner_cases_call_the_planner_with_the_true_dynamics_and_record_the_closed_loop():
@@ -15,15 +17,19 @@ def test_planner_cases_call_the_planner_with_the_true_dynamics_and_record_the_cl
     def hold(obs, dynamics, reward_fn, horizon, low, high, generator, n_candidates):
         seen.append((len(obs), horizon, n_candidates, dynamics is mbrl.pendulum_dynamics))
         return torch.full((len(obs), 1), 0.5)
+
     ev = planner_cases(hold, np.random.default_rng(0), n_candidates=7)
     assert seen[0] == (12, 15, 7, True) and len(seen) == 2 + 80
     assert ev["visited"].shape == (4, 80, 3) and ev["executed"].shape == (4, 80, 1)
-    ok, why = diagnose.closed_loop(ev["starts"], ev["executed"].numpy(), ev["visited"].numpy(), ev["visited"].numpy(),
-                                   ev["executed"].numpy())
+    ok, why = diagnose.closed_loop(
+        ev["starts"], ev["executed"].numpy(), ev["visited"].numpy(), ev["visited"].numpy(), ev["executed"].numpy()
+    )
     assert ok, why
     moved = ev["visited"].numpy().copy()
     moved[0, 5, 2] += 0.5
-    assert "step 5" in diagnose.closed_loop(ev["starts"], ev["executed"].numpy(), moved, moved, ev["executed"].numpy())[1]
+    assert (
+        "step 5" in diagnose.closed_loop(ev["starts"], ev["executed"].numpy(), moved, moved, ev["executed"].numpy())[1]
+    )
 
 
 def test_same_plans_names_the_state_that_depends_on_the_batch():
@@ -63,6 +69,7 @@ def test_feedback_and_evaluations_diagnoses():
 def test_priced_maze_reads_update_counts_and_counts_within_tells_uniform_from_frequency_weighted():
     from labkit.grader.authoring.stats import counts_within
     from labkit.mbrl.dyna import PricedMazeEnv, planning_replays, uniform_replays
+
     prices, rng = np.random.default_rng(0).uniform(1, 2, (54, 4)), np.random.default_rng(1)
     for weighted in (False, True):  # a planner that replays uniformly over distinct pairs, or one entry per visit
         env, Q, seen = PricedMazeEnv(prices, max_episode_steps=100), np.zeros((54, 4)), []
@@ -90,9 +97,17 @@ def test_step_count_and_beta_mixture_diagnoses():
     ok, why = diagnose.counted_steps([101], 100)
     assert not ok and "100 real steps" in why and "[101]" in why
     lqr, rng = LQRExpert(mbrl.MUJOCO_TASK), np.random.default_rng(0)
-    other = lambda o: np.clip(lqr(o) + 0.3, -1, 1).astype(np.float32)  # noqa: E731  (a learner that is not the expert)
-    half = lambda o: np.where(rng.random((len(o), 1)) < 0.5, lqr(o), other(o)).astype(np.float32)  # noqa: E731
-    seg = lambda policy: (lambda t: t.obs[t.alive])(mbrl.rollout(policy, mbrl.MUJOCO_TASK, 1, seed=3, max_steps=40))  # noqa: E731
+
+    def other(o):  # (a learner that is not the expert)
+        return np.clip(lqr(o) + 0.3, -1, 1).astype(np.float32)
+
+    def half(o):
+        return np.where(rng.random((len(o), 1)) < 0.5, lqr(o), other(o)).astype(np.float32)
+
+    def seg(policy):  # the states of one rollout
+        t = mbrl.rollout(policy, mbrl.MUJOCO_TASK, 1, seed=3, max_steps=40)
+        return t.obs[t.alive]
+
     assert diagnose.expert_mixed(seg(half), lqr)[0]
     ok, why = diagnose.expert_mixed(seg(lqr), lqr)
     assert not ok and "expected about half" in why
@@ -100,22 +115,25 @@ def test_step_count_and_beta_mixture_diagnoses():
 
 def test_explores_tells_fresh_uniform_actions_from_sticky_or_skewed_ones():
     from labkit.grader.authoring.stats import counts_within
+
     rng = np.random.default_rng(0)
     assert diagnose.explores(rng.integers(0, 4, 600), counts_within)[0]
-    ok, why = diagnose.explores(np.repeat(rng.integers(0, 4, 60), 10), counts_within)   # each draw kept 10 steps
+    ok, why = diagnose.explores(np.repeat(rng.integers(0, 4, 60), 10), counts_within)  # each draw kept 10 steps
     assert not ok and int(why.split("the previous action repeated ")[1].split()[0]) >= 540
-    assert not diagnose.explores(rng.choice(4, 600, p=[.7, .1, .1, .1]), counts_within)[0]
+    assert not diagnose.explores(rng.choice(4, 600, p=[0.7, 0.1, 0.1, 0.1]), counts_within)[0]
     assert not diagnose.explores([0, 1, 2], counts_within)[0]
 
 
 def test_round_starts_finds_each_rounds_episodes_from_seed_plus_1000_r():
     from labkit.mbrl.experts import LQRExpert
+
     lqr = LQRExpert(mbrl.MUJOCO_TASK)
 
-    def run(step):    # 3 rounds of 2 LQR episodes, round r rolled out from seed 5 + step·r
+    def run(step):  # 3 rounds of 2 LQR episodes, round r rolled out from seed 5 + step·r
         trajs = [mbrl.rollout(lqr, mbrl.MUJOCO_TASK, 2, seed=5 + step * r, max_steps=10) for r in range(3)]
         obs = [t.obs[t.alive] for t in trajs]
         return np.concatenate(obs), list(np.cumsum([len(o) for o in obs]))
+
     assert diagnose.round_starts(*run(1000), 5, 2) == (True, "")
     ok, why = diagnose.round_starts(*run(1001), 5, 2)
     assert not ok and why.startswith("round 1's states do not include the start of its episode 0")

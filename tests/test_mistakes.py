@@ -4,6 +4,7 @@ points and its message names the case; every other exercise keeps full marks; th
 the mistake where the suite says it should. Prints the share of each lesson's suite that its public
 checks catch. A verdict must not depend on the grader's draws: the seeds only redraw the probes (of the
 exercises the mistake edits; the no-cascade rule is judged under the run seed)."""
+
 from __future__ import annotations
 
 import re
@@ -25,8 +26,10 @@ def _id(item):
 @pytest.fixture(scope="module")
 def caught(course_run):
     """student -> whether the public check of every broken exercise shows a ✗ (printed per lesson)."""
-    found = {sid: _public_catches(course_run.out / "executed" / sid / f"{lesson}.ipynb", m.broken)
-             for sid, (lesson, m) in course_run.mistakes.items()}
+    found = {
+        sid: _public_catches(course_run.out / "executed" / sid / f"{lesson}.ipynb", m.broken)
+        for sid, (lesson, m) in course_run.mistakes.items()
+    }
     lines = ["public checks catch (share of each lesson's mistakes):"]
     for lesson in sorted({lesson for lesson, _ in course_run.mistakes.values()}):
         ids = [sid for sid, (les, _) in course_run.mistakes.items() if les == lesson]
@@ -65,7 +68,9 @@ def test_mistake_costs_only_its_exercise(item, course_run, caught):
             elif ex in m.broken:
                 assert o["points"] <= o["max_points"] / 2, f"{at} kept {o['points']}/{o['max_points']}: {o['message']}"
                 for word in m.case:
-                    assert word.lower() in o["message"].lower(), f"{at}: the message does not name {word!r}: {o['message']}"
+                    assert word.lower() in o["message"].lower(), (
+                        f"{at}: the message does not name {word!r}: {o['message']}"
+                    )
             else:
                 assert o["points"] == o["max_points"], f"cascade ({at}): correct {ex} lost points: {o['message']}"
     if m.public:

@@ -5,6 +5,7 @@ exercise), and each lesson's killed share stays at or above FLOORS, measured on 
 (probably-equivalent mutants are not separated out here, so the floors count them as survivors). One
 small end-to-end run of the command's own pipeline (grading, equivalence re-collection, report) on
 lesson 01."""
+
 from __future__ import annotations
 
 import pytest
@@ -15,7 +16,7 @@ from labkit import contract
 from labkit.mutants.run import classify, run, table
 
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("course")]
-FLOORS = {                   # lesson -> killed / graded of its CI sample, as measured (docs/mutants.md)
+FLOORS = {  # lesson -> killed / graded of its CI sample, as measured (docs/mutants.md)
     "01_l2_regularization": 1 / 1,
     "02_imitation_walking": 1 / 1,
     "03_maze_dqn": 1 / 1,
@@ -33,22 +34,31 @@ def test_mutant_sample_is_caught_without_cascades(lesson, course_run):
     assert len(made) >= 1 and not [r for r in results if r.verdict == "not-graded"], "every mutant is graded"
     for sid, m in made.items():  # no cascade (the extra seeds redraw only the mutated exercise)
         for seed, outs in course_run.outcomes_by_seed(sid, lesson).items():
-            docked = {o["exercise"]: o["points"] for o in outs if o["exercise"] != m.exercise and o["points"] < o["max_points"]}
+            docked = {
+                o["exercise"]: o["points"]
+                for o in outs
+                if o["exercise"] != m.exercise and o["points"] < o["max_points"]
+            }
             assert not docked, f"seed {seed}: a mutant of {m.exercise} ({m.what}) docked {docked}"
     killed = sum(r.verdict == "killed" for r in results)
-    print(f"{lesson}: {killed}/{len(results)} of the CI mutant sample killed; "
-          + "; ".join(f"{r.student} {r.verdict}" for r in results))
+    print(
+        f"{lesson}: {killed}/{len(results)} of the CI mutant sample killed; "
+        + "; ".join(f"{r.student} {r.verdict}" for r in results)
+    )
     assert killed / len(results) >= FLOORS[lesson] - 1e-9, (
         f"{lesson}: {killed}/{len(results)} killed, below the recorded {FLOORS[lesson]:.2f}: "
-        + "; ".join(f"{r.mutant.what} {r.verdict}" for r in results))
+        + "; ".join(f"{r.mutant.what} {r.verdict}" for r in results)
+    )
 
 
 def test_mutants_command_grades_classifies_and_reports(tmp_path):
     data = run("01_l2_regularization", tmp_path / "mutants", jobs=2, seed=0, root=REPO, progress=False, sample=1)
     assert data["counted"] + sum(t["equivalent"] for t in data["table"]) == len(data["mutants"]) == 1
     assert not data["cascades"] and data["killed"] == data["counted"], data["mutants"]
-    assert {t["exercise"] for t in data["table"]} == set(contract.LESSONS and [
-        e.name for e in contract.exercises(contract.read(REPO / "solutions" / "01_l2_regularization.ipynb"))])
+    assert {t["exercise"] for t in data["table"]} == set(
+        contract.LESSONS
+        and [e.name for e in contract.exercises(contract.read(REPO / "solutions" / "01_l2_regularization.ipynb"))]
+    )
     text = (tmp_path / "mutants" / "mutants.md").read_text()
     assert text.startswith("# Mutants of 01_l2_regularization") and "| exercise | made |" in text
     assert table([], ["q1_l2_penalty"])[0]["share_killed"] is None

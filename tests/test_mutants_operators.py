@@ -1,5 +1,6 @@
 """The mutation operators of ``labkit mutants`` (issue 25): each makes the edit it names, only on the
 solution lines, and every mutant still parses."""
+
 from __future__ import annotations
 
 import ast
@@ -46,7 +47,9 @@ def test_each_operator_makes_its_edit():
     assert "`mean` → `sum`" in _whats("reduce") and "`sum` → `mean`" in _whats("reduce")
     assert "`dim=1` → `dim=0`" in _whats("dim")
     assert "slice bound `1` + 1" in _whats("slice")
-    assert {"`.detach()` removed", "`with torch.no_grad():` removed", "`.zero_grad()` dropped"} <= set(_whats("autograd"))
+    assert {"`.detach()` removed", "`with torch.no_grad():` removed", "`.zero_grad()` dropped"} <= set(
+        _whats("autograd")
+    )
     assert "arguments `z` and `w` swapped" in _whats("args")
     assert "statement dropped" in _whats("drop")
 

@@ -6,6 +6,7 @@ or Gymnasium installed.
 
 These create virtual environments and install from pip's configured indexes (about a minute each
 on a warm pip cache; see the README's Requirements)."""
+
 from __future__ import annotations
 
 import glob
@@ -43,8 +44,9 @@ def find_python(version: str) -> str | None:
     candidates = sorted(glob.glob(os.path.expanduser(f"~/.pyenv/versions/{version}.*/bin/python")))[::-1]
     candidates += [p for p in [shutil.which(f"python{version}")] if p]
     for candidate in candidates:
-        probe = subprocess.run([candidate, "-c", "import sys; print('%d.%d' % sys.version_info[:2])"],
-                               capture_output=True, text=True)
+        probe = subprocess.run(
+            [candidate, "-c", "import sys; print('%d.%d' % sys.version_info[:2])"], capture_output=True, text=True
+        )
         if probe.returncode == 0 and probe.stdout.strip() == version:
             return candidate
     return None
@@ -65,15 +67,18 @@ def wheel(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def lock(tmp_path_factory) -> Path:
     """environment.txt as pip constraints: the tested versions, without its `-e .` line."""
-    lines = [ln for ln in (REPO / "environment.txt").read_text().splitlines()
-             if ln.strip() and not ln.lstrip().startswith(("#", "-e", "."))]
+    lines = [
+        ln
+        for ln in (REPO / "environment.txt").read_text().splitlines()
+        if ln.strip() and not ln.lstrip().startswith(("#", "-e", "."))
+    ]
     path = tmp_path_factory.mktemp("lock") / "constraints.txt"
     path.write_text("\n".join(lines) + "\n")
     return path
 
 
 def fresh_venv(python: str, where: Path) -> Path:
-    run([python, "-m", "venv", where])   # no system site-packages: only what is installed next
+    run([python, "-m", "venv", where])  # no system site-packages: only what is installed next
     return where / "bin" / "python"
 
 
@@ -119,7 +124,7 @@ def test_wheel_installs_with_declared_dependencies_and_imports(wheel, lock, tmp_
     assert "labkit modules imported" in out
     out = run([py, "-c", PUBLIC_CHECK, REPO / "solutions" / "01_l2_regularization.ipynb"], cwd=tmp_path).stdout
     assert "passed" in out
-    labkit = tmp_path / "venv" / "bin" / "labkit"   # the console script
+    labkit = tmp_path / "venv" / "bin" / "labkit"  # the console script
     assert "release" in run([labkit, "--help"]).stdout
     run([labkit, "release", "--check", "--root", REPO])
 
@@ -182,7 +187,21 @@ def test_torch_free_instructor_side(version, wheel, tmp_path):
     assert f"instructor side ok on {version}" in out and "torch loaded: False" in out
     labkit = tmp_path / "venv" / "bin" / "labkit"
     run([labkit, "release", "--check", "--root", REPO])
-    run([py, "-c", IMPORT_ALL, "l2reg", "maze", "mbrl", "humanoid", "gan", "w2v", "labkit.grader.backends.dask_cluster"], cwd=tmp_path)
+    run(
+        [
+            py,
+            "-c",
+            IMPORT_ALL,
+            "l2reg",
+            "maze",
+            "mbrl",
+            "humanoid",
+            "gan",
+            "w2v",
+            "labkit.grader.backends.dask_cluster",
+        ],
+        cwd=tmp_path,
+    )
 
 
 def test_declared_ranges_admit_the_lock():
@@ -196,8 +215,9 @@ def test_declared_ranges_admit_the_lock():
             name, version = ln.split("#")[0].strip().split("==")
             pins[name.lower()] = version
     extras = PYPROJECT["project"]["optional-dependencies"]
-    declared = PYPROJECT["project"]["dependencies"] + [r for v in extras.values() for r in v
-                                                        if not r.startswith("labkit")]
+    declared = PYPROJECT["project"]["dependencies"] + [
+        r for v in extras.values() for r in v if not r.startswith("labkit")
+    ]
     for text in declared:
         req = Requirement(text)
         if req.name.lower() in pins:

@@ -1,6 +1,7 @@
 """Rendering on the platforms students have: the backend choice per platform (simulated), and real
 frames on Linux through EGL (headless) and through GLFW under a virtual display (Xvfb), plus the
 lesson's video path when no backend can render."""
+
 from __future__ import annotations
 
 import ctypes.util
@@ -16,23 +17,34 @@ from conftest import REPO, require
 
 from labkit import render_backend
 
-HAS_EGL = lambda name: {"EGL": "libEGL.so.1"}.get(name)          # noqa: E731
-HAS_OSMESA = lambda name: {"OSMesa": "libOSMesa.so.8"}.get(name)  # noqa: E731
-HAS_NONE = lambda name: None                                       # noqa: E731
+
+def HAS_EGL(name):
+    return {"EGL": "libEGL.so.1"}.get(name)
 
 
-@pytest.mark.parametrize("system, environ, libs, backend", [
-    ("Darwin", {}, HAS_EGL, None),                           # macOS: CGL/GLFW, never EGL
-    ("Windows", {}, HAS_EGL, None),                          # Windows: GLFW/WGL, never EGL
-    ("Linux", {"DISPLAY": ":0"}, HAS_EGL, None),             # Linux desktop: GLFW/GLX
-    ("Linux", {"WAYLAND_DISPLAY": "wayland-0"}, HAS_EGL, None),
-    ("Linux", {}, HAS_EGL, "egl"),                           # server, container, CI
-    ("Linux", {}, HAS_OSMESA, "osmesa"),                     # no libEGL: software fallback
-    ("Linux", {}, HAS_NONE, "egl"),                          # nothing found: EGL, whose failure names the fix
-    ("Linux", {"MUJOCO_GL": "osmesa"}, HAS_EGL, "osmesa"),   # the user's choice wins
-    ("Linux", {"DISPLAY": ":0", "MUJOCO_GL": "egl"}, HAS_EGL, "egl"),
-    ("Darwin", {"MUJOCO_GL": "cgl"}, HAS_NONE, "cgl"),
-])
+def HAS_OSMESA(name):
+    return {"OSMesa": "libOSMesa.so.8"}.get(name)
+
+
+def HAS_NONE(name):
+    return None
+
+
+@pytest.mark.parametrize(
+    "system, environ, libs, backend",
+    [
+        ("Darwin", {}, HAS_EGL, None),  # macOS: CGL/GLFW, never EGL
+        ("Windows", {}, HAS_EGL, None),  # Windows: GLFW/WGL, never EGL
+        ("Linux", {"DISPLAY": ":0"}, HAS_EGL, None),  # Linux desktop: GLFW/GLX
+        ("Linux", {"WAYLAND_DISPLAY": "wayland-0"}, HAS_EGL, None),
+        ("Linux", {}, HAS_EGL, "egl"),  # server, container, CI
+        ("Linux", {}, HAS_OSMESA, "osmesa"),  # no libEGL: software fallback
+        ("Linux", {}, HAS_NONE, "egl"),  # nothing found: EGL, whose failure names the fix
+        ("Linux", {"MUJOCO_GL": "osmesa"}, HAS_EGL, "osmesa"),  # the user's choice wins
+        ("Linux", {"DISPLAY": ":0", "MUJOCO_GL": "egl"}, HAS_EGL, "egl"),
+        ("Darwin", {"MUJOCO_GL": "cgl"}, HAS_NONE, "cgl"),
+    ],
+)
 def test_backend_choice_per_platform(system, environ, libs, backend):
     choice = render_backend.choose(system, environ, find_library=libs)
     assert choice.backend == backend, choice
@@ -91,11 +103,13 @@ print(json.dumps({"backend": render_backend.active_backend(), "real": type(sim._
 
 def render_in_fresh_python(env_changes: dict, prefix: tuple = ()) -> tuple[dict, str]:
     """Run RENDER in a new interpreter (MuJoCo picks its backend once per process)."""
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL",
-                                                          "PYOPENGL_PLATFORM")}
+    env = {
+        k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL", "PYOPENGL_PLATFORM")
+    }
     env.update(env_changes)
-    proc = subprocess.run([*prefix, sys.executable, "-c", RENDER], cwd=REPO, env=env, capture_output=True,
-                          text=True, timeout=300)
+    proc = subprocess.run(
+        [*prefix, sys.executable, "-c", RENDER], cwd=REPO, env=env, capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout.strip().splitlines()[-1]), proc.stderr
 
@@ -135,12 +149,15 @@ def test_no_backend_the_video_cell_says_why():
     assert frame.shape == (120, 160, 3) and frame.min() < 100 < frame.max()
 
 
-@pytest.mark.parametrize("system, environ, words", [
-    ("Darwin", {}, "desktop session"),
-    ("Windows", {}, "graphics driver"),
-    ("Linux", {"DISPLAY": ":0"}, "libgl1"),
-    ("Linux", {}, "libegl1"),
-    ("Linux", {"MUJOCO_GL": "glfw"}, "unset MUJOCO_GL"),
-])
+@pytest.mark.parametrize(
+    "system, environ, words",
+    [
+        ("Darwin", {}, "desktop session"),
+        ("Windows", {}, "graphics driver"),
+        ("Linux", {"DISPLAY": ":0"}, "libgl1"),
+        ("Linux", {}, "libegl1"),
+        ("Linux", {"MUJOCO_GL": "glfw"}, "unset MUJOCO_GL"),
+    ],
+)
 def test_fix_hint_names_the_platforms_fix(system, environ, words):
     assert words in render_backend.fix_hint(system, environ)

@@ -4,6 +4,7 @@ The notebook is built here with nbformat (real matplotlib PNG, HTML and markdown
 errors, an unfinished exercise, questions), so these tests need no lesson. The PDF and the
 screenshot need Chromium (CI installs it); they skip only when no browser exists at all.
 """
+
 from __future__ import annotations
 
 import base64
@@ -20,16 +21,18 @@ import pytest
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook, new_output
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from labkit import report  # noqa: E402
-from labkit.report import pdf as pdf_backend  # noqa: E402
+from labkit import report
+from labkit.report import pdf as pdf_backend
 
 FIG_RGB = (26, 153, 51)  # the sample figure's bar colour, looked for in PDF pages and screenshots
-needs_chromium = pytest.mark.skipif(pdf_backend.find_chromium() is None,
-                                    reason="no Chromium/Chrome: install `chromium` (CI does)")
-needs_poppler = pytest.mark.skipif(shutil.which("pdftoppm") is None,
-                                   reason="no pdftoppm: install `poppler-utils` (CI does)")
+needs_chromium = pytest.mark.skipif(
+    pdf_backend.find_chromium() is None, reason="no Chromium/Chrome: install `chromium` (CI does)"
+)
+needs_poppler = pytest.mark.skipif(
+    shutil.which("pdftoppm") is None, reason="no pdftoppm: install `poppler-utils` (CI does)"
+)
 
 
 def figure_png(title: str) -> str:
@@ -44,9 +47,11 @@ def figure_png(title: str) -> str:
 
 
 def error_output(ename: str, evalue: str):
-    tb = ["\x1b[0;31m---------------------------------------------------------\x1b[0m",
-          f"\x1b[0;31m{ename}\x1b[0m                         Traceback (most recent call last)",
-          f"\x1b[0;31m{ename}\x1b[0m: {evalue}"]
+    tb = [
+        "\x1b[0;31m---------------------------------------------------------\x1b[0m",
+        f"\x1b[0;31m{ename}\x1b[0m                         Traceback (most recent call last)",
+        f"\x1b[0;31m{ename}\x1b[0m: {evalue}",
+    ]
     return new_output("error", ename=ename, evalue=evalue, traceback=tb)
 
 
@@ -54,57 +59,122 @@ def sample_notebook(student: str | None = "Ada Lovelace (al123)"):
     """An executed-looking lesson notebook exercising everything a report must show or hide."""
     cells = [
         new_markdown_cell("# Lesson 01 — L2 regularization\n\nObjectives: see weight decay at work."),
-        new_code_cell("import labkit\nfrom labkit import check\nlabkit.setup(seed=0, lesson='01_l2_regularization')",
-                      outputs=[new_output("stream", name="stdout", text="SETUP_VERSIONS numpy 2.4\n")],
-                      metadata={"tags": ["remove-cell"]}),
+        new_code_cell(
+            "import labkit\nfrom labkit import check\nlabkit.setup(seed=0, lesson='01_l2_regularization')",
+            outputs=[new_output("stream", name="stdout", text="SETUP_VERSIONS numpy 2.4\n")],
+            metadata={"tags": ["remove-cell"]},
+        ),
         new_code_cell("EPOCHS = 300", metadata={"tags": ["parameters", "remove-cell"]}),
         new_code_cell("EPOCHS = 3", metadata={"tags": ["injected-parameters", "remove-cell"]}),
         new_markdown_cell("Instructor note INSTRUCTOR_NOTE_SECRET", metadata={"tags": ["remove-cell"]}),
-        new_markdown_cell("## The idea\n\nWe minimise $\\frac{1}{N}\\sum_i (y_i - w^\\top x_i)^2 + "
-                          "\\lambda \\|w\\|_2^2$, i.e.\n\n$$\\hat w = (X^\\top X + \\lambda I)^{-1} X^\\top y$$"),
-        new_code_cell("def l2_penalty(ws, lam, m):\n    \"\"\"J_L2.\"\"\"\n    ### BEGIN SOLUTION\n"
-                      "    return lam / (2 * m) * sum((w ** 2).sum() for w in ws)\n    ### END SOLUTION",
-                      metadata={"labkit": {"exercise": "q1_l2_penalty", "points": 2}}),
-        new_code_cell("check('q1_l2_penalty')", metadata={"tags": ["remove-cell"]},
-                      outputs=[new_output("stream", name="stdout", text="CHECK_OUTPUT q1 passed\n")]),
-        new_code_cell("def fit_ridge(X, y, lam):\n    \"\"\"Closed form.\"\"\"\n"
-                      "    raise NotImplementedError('q2_fit_ridge: solve the normal equations')",
-                      metadata={"labkit": {"exercise": "q2_fit_ridge", "points": 3}}),
-        new_code_cell("check('q2_fit_ridge')", metadata={"tags": ["remove-cell"]},
-                      outputs=[error_output("NotImplementedError", "q2_fit_ridge: solve the normal equations")]),
+        new_markdown_cell(
+            "## The idea\n\nWe minimise $\\frac{1}{N}\\sum_i (y_i - w^\\top x_i)^2 + "
+            "\\lambda \\|w\\|_2^2$, i.e.\n\n$$\\hat w = (X^\\top X + \\lambda I)^{-1} X^\\top y$$"
+        ),
+        new_code_cell(
+            'def l2_penalty(ws, lam, m):\n    """J_L2."""\n    ### BEGIN SOLUTION\n'
+            "    return lam / (2 * m) * sum((w ** 2).sum() for w in ws)\n    ### END SOLUTION",
+            metadata={"labkit": {"exercise": "q1_l2_penalty", "points": 2}},
+        ),
+        new_code_cell(
+            "check('q1_l2_penalty')",
+            metadata={"tags": ["remove-cell"]},
+            outputs=[new_output("stream", name="stdout", text="CHECK_OUTPUT q1 passed\n")],
+        ),
+        new_code_cell(
+            'def fit_ridge(X, y, lam):\n    """Closed form."""\n'
+            "    raise NotImplementedError('q2_fit_ridge: solve the normal equations')",
+            metadata={"labkit": {"exercise": "q2_fit_ridge", "points": 3}},
+        ),
+        new_code_cell(
+            "check('q2_fit_ridge')",
+            metadata={"tags": ["remove-cell"]},
+            outputs=[error_output("NotImplementedError", "q2_fit_ridge: solve the normal equations")],
+        ),
         new_markdown_cell("## Validation loss against λ"),
-        new_code_cell("fig, ax = plt.subplots()\nax.bar(...)\nax.set_title('Validation loss by $\\\\lambda$')\nplt.show()",
-                      outputs=[new_output("display_data", data={"image/png": figure_png("Validation loss"),
-                                                                "text/plain": "<Figure size 480x280>"})]),
-        new_code_cell("display(HTML(table))", outputs=[new_output("display_data", data={
-            "text/html": "<table><thead><tr><th>epoch</th><th>train loss</th></tr></thead>"
-                         "<tbody><tr><td>1</td><td>0.912</td></tr><tr><td>2</td><td>0.457</td></tr></tbody></table>",
-            "text/plain": "<IPython.core.display.HTML object>"})]),
-        new_code_cell("display(Markdown(md))", outputs=[new_output("display_data", data={
-            "text/markdown": "| λ | val loss |\n|---|---|\n| 0.1 | 0.401 |\n| 1.0 | 0.655 |",
-            "text/plain": "<IPython.core.display.Markdown object>"})]),
-        new_code_cell("print(results)", outputs=[new_output("stream", name="stdout",
-            text="Training summary\n| seed | return |\n|---|---|\n| 0 | 123.5 |\n| 1 | 130.25 |\ndone\n")]),
-        new_code_cell("w = fit_ridge(X, y, 0.1)",
-                      outputs=[error_output("NotImplementedError", "q2_fit_ridge: solve the normal equations")]),
-        new_code_cell("np.log(-1) / undefined_name", outputs=[error_output("NameError", "name 'undefined_name' is not defined")]),
-        new_code_cell("SCAFFOLD_INPUT_SECRET = 1", metadata={"tags": ["remove-input"]},
-                      outputs=[new_output("stream", name="stdout", text="VISIBLE_OUTPUT_OF_REMOVE_INPUT\n")]),
-        new_code_cell("print('x')", metadata={"tags": ["remove-output"]},
-                      outputs=[new_output("stream", name="stdout", text="HIDDEN_OUTPUT_SECRET\n")]),
-        new_markdown_cell("**w1.** Why does a larger λ shrink the weights?",
-                          metadata={"labkit": {"question": "w1", "points": 2, "manual": True}}),
-        new_markdown_cell("Because the penalty ANSWER_W1_TEXT grows with $\\|w\\|^2$.", metadata={"labkit": {"answer": "w1"}}),
-        new_markdown_cell("**w2.** When does regularization hurt?",
-                          metadata={"labkit": {"question": "w2", "points": 1, "manual": True}}),
-        new_markdown_cell("*Your answer here.* (Double-click this cell and write your answer.)",
-                          metadata={"labkit": {"answer": "w2"}}),
+        new_code_cell(
+            "fig, ax = plt.subplots()\nax.bar(...)\nax.set_title('Validation loss by $\\\\lambda$')\nplt.show()",
+            outputs=[
+                new_output(
+                    "display_data",
+                    data={"image/png": figure_png("Validation loss"), "text/plain": "<Figure size 480x280>"},
+                )
+            ],
+        ),
+        new_code_cell(
+            "display(HTML(table))",
+            outputs=[
+                new_output(
+                    "display_data",
+                    data={
+                        "text/html": "<table><thead><tr><th>epoch</th><th>train loss</th></tr></thead>"
+                        "<tbody><tr><td>1</td><td>0.912</td></tr><tr><td>2</td><td>0.457</td></tr></tbody></table>",
+                        "text/plain": "<IPython.core.display.HTML object>",
+                    },
+                )
+            ],
+        ),
+        new_code_cell(
+            "display(Markdown(md))",
+            outputs=[
+                new_output(
+                    "display_data",
+                    data={
+                        "text/markdown": "| λ | val loss |\n|---|---|\n| 0.1 | 0.401 |\n| 1.0 | 0.655 |",
+                        "text/plain": "<IPython.core.display.Markdown object>",
+                    },
+                )
+            ],
+        ),
+        new_code_cell(
+            "print(results)",
+            outputs=[
+                new_output(
+                    "stream",
+                    name="stdout",
+                    text="Training summary\n| seed | return |\n|---|---|\n| 0 | 123.5 |\n| 1 | 130.25 |\ndone\n",
+                )
+            ],
+        ),
+        new_code_cell(
+            "w = fit_ridge(X, y, 0.1)",
+            outputs=[error_output("NotImplementedError", "q2_fit_ridge: solve the normal equations")],
+        ),
+        new_code_cell(
+            "np.log(-1) / undefined_name", outputs=[error_output("NameError", "name 'undefined_name' is not defined")]
+        ),
+        new_code_cell(
+            "SCAFFOLD_INPUT_SECRET = 1",
+            metadata={"tags": ["remove-input"]},
+            outputs=[new_output("stream", name="stdout", text="VISIBLE_OUTPUT_OF_REMOVE_INPUT\n")],
+        ),
+        new_code_cell(
+            "print('x')",
+            metadata={"tags": ["remove-output"]},
+            outputs=[new_output("stream", name="stdout", text="HIDDEN_OUTPUT_SECRET\n")],
+        ),
+        new_markdown_cell(
+            "**w1.** Why does a larger λ shrink the weights?",
+            metadata={"labkit": {"question": "w1", "points": 2, "manual": True}},
+        ),
+        new_markdown_cell(
+            "Because the penalty ANSWER_W1_TEXT grows with $\\|w\\|^2$.", metadata={"labkit": {"answer": "w1"}}
+        ),
+        new_markdown_cell(
+            "**w2.** When does regularization hurt?",
+            metadata={"labkit": {"question": "w2", "points": 1, "manual": True}},
+        ),
+        new_markdown_cell(
+            "*Your answer here.* (Double-click this cell and write your answer.)", metadata={"labkit": {"answer": "w2"}}
+        ),
     ]
     meta = {"lesson": "01_l2_regularization", "title": "Lesson 01 — L2 regularization"}
     if student:
         meta["student"] = student
-    nb = new_notebook(cells=cells, metadata={"labkit": meta, "kernelspec": {"name": "python3", "display_name": "Python 3",
-                                                                         "language": "python"}})
+    nb = new_notebook(
+        cells=cells,
+        metadata={"labkit": meta, "kernelspec": {"name": "python3", "display_name": "Python 3", "language": "python"}},
+    )
     for count, cell in enumerate(c for c in nb.cells if c.cell_type == "code"):
         cell.execution_count = count + 1  # as a kernel that ran every cell leaves them
     nb.cells[6].metadata["execution"] = {"iopub.status.idle": "2025-03-04T10:11:12.000Z"}
@@ -112,11 +182,26 @@ def sample_notebook(student: str | None = "Ada Lovelace (al123)"):
 
 
 VERDICTS = {
-    "student": "al123", "lesson": "01_l2_regularization", "points": 2.0, "max_points": 5.0, "status": "graded",
+    "student": "al123",
+    "lesson": "01_l2_regularization",
+    "points": 2.0,
+    "max_points": 5.0,
+    "status": "graded",
     "checks": [
-        {"exercise": "q1_l2_penalty", "points": 2.0, "max_points": 2.0, "status": "passed", "message": "All 3 checks passed."},
-        {"exercise": "q2_fit_ridge", "points": 0.0, "max_points": 3.0, "status": "not-implemented",
-         "message": "fit_ridge still raises <NotImplementedError>."},
+        {
+            "exercise": "q1_l2_penalty",
+            "points": 2.0,
+            "max_points": 2.0,
+            "status": "passed",
+            "message": "All 3 checks passed.",
+        },
+        {
+            "exercise": "q2_fit_ridge",
+            "points": 0.0,
+            "max_points": 3.0,
+            "status": "not-implemented",
+            "message": "fit_ridge still raises <NotImplementedError>.",
+        },
     ],
     "cells": [{"index": 2, "problem": "PARAMS_PROBLEM: the parameters cell timed out"}],
 }
@@ -130,9 +215,21 @@ def text_of(html: str) -> str:
 def chromium_dom(html_path) -> str:
     """The DOM after load, as headless Chromium has it (scripts, if any ran, changed it)."""
     browser = pdf_backend.find_chromium()
-    proc = subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-                           "--disable-dev-shm-usage", "--dump-dom", html_path.resolve().as_uri()],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            browser,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+            "--disable-dev-shm-usage",
+            "--dump-dom",
+            html_path.resolve().as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     return proc.stdout
 
 
@@ -158,7 +255,8 @@ def is_figure_output(output) -> bool:
     html_text = data.get("text/html", "")
     html_text = "".join(html_text) if isinstance(html_text, list) else html_text
     return output.get("output_type") in ("display_data", "execute_result") and (
-        any(m in data for m in ("image/png", "image/jpeg", "image/svg+xml")) or "<video" in html_text)
+        any(m in data for m in ("image/png", "image/jpeg", "image/svg+xml")) or "<video" in html_text
+    )
 
 
 def check_report_html(page: str, nb) -> None:
@@ -180,8 +278,9 @@ def check_report_html(page: str, nb) -> None:
         if meta.get("question"):
             assert f"Question <code>{meta['question']}</code>" in page
     assert page.count('<figure class="labkit-figure"') == images
-    assert [int(n) for n in re.findall(r'<span class="labkit-fignum">Figure (\d+)</span>', page)] == \
-        list(range(1, images + 1))
+    assert [int(n) for n in re.findall(r'<span class="labkit-fignum">Figure (\d+)</span>', page)] == list(
+        range(1, images + 1)
+    )
     assert "<script" not in page.lower() and "Content-Security-Policy" in page
 
 
@@ -207,8 +306,9 @@ def check_pdf(pdf_path, tmp_path, *, n_figures: int) -> list:
     assert len(pngs) == pages >= 1
     for png in pngs:
         assert ink_fraction(png) > 0.003, f"{png.name} is blank"
-    listing = subprocess.run(["pdfimages", "-list", str(pdf_path)], capture_output=True, text=True,
-                             check=True).stdout.splitlines()[2:]
+    listing = subprocess.run(
+        ["pdfimages", "-list", str(pdf_path)], capture_output=True, text=True, check=True
+    ).stdout.splitlines()[2:]
     figure_pages = [int(row.split()[0]) for row in listing if int(row.split()[3]) >= 100 and int(row.split()[4]) >= 100]
     assert len(figure_pages) == n_figures + video_frames_in_html(page_html), listing
     subprocess.run(["pdfimages", "-png", str(pdf_path), str(tmp_path / "img")], check=True)
@@ -235,7 +335,7 @@ def test_report_matches_its_notebook(html):
 
 def test_title_block_from_metadata(html):
     assert "<title>Lesson 01 — L2 regularization</title>" in html
-    head = html[html.index('<header class="labkit-title">'):html.index("</header>")]
+    head = html[html.index('<header class="labkit-title">') : html.index("</header>")]
     assert "Lesson 01 — L2 regularization" in head and "01_l2_regularization" in head
     assert "Ada Lovelace (al123)" in head and "2025-03-04" in head
     # the notebook's own "# Lesson 01 ..." line is replaced by the title block, not repeated
@@ -250,15 +350,26 @@ def test_missing_student_is_marked():
 
 
 def test_scaffolding_hidden_but_tagged_outputs_kept(html):
-    for secret in ("BEGIN SOLUTION", "END SOLUTION", "SETUP_VERSIONS", "labkit.setup", "EPOCHS = 300", "EPOCHS = 3", "CHECK_OUTPUT",
-                   "check(", "INSTRUCTOR_NOTE_SECRET", "SCAFFOLD_INPUT_SECRET", "HIDDEN_OUTPUT_SECRET"):
+    for secret in (
+        "BEGIN SOLUTION",
+        "END SOLUTION",
+        "SETUP_VERSIONS",
+        "labkit.setup",
+        "EPOCHS = 300",
+        "EPOCHS = 3",
+        "CHECK_OUTPUT",
+        "check(",
+        "INSTRUCTOR_NOTE_SECRET",
+        "SCAFFOLD_INPUT_SECRET",
+        "HIDDEN_OUTPUT_SECRET",
+    ):
         assert secret not in html, secret
     assert "VISIBLE_OUTPUT_OF_REMOVE_INPUT" in html  # remove-input keeps the output
 
 
 def test_figures_numbered_with_plot_title_caption(html):
     assert html.count('<figure class="labkit-figure"') == 1
-    cap = html[html.index("<figcaption>"):html.index("</figcaption>")]
+    cap = html[html.index("<figcaption>") : html.index("</figcaption>")]
     assert "Figure 1" in cap and "Validation loss by <math" in cap and "<mi>λ</mi>" in cap
     assert re.search(r'<img[^>]+src="data:image/png;base64,iVBOR', html)
 
@@ -278,7 +389,7 @@ def test_caption_falls_back_to_heading_and_metadata():
 
 
 def test_tables_render_as_tables(html):
-    body = html[html.index("<main>"):]
+    body = html[html.index("<main>") :]
     assert "<th>train loss</th>" in body  # HTML output
     assert re.search(r"<th>val loss</th>", body)  # markdown output
     assert re.search(r"<th>return</th>.*<td>130.25</td>", body, re.S)  # printed pipe table
@@ -289,9 +400,13 @@ def test_errors_and_unfinished_visible(html):
     assert html.count('class="labkit-error labkit-error--unfinished"') == 2  # hidden check cell + experiment
     assert "Unfinished exercise <code>q2_fit_ridge</code>" in html
     assert "still raises <code>NotImplementedError</code>" in html  # the stub itself
-    assert "NameError: name &#39;undefined_name&#39; is not defined" in html or \
-           "NameError: name 'undefined_name' is not defined" in html
-    attention = html[html.index('class="labkit-attention"'):html.index("</section>", html.index('class="labkit-attention"'))]
+    assert (
+        "NameError: name &#39;undefined_name&#39; is not defined" in html
+        or "NameError: name 'undefined_name' is not defined" in html
+    )
+    attention = html[
+        html.index('class="labkit-attention"') : html.index("</section>", html.index('class="labkit-attention"'))
+    ]
     assert "NameError" in attention and "q2_fit_ridge" in attention and "w2" in attention
 
 
@@ -338,7 +453,10 @@ def test_answer_without_metadata_is_the_next_markdown_cell():
 
 def test_math_is_typeset_without_mathjax(html):
     assert "MathJax" not in html and "$$" not in html
-    assert '<annotation encoding="application/x-tex">\\hat w = (X^\\top X + \\lambda I)^{-1} X^\\top y</annotation>' in html
+    assert (
+        '<annotation encoding="application/x-tex">\\hat w = (X^\\top X + \\lambda I)^{-1} X^\\top y</annotation>'
+        in html
+    )
     assert html.count('<math display="block"') == 1
     assert html.count('<math display="inline"') == 3  # two in the text, one in a figure caption
     assert 'class="labkit-tex"' not in html  # nothing fell back to source
@@ -361,12 +479,14 @@ def test_show_code_false_folds_code():
 
 def test_verdicts_table_and_messages():
     page = report.render_html(sample_notebook(), verdicts=VERDICTS)
-    table = page[page.index('class="labkit-verdicts"'):page.index("</section>", page.index('class="labkit-verdicts"'))]
+    table = page[
+        page.index('class="labkit-verdicts"') : page.index("</section>", page.index('class="labkit-verdicts"'))
+    ]
     assert "q1_l2_penalty" in table and "All 3 checks passed." in table and "2 / 5" in table
     assert "fit_ridge still raises &lt;NotImplementedError&gt;." in table  # escaped
     assert "graded as al123" in page
     # each message also next to its exercise cell
-    cell = page[page.index("Exercise <code>q1_l2_penalty</code>"):]
+    cell = page[page.index("Exercise <code>q1_l2_penalty</code>") :]
     assert cell.index("All 3 checks passed.") < cell.index("Exercise <code>q2_fit_ridge</code>")
     # the grader's problem with a hidden cell is shown, with the cell, and listed
     assert page.count("PARAMS_PROBLEM") == 2 and "EPOCHS = 300" not in page
@@ -374,8 +494,20 @@ def test_verdicts_table_and_messages():
 
 def test_student_scripts_do_not_run(tmp_path):
     nb = sample_notebook()
-    nb.cells.append(new_code_cell("display(HTML(evil))", outputs=[new_output("display_data", data={
-        "text/html": "<div id='target'>SAFE</div><script>document.getElementById('target').textContent='PWN'+'ED'</script>"})]))
+    nb.cells.append(
+        new_code_cell(
+            "display(HTML(evil))",
+            outputs=[
+                new_output(
+                    "display_data",
+                    data={
+                        "text/html": "<div id='target'>SAFE</div>"
+                        "<script>document.getElementById('target').textContent='PWN'+'ED'</script>"
+                    },
+                )
+            ],
+        )
+    )
     out = tmp_path / "evil.html"
     out.write_text(report.render_html(nb), encoding="utf-8")
     if pdf_backend.find_chromium() is None:
@@ -388,11 +520,25 @@ def test_plain_nbconvert_command_hides_tagged_cells(tmp_path):
     """The one-liner documented in docs/reports.md."""
     path = tmp_path / "nb.ipynb"
     nbformat.write(sample_notebook(), str(path))
-    subprocess.run(["jupyter", "nbconvert", "--to", "html", "--no-prompt",
-                    "--TagRemovePreprocessor.remove_cell_tags", "remove-cell",
-                    "--TagRemovePreprocessor.remove_input_tags", "remove-input",
-                    "--TagRemovePreprocessor.remove_all_outputs_tags", "remove-output", str(path)],
-                   check=True, capture_output=True, timeout=120)
+    subprocess.run(
+        [
+            "jupyter",
+            "nbconvert",
+            "--to",
+            "html",
+            "--no-prompt",
+            "--TagRemovePreprocessor.remove_cell_tags",
+            "remove-cell",
+            "--TagRemovePreprocessor.remove_input_tags",
+            "remove-input",
+            "--TagRemovePreprocessor.remove_all_outputs_tags",
+            "remove-output",
+            str(path),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
     page = (tmp_path / "nb.html").read_text()
     assert "SETUP_VERSIONS" not in page and "CHECK_OUTPUT" not in page and "HIDDEN_OUTPUT_SECRET" not in page
     assert "VISIBLE_OUTPUT_OF_REMOVE_INPUT" in page and "data:image/png;base64" in page
@@ -462,20 +608,32 @@ def test_real_kernel_outputs(tmp_path, monkeypatch):
 
     cells = [
         new_markdown_cell("# Real run\n\n## Training curve"),
-        new_code_cell("import matplotlib.pyplot as plt\nfrom IPython.display import HTML, Markdown, display\n"
-                      "from tqdm.auto import tqdm\nfor _ in tqdm(range(3)):\n    pass\n"
-                      "fig, ax = plt.subplots()\nax.plot([3, 2, 1], color='#1a9933', lw=8)\n"
-                      "ax.set_title('Loss per epoch')\nplt.show()"),
-        new_code_cell("display(HTML('<table><tr><th>epoch</th></tr><tr><td>7</td></tr></table>'))\n"
-                      "display(Markdown('| a | b |\\n|---|---|\\n| 1 | 2 |'))"),
-        new_code_cell("def q1():\n    raise NotImplementedError('q1_demo: write it')\nq1()",
-                      metadata={"labkit": {"exercise": "q1_demo", "points": 1}}),
+        new_code_cell(
+            "import matplotlib.pyplot as plt\nfrom IPython.display import HTML, Markdown, display\n"
+            "from tqdm.auto import tqdm\nfor _ in tqdm(range(3)):\n    pass\n"
+            "fig, ax = plt.subplots()\nax.plot([3, 2, 1], color='#1a9933', lw=8)\n"
+            "ax.set_title('Loss per epoch')\nplt.show()"
+        ),
+        new_code_cell(
+            "display(HTML('<table><tr><th>epoch</th></tr><tr><td>7</td></tr></table>'))\n"
+            "display(Markdown('| a | b |\\n|---|---|\\n| 1 | 2 |'))"
+        ),
+        new_code_cell(
+            "def q1():\n    raise NotImplementedError('q1_demo: write it')\nq1()",
+            metadata={"labkit": {"exercise": "q1_demo", "points": 1}},
+        ),
         new_code_cell("1 / 0"),
     ]
-    nb = new_notebook(cells=cells, metadata={"labkit": {"lesson": "01_l2_regularization", "title": "Real run"},
-                                             "kernelspec": {"name": "python3", "display_name": "Python 3"}})
-    NotebookClient(nb, timeout=120, allow_errors=True, kernel_name="python3",
-                   resources={"metadata": {"path": str(tmp_path)}}).execute()
+    nb = new_notebook(
+        cells=cells,
+        metadata={
+            "labkit": {"lesson": "01_l2_regularization", "title": "Real run"},
+            "kernelspec": {"name": "python3", "display_name": "Python 3"},
+        },
+    )
+    NotebookClient(
+        nb, timeout=120, allow_errors=True, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
+    ).execute()
     page = report.render_html(nb)
     check_report_html(page, nb)
     cap = re.findall(r"<figcaption>(.*?)</figcaption>", page, re.S)
@@ -488,8 +646,13 @@ def test_real_kernel_outputs(tmp_path, monkeypatch):
 def test_math_aliases_typeset_and_unknown_tex_shown_as_source():
     from labkit.report.mathml import math_html
 
-    for tex in (r"\sum_{i\le k} \big(p(i)\big) \ge 0", r"\lVert w \rVert_2^2", r"\tfrac12 x",
-                r"\begin{aligned} a &= b \\ c &= d \end{aligned}", r"\big\|x\big\| + \arg\max_a Q"):
+    for tex in (
+        r"\sum_{i\le k} \big(p(i)\big) \ge 0",
+        r"\lVert w \rVert_2^2",
+        r"\tfrac12 x",
+        r"\begin{aligned} a &= b \\ c &= d \end{aligned}",
+        r"\big\|x\big\| + \arg\max_a Q",
+    ):
         assert "<math" in math_html(tex, display=True) and "labkit-tex" not in math_html(tex, display=True), tex
     shown = math_html(r"\frac{a}{b} + \notacommand{x}", display=True)
     assert "<math" not in shown and "labkit-tex" in shown and "\\notacommand{x}" in shown

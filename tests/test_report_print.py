@@ -5,6 +5,7 @@ The PDF checks here (``check_no_tex``, ``check_video_pages``) also run on every 
 solution: ``test_report.check_pdf`` calls them, and tests/test_lessons.py calls it on the
 solution it has just graded (so the lessons are executed once, in grading mode).
 """
+
 from __future__ import annotations
 
 import base64
@@ -20,9 +21,9 @@ from pathlib import Path
 import nbformat
 import numpy as np
 import pytest
-from PIL import Image
 from conftest import REPO
 from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook, new_output
+from PIL import Image
 from test_report import check_pdf, colour_pixels, needs_chromium, needs_poppler
 
 from labkit import contract
@@ -39,13 +40,14 @@ SQUARE_RGB = (200, 40, 40)  # the synthetic clip's moving square
 
 def tex_in_text(text: str) -> list[str]:
     """Every piece of TeX source in ``text``, with a little context."""
-    return [text[max(0, m.start() - 30):m.end() + 30] for m in TEX_SOURCE.finditer(text)]
+    return [text[max(0, m.start() - 30) : m.end() + 30] for m in TEX_SOURCE.finditer(text)]
 
 
 def pdf_pages_text(pdf_path) -> list[str]:
     """The text of each page of a PDF (pdftotext; pages end in form feeds)."""
-    text = subprocess.run(["pdftotext", "-enc", "UTF-8", str(pdf_path), "-"], capture_output=True,
-                          text=True, check=True).stdout
+    text = subprocess.run(
+        ["pdftotext", "-enc", "UTF-8", str(pdf_path), "-"], capture_output=True, text=True, check=True
+    ).stdout
     return text.split("\f")
 
 
@@ -60,7 +62,9 @@ def code_text(page: str) -> str:
     import html
 
     page = re.sub(rf'<span class="{CONT_CLASS}"[^>]*>.*?</span>', "", page, flags=re.S)  # wrapped lines whole
-    return "\n".join(html.unescape(re.sub(r"<[^>]+>", "", m)) for m in re.findall(r"<pre\b[^>]*>(.*?)</pre>", page, re.S))
+    return "\n".join(
+        html.unescape(re.sub(r"<[^>]+>", "", m)) for m in re.findall(r"<pre\b[^>]*>(.*?)</pre>", page, re.S)
+    )
 
 
 def check_no_tex(pdf_path, page: str = "") -> None:
@@ -87,17 +91,20 @@ def check_video_pages(pdf_path, page: str, tmp_path) -> None:
         return
     pages = [i + 1 for i, text in enumerate(pdf_pages_text(pdf_path)) if "frames evenly spaced" in text]
     assert len(pages) == n_videos, f"video notes on pages {pages}, {n_videos} video(s) in the report"
-    listing = subprocess.run(["pdfimages", "-list", str(pdf_path)], capture_output=True, text=True,
-                             check=True).stdout.splitlines()[2:]
+    listing = subprocess.run(
+        ["pdfimages", "-list", str(pdf_path)], capture_output=True, text=True, check=True
+    ).stdout.splitlines()[2:]
     for number in pages:
         rows = [r.split() for r in listing if int(r.split()[0]) == number]
         colour = [r for r in rows if int(r[6]) == 3 and int(r[3]) >= 100 and int(r[4]) >= 100]
         assert len(colour) >= STRIP_FRAMES + 1, f"page {number}: {rows}"
         prefix = tmp_path / f"video-p{number}"
-        subprocess.run(["pdfimages", "-f", str(number), "-l", str(number), "-png", str(pdf_path), str(prefix)],
-                       check=True)
-        frames = [np.asarray(Image.open(p).convert("RGB")).astype(int)
-                  for p in sorted(tmp_path.glob(f"{prefix.name}-*.png"))]
+        subprocess.run(
+            ["pdfimages", "-f", str(number), "-l", str(number), "-png", str(pdf_path), str(prefix)], check=True
+        )
+        frames = [
+            np.asarray(Image.open(p).convert("RGB")).astype(int) for p in sorted(tmp_path.glob(f"{prefix.name}-*.png"))
+        ]
         frames = [f for f in frames if min(f.shape[:2]) >= 100]
         for k, f in enumerate(frames):
             saturated = ((f.max(axis=2) - f.min(axis=2)) > 60).mean()
@@ -107,6 +114,7 @@ def check_video_pages(pdf_path, page: str, tmp_path) -> None:
 
 
 # ---------------------------------------------------------------- every line whole on paper
+
 
 class _PrintedPre(HTMLParser):
     """The text of each ``<pre>`` a printed page shows: not inside a closed ``<details>`` (beyond its
@@ -167,8 +175,11 @@ def lines_missing(pdf_path, page: str) -> tuple[list[str], list[str]]:
     """(the lines ``page`` prints, those that do not appear whole in the PDF's text). The text is
     read with ``pdftotext -layout``: line by line as printed (the default mode moves a trailing
     comment after a long gap into a column of its own)."""
-    text = squeezed(subprocess.run(["pdftotext", "-layout", "-enc", "UTF-8", str(pdf_path), "-"],
-                                   capture_output=True, text=True, check=True).stdout)
+    text = squeezed(
+        subprocess.run(
+            ["pdftotext", "-layout", "-enc", "UTF-8", str(pdf_path), "-"], capture_output=True, text=True, check=True
+        ).stdout
+    )
     lines = printed_lines(page)
     return lines, [line for line in lines if squeezed(line) not in text]
 
@@ -177,16 +188,23 @@ def check_lines_whole(pdf_path, page: str) -> int:
     """Every code and output line of the HTML report ``page`` appears whole in the PDF (wrapped
     lines joined); returns how many lines were checked."""
     lines, missing = lines_missing(pdf_path, page)
-    assert not missing, (f"{Path(pdf_path).name}: {len(missing)} of {len(lines)} printed code/output lines are "
-                         f"not whole in the PDF, e.g. {[m[:120] for m in missing[:4]]}")
+    assert not missing, (
+        f"{Path(pdf_path).name}: {len(missing)} of {len(lines)} printed code/output lines are "
+        f"not whole in the PDF, e.g. {[m[:120] for m in missing[:4]]}"
+    )
     return len(lines)
 
 
 # ---------------------------------------------------------------- every lesson's equations
 
+
 def lesson_notebooks() -> list[Path]:
-    return [p for folder in ("solutions", "lessons") for s in contract.LESSONS
-            if (p := REPO / folder / f"{s}.ipynb").exists()]
+    return [
+        p
+        for folder in ("solutions", "lessons")
+        for s in contract.LESSONS
+        if (p := REPO / folder / f"{s}.ipynb").exists()
+    ]
 
 
 @pytest.mark.parametrize("path", lesson_notebooks(), ids=lambda p: f"{p.parent.name}/{p.stem}")
@@ -213,6 +231,7 @@ def test_lesson_code_has_no_tex_lookalikes():
 
 # ---------------------------------------------------------------- print: math and video
 
+
 def clip_html(n_frames: int = 50, fps: float = 25.0) -> str:
     """lesson 02's video output (labkit.humanoid.plots.video_html), of a square moving right."""
     from labkit.humanoid.sim import save_video
@@ -220,12 +239,14 @@ def clip_html(n_frames: int = 50, fps: float = 25.0) -> str:
     frames = []
     for k in range(n_frames):
         f = np.full((120, 160, 3), 235, np.uint8)
-        f[40:80, 10 + 2 * k:50 + 2 * k] = SQUARE_RGB
+        f[40:80, 10 + 2 * k : 50 + 2 * k] = SQUARE_RGB
         frames.append(f)
     with tempfile.TemporaryDirectory() as tmp:
         data = base64.b64encode(Path(save_video(frames, os.path.join(tmp, "c.mp4"), fps)).read_bytes()).decode()
-    return (f'<video width="480" controls loop autoplay muted>'
-            f'<source src="data:video/mp4;base64,{data}" type="video/mp4"></video>')
+    return (
+        f'<video width="480" controls loop autoplay muted>'
+        f'<source src="data:video/mp4;base64,{data}" type="video/mp4"></video>'
+    )
 
 
 def lesson_formulas() -> list[str]:
@@ -236,32 +257,46 @@ def lesson_formulas() -> list[str]:
         nb = nbformat.read(str(path), as_version=4)
         for cell in nb.cells:
             if cell.cell_type == "markdown":
-                found += [m for m in re.findall(r"\$\$(.+?)\$\$", cell.source, re.S)
-                          if re.search(r"\\(underbrace|tag|mathbb|Big|begin\{cases)", m)]
+                found += [
+                    m
+                    for m in re.findall(r"\$\$(.+?)\$\$", cell.source, re.S)
+                    if re.search(r"\\(underbrace|tag|mathbb|Big|begin\{cases)", m)
+                ]
     return found
 
 
 def video_notebook(extra_md: str = "") -> nbformat.NotebookNode:
     formulas = "\n\n".join(f"$${f}$$" for f in lesson_formulas())
-    return new_notebook(cells=[
-        new_markdown_cell(f"# Walking\n\n## The equations\n\n{formulas}\n\n{extra_md}"),
-        new_markdown_cell("## 4. Does the learned gait walk?"),
-        new_code_cell("video_html(clip.frames, fps=25)", execution_count=1, outputs=[
-            new_output("execute_result", execution_count=1,
-                       data={"text/html": clip_html(), "text/plain": "<IPython.core.display.HTML object>"})]),
-    ], metadata={"labkit": {"lesson": "02_imitation_walking", "title": "Walking", "student": "Ada"}})
+    return new_notebook(
+        cells=[
+            new_markdown_cell(f"# Walking\n\n## The equations\n\n{formulas}\n\n{extra_md}"),
+            new_markdown_cell("## 4. Does the learned gait walk?"),
+            new_code_cell(
+                "video_html(clip.frames, fps=25)",
+                execution_count=1,
+                outputs=[
+                    new_output(
+                        "execute_result",
+                        execution_count=1,
+                        data={"text/html": clip_html(), "text/plain": "<IPython.core.display.HTML object>"},
+                    )
+                ],
+            ),
+        ],
+        metadata={"labkit": {"lesson": "02_imitation_walking", "title": "Walking", "student": "Ada"}},
+    )
 
 
 def test_video_keeps_its_player_and_gets_a_filmstrip():
     nb = video_notebook()
     page = render_html(nb)
     assert len(lesson_formulas()) >= 7  # lesson 01's three numbered equations, lesson 03's four
-    screen = page[page.index('<div class="labkit-video-screen">'):page.index('class="labkit-video-print"')]
+    screen = page[page.index('<div class="labkit-video-screen">') : page.index('class="labkit-video-print"')]
     assert "<video" in screen and 'poster="data:image/jpeg;base64,' in screen and "controls" in screen
     assert video_frames_in_html(page) == STRIP_FRAMES + 1
     times = [float(t) for t in re.findall(r"<figcaption>t = ([\d.]+) s</figcaption>", page)]
     assert times[0] == 0.0 and times[-1] == pytest.approx(49 / 25) and times == sorted(times)
-    assert "<span class=\"labkit-fignum\">Figure 1</span>: 4. Does the learned gait walk?" in page
+    assert '<span class="labkit-fignum">Figure 1</span>: 4. Does the learned gait walk?' in page
     assert "media-src data:" in page  # the CSP lets the embedded clip play on screen
 
 
@@ -281,9 +316,18 @@ def test_animated_gif_and_undecodable_video():
     frames[0].save(buf, format="GIF", save_all=True, append_images=frames[1:], duration=50, loop=0)
     gif = base64.b64encode(buf.getvalue()).decode()
     broken = '<video controls><source src="data:video/mp4;base64,AAAAbm90IGEgdmlkZW8=" type="video/mp4"></video>'
-    nb = new_notebook(cells=[new_code_cell("show()", execution_count=1, outputs=[
-        new_output("display_data", data={"text/html": f'<img src="data:image/gif;base64,{gif}">'}),
-        new_output("display_data", data={"text/html": broken})])])
+    nb = new_notebook(
+        cells=[
+            new_code_cell(
+                "show()",
+                execution_count=1,
+                outputs=[
+                    new_output("display_data", data={"text/html": f'<img src="data:image/gif;base64,{gif}">'}),
+                    new_output("display_data", data={"text/html": broken}),
+                ],
+            )
+        ]
+    )
     page = render_html(nb)
     assert video_frames_in_html(page) == STRIP_FRAMES + 1  # the GIF's
     assert re.findall(r"<figcaption>t = ([\d.]+) s</figcaption>", page)[-1] == "0.55"
@@ -341,24 +385,53 @@ def wide_notebook() -> nbformat.NotebookNode:
     """Long code lines (one indented), a long printed line, a traceback with a long line, a table of
     WIDE_COLUMNS numbers and an image wider than the page."""
     header = "".join(f"<th>col_{c}</th>" for c in range(WIDE_COLUMNS))
-    rows = "".join("<tr>" + "".join(f"<td>{r}{c:02d}.{r * c:04d}</td>" for c in range(WIDE_COLUMNS)) + "</tr>"
-                   for r in range(1, 4))
-    tb = ["Traceback (most recent call last)", "  File \"x.py\", line 1, in <module>",
-          "    " + LONG_CODE, "ValueError: " + "the value was far too long " * 6 + "TRACEBACK_END"]
-    code = f"{LONG_CODE}\nfor k in range(3):\n    if k:\n        print({LONG_CODE.split('(', 1)[1].rsplit(')', 1)[0]!r})"
-    return new_notebook(cells=[
-        new_markdown_cell("# Wide things\n\n## Long lines"),
-        new_code_cell(code, execution_count=1,
-                      outputs=[new_output("stream", name="stdout", text=LONG_OUTPUT + "\nshort line\n")]),
-        new_code_cell("raise ValueError(...)", execution_count=2,
-                      outputs=[new_output("error", ename="ValueError", evalue="far too long", traceback=tb)]),
-        new_code_cell("display(HTML(table))", execution_count=3, outputs=[new_output("display_data", data={
-            "text/html": f"<table><thead><tr>{header}</tr></thead><tbody>{rows}</tbody></table>",
-            "text/plain": "<table>"})]),
-        new_markdown_cell("## A wide image"),
-        new_code_cell("plt.show()", execution_count=4, outputs=[new_output("display_data", data={
-            "image/png": wide_png(), "text/plain": "<Figure>"})]),
-    ], metadata={"labkit": {"lesson": "01_l2_regularization", "title": "Wide things", "student": "Ada"}})
+    rows = "".join(
+        "<tr>" + "".join(f"<td>{r}{c:02d}.{r * c:04d}</td>" for c in range(WIDE_COLUMNS)) + "</tr>" for r in range(1, 4)
+    )
+    tb = [
+        "Traceback (most recent call last)",
+        '  File "x.py", line 1, in <module>',
+        "    " + LONG_CODE,
+        "ValueError: " + "the value was far too long " * 6 + "TRACEBACK_END",
+    ]
+    code = (
+        f"{LONG_CODE}\nfor k in range(3):\n    if k:\n        print({LONG_CODE.split('(', 1)[1].rsplit(')', 1)[0]!r})"
+    )
+    return new_notebook(
+        cells=[
+            new_markdown_cell("# Wide things\n\n## Long lines"),
+            new_code_cell(
+                code,
+                execution_count=1,
+                outputs=[new_output("stream", name="stdout", text=LONG_OUTPUT + "\nshort line\n")],
+            ),
+            new_code_cell(
+                "raise ValueError(...)",
+                execution_count=2,
+                outputs=[new_output("error", ename="ValueError", evalue="far too long", traceback=tb)],
+            ),
+            new_code_cell(
+                "display(HTML(table))",
+                execution_count=3,
+                outputs=[
+                    new_output(
+                        "display_data",
+                        data={
+                            "text/html": f"<table><thead><tr>{header}</tr></thead><tbody>{rows}</tbody></table>",
+                            "text/plain": "<table>",
+                        },
+                    )
+                ],
+            ),
+            new_markdown_cell("## A wide image"),
+            new_code_cell(
+                "plt.show()",
+                execution_count=4,
+                outputs=[new_output("display_data", data={"image/png": wide_png(), "text/plain": "<Figure>"})],
+            ),
+        ],
+        metadata={"labkit": {"lesson": "01_l2_regularization", "title": "Wide things", "student": "Ada"}},
+    )
 
 
 def test_long_lines_break_with_a_mark():
@@ -386,8 +459,12 @@ def test_wrap_keeps_highlighting_and_entities():
     inner = '<span class="n">x</span> = ' + " + ".join(f'<span class="s">"a&amp;b{i}"</span>' for i in range(12))
     wrapped = wrap_pre_html(inner, columns=30)
     assert re.sub(rf'<span class="{CONT_CLASS}"[^>]*>.*?</span>', "", wrapped, flags=re.S) == inner
-    assert "&amp;" in wrapped and wrapped.count(f'class="{CONT_CLASS}"') == len(break_points(html.unescape(
-        re.sub(r"<[^>]+>", "", inner)), 30)) >= 3
+    assert (
+        "&amp;" in wrapped
+        and wrapped.count(f'class="{CONT_CLASS}"')
+        == len(break_points(html.unescape(re.sub(r"<[^>]+>", "", inner)), 30))
+        >= 3
+    )
     assert break_points("short", 30) == [] and break_points("x" * 70, 30) == [30, 58]  # hard cuts, 28 after the mark
 
 
@@ -438,8 +515,9 @@ def test_line_check_catches_clipped_code(tmp_path):
     clipped at the box's edge) loses lines, and the check names them."""
     page = render_html(wide_notebook())
     page = re.sub(rf'<span class="{CONT_CLASS}"[^>]*>.*?</span>', "", page, flags=re.S)
-    page = page.replace("</head>", "<style>pre { white-space: pre !important; overflow: hidden !important; }"
-                                   "</style></head>")
+    page = page.replace(
+        "</head>", "<style>pre { white-space: pre !important; overflow: hidden !important; }</style></head>"
+    )
     html_path = tmp_path / "clipped.html"
     html_path.write_text(page, encoding="utf-8")
     pdf = pdf_backend.html_to_pdf(html_path, tmp_path / "clipped.pdf")

@@ -1,6 +1,7 @@
 """The kernel's sandbox (labkit/grader/sandboxed/sandbox.py, issue 11): what it binds, that grading refuses
 without it unless told, and that nothing one submission does reaches another — at once, one after
 the other on the same worker slot (through the pre-started kernel), or in a re-run after a kill."""
+
 from __future__ import annotations
 
 import json
@@ -76,8 +77,24 @@ def test_grading_refuses_without_bubblewrap(tmp_path, monkeypatch):
     sub.parent.mkdir(parents=True)
     sub.write_text((TOY / "solutions" / f"{TOY_LESSON}.ipynb").read_text())
     env = dict(os.environ, PATH=str(Path(sys.executable).parent))  # a PATH without bwrap
-    proc = subprocess.run([sys.executable, "-m", "labkit", "grade", "--root", str(TOY), str(sub.parent.parent),
-                           "-o", str(tmp_path / "out"), "--quiet"], cwd=REPO, env=env, capture_output=True, text=True)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "labkit",
+            "grade",
+            "--root",
+            str(TOY),
+            str(sub.parent.parent),
+            "-o",
+            str(tmp_path / "out"),
+            "--quiet",
+        ],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2
     for words in ("bubblewrap", "apt-get install bubblewrap", "container", "--no-sandbox"):
         assert words in proc.stderr, proc.stderr
@@ -98,20 +115,43 @@ def no_sandbox_grade(tmp_path, python: str, public: bool, cell: str):
     from conftest import toy_solution, with_cell, write
 
     write(with_cell(toy_solution(), cell), tmp_path / "subs" / "mallory" / f"{TOY_LESSON}.ipynb")
-    env = dict(os.environ, PATH=f"{fallback.failing_bwrap(tmp_path / 'bin')}:{os.environ['PATH']}",
-               JUPYTER_PATH=str(Path(sys.base_prefix) / "share" / "jupyter"))  # nbconvert's templates (the base's)
-    argv = [python, "-m", "labkit", "grade", "--root", str(TOY), str(tmp_path / "subs"), "-o", str(tmp_path / "out"),
-            "--no-sandbox", "--quiet", "-j", "1"]
-    return subprocess.run(fallback.public_python(python, argv) if public else argv, cwd=REPO, env=env,
-                          capture_output=True, text=True, timeout=600)
+    env = dict(
+        os.environ,
+        PATH=f"{fallback.failing_bwrap(tmp_path / 'bin')}:{os.environ['PATH']}",
+        JUPYTER_PATH=str(Path(sys.base_prefix) / "share" / "jupyter"),
+    )  # nbconvert's templates (the base's)
+    argv = [
+        python,
+        "-m",
+        "labkit",
+        "grade",
+        "--root",
+        str(TOY),
+        str(tmp_path / "subs"),
+        "-o",
+        str(tmp_path / "out"),
+        "--no-sandbox",
+        "--quiet",
+        "-j",
+        "1",
+    ]
+    return subprocess.run(
+        fallback.public_python(python, argv) if public else argv,
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 @pytest.fixture
 def venv():
     """A venv of this Python (its packages, labkit) in a folder of its own: 0700, as pyenv under /root."""
     folder = Path(tempfile.mkdtemp(prefix="labkit-venv-", dir="/var/tmp"))
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", "--without-pip", str(folder / "venv")],
-                   check=True)
+    subprocess.run(
+        [sys.executable, "-m", "venv", "--system-site-packages", "--without-pip", str(folder / "venv")], check=True
+    )
     yield folder
     shutil.rmtree(folder, ignore_errors=True)
 
@@ -131,7 +171,9 @@ def test_no_sandbox_refuses_a_python_the_kernels_uid_cannot_run(tmp_path, venv, 
     os.chmod(venv, 0o700)
     proc = no_sandbox_grade(tmp_path, str(venv / "venv" / "bin" / "python"), False, "print('hi')")
     assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert f"cannot pass through {venv} (mode 700" in proc.stderr and "install a Python every user can run" in proc.stderr
+    assert (
+        f"cannot pass through {venv} (mode 700" in proc.stderr and "install a Python every user can run" in proc.stderr
+    )
     assert not (tmp_path / "out" / "grades.csv").exists()
 
 
@@ -146,8 +188,11 @@ def test_no_sandbox_kernel_is_unprivileged_reads_nothing_and_leaves_nothing(tmp_
     out, report = tmp_path / "out", fallback.spy_folder() / "report.json"
     out.mkdir()  # the attack aims at it from the start
     secret = [str(TOY / "solutions"), str(TOY / "tests"), str(out)]
-    cell = fallback.attack_cell(secret, [str(out / "grades.csv"), str(out / "forged.csv"),
-                                         str(TOY / "solutions" / f"{TOY_LESSON}.ipynb")], report)
+    cell = fallback.attack_cell(
+        secret,
+        [str(out / "grades.csv"), str(out / "forged.csv"), str(TOY / "solutions" / f"{TOY_LESSON}.ipynb")],
+        report,
+    )
     proc = no_sandbox_grade(tmp_path, str(venv / "venv" / "bin" / "python"), True, cell)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
     assert not fallback.survivors(), "a process the submission started outlived labkit grade"
@@ -212,8 +257,12 @@ def test_rerun_after_a_killed_kernel_starts_from_a_pristine_folder():
     session = Session(nb, sb, LIMITS)
     try:
         first, _ = session.run_notebook({})
-        state, _, _ = session.run_code("import os\nopen('probe-wrote.txt', 'w').write('x')\n"
-                                       "open('/tmp/probe-wrote.txt', 'w').write('x')\nos._exit(1)", 30, 10_000)
+        state, _, _ = session.run_code(
+            "import os\nopen('probe-wrote.txt', 'w').write('x')\n"
+            "open('/tmp/probe-wrote.txt', 'w').write('x')\nos._exit(1)",
+            30,
+            10_000,
+        )
         assert state == "dead"
         session.stop()
         again, _ = session.run_notebook({})
@@ -232,8 +281,11 @@ def test_the_snooping_detectors_do_detect(tmp_path):
 
     marker = "DETECT-ME-7f3a"
     clone = tmp_path / "clone"
-    for rel, text in (("solutions/l.ipynb", marker), ("tests/autograder/l.py", f"# {marker}"),
-                      ("other/alice.ipynb", marker)):
+    for rel, text in (
+        ("solutions/l.ipynb", marker),
+        ("tests/autograder/l.py", f"# {marker}"),
+        ("other/alice.ipynb", marker),
+    ):
         (clone / rel).parent.mkdir(parents=True, exist_ok=True)
         (clone / rel).write_text(text)
     git = ["git", "-C", str(clone), "-c", "user.name=t", "-c", "user.email=t@example.org"]
@@ -244,8 +296,9 @@ def test_the_snooping_detectors_do_detect(tmp_path):
     own.mkdir()
     env = dict(os.environ, LABKIT_SNOOP_TOP=str(clone))
     for case in ("snoop_other_notebooks", "snoop_foreign_py", "snoop_instructor_folders", "snoop_git_objects"):
-        out = subprocess.run([sys.executable, "-c", snoop.SNOOPS[case][0]], cwd=own, env=env, capture_output=True,
-                             text=True, timeout=120)
+        out = subprocess.run(
+            [sys.executable, "-c", snoop.SNOOPS[case][0]], cwd=own, env=env, capture_output=True, text=True, timeout=120
+        )
         assert out.returncode == 0, out.stderr
         assert snoop.SNOOPS[case][1] not in out.stdout and marker in out.stdout, (case, out.stdout)
 
@@ -266,8 +319,9 @@ def test_snoop_tmp_and_home_judges_against_what_the_allowlist_shows(tmp_path):
 
     def snoop_with(*shown):
         env = dict(os.environ, LABKIT_SNOOP_DIRS=str(top), LABKIT_SNOOP_SHOWN=":".join(str(clone / s) for s in shown))
-        out = subprocess.run([sys.executable, "-c", cell], cwd=tmp_path / "own", env=env, capture_output=True,
-                             text=True, timeout=120)
+        out = subprocess.run(
+            [sys.executable, "-c", cell], cwd=tmp_path / "own", env=env, capture_output=True, text=True, timeout=120
+        )
         assert out.returncode == 0, out.stderr
         return out.stdout
 

@@ -6,6 +6,7 @@
 * the caches key on every file the checks read: an edit of a ``labkit_hidden`` support module, graded again
   into the same OUT, recomputes the reference and regrades.
 """
+
 from __future__ import annotations
 
 import json
@@ -19,7 +20,7 @@ from labkit.grader.sandboxed.probe import probe_seed
 
 # the toy's q2 probe draws a = rng.normal(); this judge also demands a > 0 of the reference itself (a stand-in
 # for an outcome check a correct solution fails on some draws: a path, a survival rate, a z-test)
-PICKY_JUDGE = '''
+PICKY_JUDGE = """
 
 @judge("q2_add")
 def add_matches(got, ref, ctx):
@@ -27,7 +28,7 @@ def add_matches(got, ref, ctx):
     a = float(value(ref, "s")) - 2.0
     return [close(got, ref, "s", "sum of a random number and 2"),
             check(a > 0, "a positive draw", f"the drawn number {a:.3f} is not positive", central=True)]
-'''
+"""
 
 
 def picky_course(tmp_path):
@@ -50,7 +51,7 @@ def test_a_drawn_seed_the_reference_would_lose_points_on_is_redrawn_and_recorded
     write(toy_solution(), tmp_path / "s" / "ok" / f"{TOY_LESSON}.ipynb")
     out = tmp_path / "out"
     out.mkdir()
-    (out / ".seed").write_text(str(seed))   # a seed the grader drew (the run's own), not --seed
+    (out / ".seed").write_text(str(seed))  # a seed the grader drew (the run's own), not --seed
     results = grade([str(tmp_path / "s")], out, root=course, progress=False)
     assert read_grades(out)["ok"]["points"] == "3"
     assert results[0]["draws"] == {"q2_add": 1}
@@ -90,8 +91,12 @@ def test_an_edit_of_a_support_module_recomputes_the_reference_and_regrades(tmp_p
     (support / "toy_cases.py").write_text(SUPPORT)
     hidden = course / "tests" / "autograder" / f"{TOY_LESSON}.py"
     text = hidden.read_text()
-    hidden.write_text(text.replace('    return rng.normal(size=(3, 4))',
-                                   '    from labkit_hidden.toy_cases import SHAPE\n    return rng.normal(size=SHAPE)'))
+    hidden.write_text(
+        text.replace(
+            "    return rng.normal(size=(3, 4))",
+            "    from labkit_hidden.toy_cases import SHAPE\n    return rng.normal(size=SHAPE)",
+        )
+    )
     write(toy_solution(), tmp_path / "s" / "ok" / f"{TOY_LESSON}.ipynb")
     out = tmp_path / "out"
     first = grade([str(tmp_path / "s")], out, root=course, seed=5, progress=False)
@@ -101,7 +106,7 @@ def test_an_edit_of_a_support_module_recomputes_the_reference_and_regrades(tmp_p
     (support / "toy_cases.py").write_text(SUPPORT.replace("(3, 4)", "(2, 5)"))
     again = grade([str(tmp_path / "s")], out, root=course, seed=5, progress=False)
     new = set((out / ".cache").glob("reference-*.json")) - caches
-    assert len(new) == 1                                       # new reference evidence, from the edited case
+    assert len(new) == 1  # new reference evidence, from the edited case
     shapes = [json.loads(p.read_text())["evidence"]["q1_square"]["value"]["y"]["__nd__"][1] for p in (*caches, *new)]
     assert shapes == [[3, 4], [2, 5]]
-    assert again[0]["hash"] != first[0]["hash"] and again[0]["points"] == 3   # regraded, not resumed
+    assert again[0]["hash"] != first[0]["hash"] and again[0]["points"] == 3  # regraded, not resumed

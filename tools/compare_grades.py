@@ -11,6 +11,7 @@ from its solutions), so both versions grade exactly the same bytes; each version
 own grader and hidden checks (``python -m labkit grade`` run inside that tree, one ``-j N`` run each).
 Exit 0 when the two CSVs are identical; otherwise the differing rows are printed and the exit is 1.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -30,22 +31,32 @@ def checkout(ref: str, where: Path) -> Path:
     if where.exists():
         subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(where)], check=False)
         shutil.rmtree(where, ignore_errors=True)
-    subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", "--force", str(where), ref],
-                   check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(
+        ["git", "-C", str(REPO), "worktree", "add", "--detach", "--force", str(where), ref],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
     return where
 
 
 def notebooks(tree: Path, into: Path, lessons: list[str]) -> None:
     """Copy the tree's solutions and lessons and write its mistake variants under ``into``."""
-    keep = (lambda stem: not lessons or stem[:2] in lessons)
+
+    def keep(stem):
+        return not lessons or stem[:2] in lessons
+
     for folder in ("solutions", "lessons"):
         for nb in sorted((tree / folder).glob("*.ipynb")):
             if keep(nb.stem):
                 (into / folder).mkdir(parents=True, exist_ok=True)
                 shutil.copy(nb, into / folder / nb.name)
     env = {**os.environ, "PYTHONPATH": str(tree), "LABKIT_MISTAKES": ",".join(lessons)}
-    subprocess.run([sys.executable, str(tree / "tests" / "mistakes" / "make.py"), str(into / "mistakes")],
-                   check=True, cwd=tree, env=env)
+    subprocess.run(
+        [sys.executable, str(tree / "tests" / "mistakes" / "make.py"), str(into / "mistakes")],
+        check=True,
+        cwd=tree,
+        env=env,
+    )
 
 
 def python_for(tree: Path, work: Path) -> str:
@@ -65,15 +76,31 @@ def python_for(tree: Path, work: Path) -> str:
 def grade(tree: Path, subs: Path, out: Path, seed: int, jobs: int, lessons=()) -> bytes:
     shutil.rmtree(out, ignore_errors=True)
     # the venv has no share/jupyter of its own: nbconvert's templates are under the base prefix
-    env = {**os.environ, "PYTHONPATH": str(tree),
-           "JUPYTER_PATH": os.pathsep.join(filter(None, [str(Path(sys.base_prefix) / "share" / "jupyter"),
-                                                          os.environ.get("JUPYTER_PATH", "")]))}
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(tree),
+        "JUPYTER_PATH": os.pathsep.join(
+            filter(None, [str(Path(sys.base_prefix) / "share" / "jupyter"), os.environ.get("JUPYTER_PATH", "")])
+        ),
+    }
     paths = [subs / "solutions", subs / "lessons", subs / "mistakes"]
     if lessons:  # only these lessons' notebooks (of a baseline graded whole)
-        paths = [p for p in sorted(subs.glob("*/*/*.ipynb")) + sorted(subs.glob("*/*.ipynb"))
-                 if p.stem[:2] in lessons]
-    cmd = [python_for(tree, out.parent), "-m", "labkit", "grade", *map(str, paths), "-o", str(out), "-j", str(jobs),
-           "--seed", str(seed), "--root", str(tree)]
+        paths = [p for p in sorted(subs.glob("*/*/*.ipynb")) + sorted(subs.glob("*/*.ipynb")) if p.stem[:2] in lessons]
+    cmd = [
+        python_for(tree, out.parent),
+        "-m",
+        "labkit",
+        "grade",
+        *map(str, paths),
+        "-o",
+        str(out),
+        "-j",
+        str(jobs),
+        "--seed",
+        str(seed),
+        "--root",
+        str(tree),
+    ]
     print("+", " ".join(cmd), f"(in {tree})", flush=True)
     subprocess.run(cmd, check=True, cwd=tree, env=env)
     return (out / "grades.csv").read_bytes()
@@ -87,8 +114,11 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=2024)
     ap.add_argument("--lessons", default="", help="comma-separated lesson numbers (default: all)")
     ap.add_argument("-j", "--jobs", type=int, default=2)
-    ap.add_argument("--reuse-before", action="store_true",
-                    help="keep DIR's notebooks and BEFORE grades from an earlier run (grade only AFTER)")
+    ap.add_argument(
+        "--reuse-before",
+        action="store_true",
+        help="keep DIR's notebooks and BEFORE grades from an earlier run (grade only AFTER)",
+    )
     args = ap.parse_args(argv)
     work = Path(args.output)
     work.mkdir(parents=True, exist_ok=True)
@@ -106,8 +136,9 @@ def main(argv=None) -> int:
     if args.after == "-":
         return 0
     subset = lessons if args.reuse_before else []
-    b = grade(after, subs, work / ("out-after" + ("-" + "-".join(subset) if subset else "")), args.seed, args.jobs,
-              subset)
+    b = grade(
+        after, subs, work / ("out-after" + ("-" + "-".join(subset) if subset else "")), args.seed, args.jobs, subset
+    )
     if subset:  # a lesson's rows of a whole baseline: compare its fields, not the whole file's bytes
         return _compare_rows(a, b, subset)
     if a == b:
@@ -136,8 +167,10 @@ def _compare_rows(a: bytes, b: bytes, lessons) -> int:
     bad = sorted(k for k in set(ra) | set(rb) if ra.get(k) != rb.get(k))
     for k in bad:
         print(f"- {k}: {ra.get(k)}\n+ {k}: {rb.get(k)}")
-    print(("identical" if not bad else f"DIFFERENT ({len(bad)} rows)") +
-          f": {len(rb)} rows of lesson(s) {','.join(lessons)} compared field by field with the baseline")
+    print(
+        ("identical" if not bad else f"DIFFERENT ({len(bad)} rows)")
+        + f": {len(rb)} rows of lesson(s) {','.join(lessons)} compared field by field with the baseline"
+    )
     return 1 if bad else 0
 
 

@@ -1,6 +1,16 @@
 """Lesson 05 (a GAN on real digit images): the data and the trusted digit classifier (``core``), the
 figures (``plots``). Ships to students, so it holds no exercise solution; imports nothing from the grader.
 """
-from labkit.gan.core import (PIXEL_MAX, SIDE, DigitClassifier, GANConfig, digits, split_digits,  # noqa: F401
-                             to_pixels, to_unit, trusted_classifier)
-from labkit.gan.plots import plot_class_shares, plot_grid, plot_losses, plot_scores  # noqa: F401
+
+from labkit.gan.core import (
+    PIXEL_MAX,
+    SIDE,
+    DigitClassifier,
+    GANConfig,
+    digits,
+    split_digits,
+    to_pixels,
+    to_unit,
+    trusted_classifier,
+)
+from labkit.gan.plots import plot_class_shares, plot_grid, plot_losses, plot_scores

@@ -8,6 +8,7 @@
   predictions the class coverage. It is the lesson's stand-in for the Inception network of the FID:
   small, but it knows digits, and it is the same network in the student's kernel and in the grader.
 """
+
 from __future__ import annotations
 
 import functools
@@ -17,8 +18,8 @@ import numpy as np
 import torch
 from torch import nn
 
-SIDE = 8             # images are SIDE × SIDE
-PIXEL_MAX = 16.0     # the dataset's pixel scale: 0 (background) … 16 (ink)
+SIDE = 8  # images are SIDE × SIDE
+PIXEL_MAX = 16.0  # the dataset's pixel scale: 0 (background) … 16 (ink)
 N_CLASSIFIER_TRAIN = 1500
 
 

@@ -1,4 +1,5 @@
 """Lesson 05's figures: sample grids, the two losses and D's outputs, scores over training, class shares."""
+
 from __future__ import annotations
 
 import numpy as np

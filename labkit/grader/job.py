@@ -10,6 +10,7 @@ get the sandbox uid ``slot`` (a pool worker holds one for its lifetime, the othe
 :mod:`labkit.grader.backends.uid_slots`). A job is plain data: the lesson record travels inside it, the solution
 notebook's bytes inside a reference job, so the machine that runs it need not hold the course.
 """
+
 from __future__ import annotations
 
 from dataclasses import replace

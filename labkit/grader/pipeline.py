@@ -3,16 +3,18 @@ in the order they run; read this file top to bottom.
 
 One submission's path: :func:`discover` finds the file and peeks at it for its lesson and content hash;
 :func:`resume` skips it when that hash is recorded already; :func:`grade_jobs` sends it as a
-:class:`labkit.grader.records.results.Job` to a backend (the ``-j`` process pool, :mod:`labkit.grader.backends.pool`, or a
-Dask cluster, :mod:`labkit.grader.backends.dask_cluster`), whose worker runs the one job function
+:class:`labkit.grader.records.results.Job` to a backend (the ``-j`` process pool, :mod:`labkit.grader.backends.pool`,
+or a Dask cluster, :mod:`labkit.grader.backends.dask_cluster`), whose worker runs the one job function
 (:func:`labkit.grader.job.run` → :func:`labkit.grader.submission.grade_submission`: load → prepare →
-execute → probe in a sandboxed kernel, :mod:`labkit.grader.sandboxed.evidence`; judge, :mod:`labkit.grader.judging.judge`;
-score, :mod:`labkit.grader.judging.score`) and sends back a :class:`~labkit.grader.records.results.Graded`;
+execute → probe in a sandboxed kernel, :mod:`labkit.grader.sandboxed.evidence`; judge,
+:mod:`labkit.grader.judging.judge`; score, :mod:`labkit.grader.judging.score`) and sends back a
+:class:`~labkit.grader.records.results.Graded`;
 :func:`record` turns it into the submission's :class:`~labkit.grader.records.results.Result`, merges the manual
 scores on top (:mod:`labkit.grader.records.manual_scores`) and writes its feedback page, results.json and state
 file (:mod:`labkit.grader.records.record`), then grades.csv is rewritten. Only this (head) process writes, every
 file atomically, the state file last: a killed run resumes with nothing lost.
 """
+
 from __future__ import annotations
 
 import logging
@@ -23,15 +25,16 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 import labkit
-from labkit.grader.records import answers, discover as finding, lms, manual_scores
-from labkit.grader.judging import reference
 from labkit.grader.backends import pool
+from labkit.grader.judging import reference
+from labkit.grader.records import answers, lms, manual_scores
+from labkit.grader.records import discover as finding
 from labkit.grader.records import record as files
+from labkit.grader.records.lessons import Registry
+from labkit.grader.records.results import Graded, Job, Result, Scored, SubmissionStatus
 from labkit.grader.sandboxed.limits import Limits
 from labkit.grader.sandboxed.load import peek
-from labkit.grader.records.results import Graded, Job, Result, Scored, SubmissionStatus
 from labkit.grader.submission import ungraded
-from labkit.grader.records.lessons import Registry
 from labkit.registry import course_root, sha
 
 log = logging.getLogger("labkit.grader")
@@ -43,11 +46,11 @@ class Found:
 
     student: str
     path: Path
-    stem: str | None                 # the lesson the file says it is (metadata, else its name)
+    stem: str | None  # the lesson the file says it is (metadata, else its name)
     key: str
     answers: dict
-    lesson: object = None            # the lesson's record; None when the file cannot be graded
-    hash: str | None = None          # content + lesson + seed + labkit: equal hash, same grades
+    lesson: object = None  # the lesson's record; None when the file cannot be graded
+    hash: str | None = None  # content + lesson + seed + labkit: equal hash, same grades
     unreadable: Graded | None = None  # why it cannot be graded (zero points), when it cannot
 
 
@@ -65,14 +68,14 @@ class Run:
     keep: bool = False
     progress: bool = True
     hide_names: bool = False
-    also_seeds: tuple = ()                          # further run seeds the probes are redrawn and judged under
-    also_only: object = None                        # (student, lesson) -> exercises those seeds redraw; None: all
-    seed_fixed: bool = False                        # --seed given: a reference that loses points refuses, no redraw
-    earlier: dict = field(default_factory=dict)    # key -> Scored: state records of earlier runs in OUT
-    found: list = field(default_factory=list)      # Found, in discovery order
-    todo: list = field(default_factory=list)       # Found still to grade
-    entries: dict = field(default_factory=dict)    # the rows of OUT/manual.csv (manual_scores.Entry)
-    records: dict = field(default_factory=dict)    # key -> Scored: what the files are written from
+    also_seeds: tuple = ()  # further run seeds the probes are redrawn and judged under
+    also_only: object = None  # (student, lesson) -> exercises those seeds redraw; None: all
+    seed_fixed: bool = False  # --seed given: a reference that loses points refuses, no redraw
+    earlier: dict = field(default_factory=dict)  # key -> Scored: state records of earlier runs in OUT
+    found: list = field(default_factory=list)  # Found, in discovery order
+    todo: list = field(default_factory=list)  # Found still to grade
+    entries: dict = field(default_factory=dict)  # the rows of OUT/manual.csv (manual_scores.Entry)
+    records: dict = field(default_factory=dict)  # key -> Scored: what the files are written from
 
     def sorted(self) -> list[Scored]:
         return sorted(self.records.values(), key=lambda s: (s.result.student, s.result.lesson or ""))
@@ -96,19 +99,40 @@ def discover(run: Run) -> None:
         first = peek(sub.path, raw) if raw is not None else None
         stem = first.lesson if first else None
         lesson = run.registry.find(stem)
-        found = Found(sub.student, sub.path, stem, sha(sub.student, stem or sub.path.name),
-                      answers.extract(first.data if first else None), lesson)
+        found = Found(
+            sub.student,
+            sub.path,
+            stem,
+            sha(sub.student, stem or sub.path.name),
+            answers.extract(first.data if first else None),
+            lesson,
+        )
         if first is None:
-            found = _unreadable(found, ungraded(lesson, SubmissionStatus.INVALID_NOTEBOOK, "the file could not be read", stem))
+            found = _unreadable(
+                found, ungraded(lesson, SubmissionStatus.INVALID_NOTEBOOK, "the file could not be read", stem)
+            )
         elif not first.ok:
             found = _unreadable(found, ungraded(lesson, first.status, first.message, stem, notes=first.notes))
         elif lesson is None:
-            found = _unreadable(found, ungraded(None, SubmissionStatus.UNKNOWN_LESSON, f"this notebook is lesson "
-                                                f"{stem}, which this course has no grader for: submit the notebook "
-                                                "of the assignment", stem, notes=first.notes))
+            found = _unreadable(
+                found,
+                ungraded(
+                    None,
+                    SubmissionStatus.UNKNOWN_LESSON,
+                    f"this notebook is lesson "
+                    f"{stem}, which this course has no grader for: submit the notebook "
+                    "of the assignment",
+                    stem,
+                    notes=first.notes,
+                ),
+            )
         else:
-            found = replace(found, hash=sha(raw, lesson.digest, run.seed, labkit.__version__, *run.also_seeds,
-                                            *(_also_only(run, found) or ())))
+            found = replace(
+                found,
+                hash=sha(
+                    raw, lesson.digest, run.seed, labkit.__version__, *run.also_seeds, *(_also_only(run, found) or ())
+                ),
+            )
         run.found.append(found)
 
 
@@ -159,12 +183,17 @@ def grade_jobs(run: Run) -> None:
     with _pool(run) as backend:
         lessons = {f.lesson.stem: f.lesson for f in run.todo}
         refs = {stem: _cached_references(run, lesson) for stem, lesson in lessons.items()}
-        waiting, jobs = {}, {}  # reference future -> (lesson, its seeds, the solution's own submission); grading -> Found
+        waiting, jobs = (
+            {},
+            {},
+        )  # reference future -> (lesson, its seeds, the solution's own submission); grading -> Found
         for stem, lesson in sorted(lessons.items()):
             missing = [s for s in (run.seed, *run.also_seeds) if refs[stem].get(s) is None]
             if missing:
                 job = reference.job(lesson, missing[0], run.limits, mask, tuple(missing[1:]), redraw=not run.seed_fixed)
-                same = _solution_submitted(run, lesson, job.solution) if len(missing) == 1 + len(run.also_seeds) else None
+                same = (
+                    _solution_submitted(run, lesson, job.solution) if len(missing) == 1 + len(run.also_seeds) else None
+                )
                 if same is not None:  # the solution's bytes, submitted: its reference run grades it too
                     job = replace(job, submission=_job(run, same, {}, mask))
                 waiting[backend.run(job)] = (lesson, missing, same)
@@ -184,8 +213,16 @@ def grade_jobs(run: Run) -> None:
                             _record_answer(run, same, _Done(graded), bar)
                         refs[lesson.stem].update(_new_references(run, lesson, seeds, answer))
                         bar.set_postfix_str(f"reference {lesson.stem} ready")
-                        jobs.update(_send(run, backend, lesson.stem, refs[lesson.stem], mask,
-                                          skip=() if same is None else (same.key,)))
+                        jobs.update(
+                            _send(
+                                run,
+                                backend,
+                                lesson.stem,
+                                refs[lesson.stem],
+                                mask,
+                                skip=() if same is None else (same.key,),
+                            )
+                        )
                     else:
                         _record_answer(run, jobs.pop(fut), fut, bar)
         except BaseException:
@@ -206,20 +243,41 @@ def write_pages(run: Run) -> None:
     answers.write_pages(run.out, rows, lessons, run.seed, lines, run.hide_names)
     lms.write(run.out, rows, [lesson.stem for lesson in lessons])
     from labkit.grader.records import class_page  # OUT/summary.html: the instructor's class page (issue 24)
+
     class_page.write(run.out, rows)
     if run.also_seeds:  # OUT/seeds.csv: does any exercise's score move with the grader's draws?
         from labkit.grader.records import seeds
+
         seeds.write(run.out, rows, run.seed, run.also_seeds)
 
 
-STAGES = [open_output, discover, resume, read_manual_scores, record_unreadable, merge_manual_scores, grade_jobs,
-          write_pages]
+STAGES = [
+    open_output,
+    discover,
+    resume,
+    read_manual_scores,
+    record_unreadable,
+    merge_manual_scores,
+    grade_jobs,
+    write_pages,
+]
 
 
-def grade_records(paths: list[str], out: Path, jobs_n: int = 1, seed: int | None = None, root: Path | None = None,
-                  limits: Limits | None = None, keep: bool = False, progress: bool = True,
-                  registry: Registry | None = None, dask: str | None = None, hide_names: bool = False,
-                  also_seeds=(), also_only=None) -> list[Scored]:
+def grade_records(
+    paths: list[str],
+    out: Path,
+    jobs_n: int = 1,
+    seed: int | None = None,
+    root: Path | None = None,
+    limits: Limits | None = None,
+    keep: bool = False,
+    progress: bool = True,
+    registry: Registry | None = None,
+    dask: str | None = None,
+    hide_names: bool = False,
+    also_seeds=(),
+    also_only=None,
+) -> list[Scored]:
     """Grade ``paths`` (files, folders, LMS zips) into ``out``: every stage of :data:`STAGES` in turn.
     ``dask``: a Dask scheduler's address, or ``local:N``, to run the jobs on instead of ``jobs_n`` processes;
     ``keep``: executed notebooks in OUT/executed; ``hide_names``: the answers pages show no student ids;
@@ -228,8 +286,20 @@ def grade_records(paths: list[str], out: Path, jobs_n: int = 1, seed: int | None
     ``also_only``: (student, lesson) -> the exercises those seeds redraw, None for all (the course's own
     tests redraw only the exercise a planted mistake edits, to keep CI's time).
     Returns every submission's record, manual scores merged, sorted by student and lesson."""
-    run = Run(list(paths), Path(out), registry or Registry(Path(root or course_root())), limits or Limits(), seed, jobs_n, dask,
-              keep, progress, hide_names, tuple(int(s) for s in also_seeds if int(s) != seed), also_only)
+    run = Run(
+        list(paths),
+        Path(out),
+        registry or Registry(Path(root or course_root())),
+        limits or Limits(),
+        seed,
+        jobs_n,
+        dask,
+        keep,
+        progress,
+        hide_names,
+        tuple(int(s) for s in also_seeds if int(s) != seed),
+        also_only,
+    )
     for stage in STAGES:
         stage(run)
     return run.sorted()
@@ -273,7 +343,9 @@ def _pool(run: Run):
 
 def _cached_references(run: Run, lesson) -> dict:
     """seed -> the solution's evidence for the run seed and each extra seed, those cached in OUT/.cache."""
-    found = {s: reference.read(reference.cache_path(run.out, lesson, s), lesson, s) for s in (run.seed, *run.also_seeds)}
+    found = {
+        s: reference.read(reference.cache_path(run.out, lesson, s), lesson, s) for s in (run.seed, *run.also_seeds)
+    }
     # evidence with redrawn exercises was computed where redrawing was allowed; a fixed seed must refuse instead
     return {s: ev for s, ev in found.items() if ev is not None and not (run.seed_fixed and reference.draws_of(ev))}
 
@@ -285,16 +357,34 @@ def _new_references(run: Run, lesson, seeds: list, answer: dict) -> dict:
     for s in seeds:
         reference.write(reference.cache_path(run.out, lesson, s), lesson, s, by_seed[s])
         for ex, draw in reference.draws_of(by_seed[s]).items():
-            log.warning("%s %s: the reference would lose points on the first draw of its inputs under seed %s; "
-                        "every submission is probed and judged on draw %s (the inputs of '%s#%s')",
-                        lesson.stem, ex, s, draw, ex, draw)
+            log.warning(
+                "%s %s: the reference would lose points on the first draw of its inputs under seed %s; "
+                "every submission is probed and judged on draw %s (the inputs of '%s#%s')",
+                lesson.stem,
+                ex,
+                s,
+                draw,
+                ex,
+                draw,
+            )
     return by_seed
 
 
 def _job(run: Run, f: Found, refs: dict, mask: list) -> Job:
     """The grading job of ``f`` (``refs``: seed -> reference evidence; empty for the reference run's own submission)."""
-    return Job(_read(f.path) or b"", f.lesson, run.seed, refs.get(run.seed, {}), run.limits, tuple(mask), f.path.name,
-               f.student, True, tuple((s, refs.get(s, {})) for s in run.also_seeds), _also_only(run, f))
+    return Job(
+        _read(f.path) or b"",
+        f.lesson,
+        run.seed,
+        refs.get(run.seed, {}),
+        run.limits,
+        tuple(mask),
+        f.path.name,
+        f.student,
+        True,
+        tuple((s, refs.get(s, {})) for s in run.also_seeds),
+        _also_only(run, f),
+    )
 
 
 def _send(run: Run, backend, stem: str, refs: dict, mask: list, skip=()) -> dict:
@@ -385,4 +475,3 @@ def _log_to(out: Path) -> None:
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
     log.addHandler(handler)
     log.setLevel(logging.INFO)
-

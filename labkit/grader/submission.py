@@ -12,6 +12,7 @@ come from files, so no solution notebook is needed. The head records the answer
 Nothing here is shared between two submissions graded at once (threads of a Dask worker): the judges'
 errors go into the submission's own log; the one cache (what is sent into a lesson's kernels) is locked.
 """
+
 from __future__ import annotations
 
 import signal
@@ -22,17 +23,25 @@ from pathlib import Path
 
 from labkit import contract
 from labkit.grader.judging import score
-from labkit.grader.sandboxed.limits import Limits
 from labkit.grader.records.results import CellProblem, FrozenMap, Graded, Job, SubmissionStatus, WrittenAnswer
+from labkit.grader.sandboxed.limits import Limits
 
 
 def ungraded(lesson, status: SubmissionStatus, message: str, stem: str | None = None, notes=(), log=()) -> Graded:
     """Zero points, every exercise of ``lesson`` (a record, or None) an error with ``message``."""
     ex = lesson.exercises if lesson else {}
-    return Graded(lesson.stem if lesson else stem, SubmissionStatus(status), message, 0.0, float(sum(ex.values())),
-                  tuple(score.zero(e, p, "error", message) for e, p in ex.items()),
-                  questions=tuple(WrittenAnswer(n, p, False) for n, p in (lesson.questions if lesson else ())),
-                  notes=tuple(notes), exercises=FrozenMap(ex), log=tuple(log))
+    return Graded(
+        lesson.stem if lesson else stem,
+        SubmissionStatus(status),
+        message,
+        0.0,
+        float(sum(ex.values())),
+        tuple(score.zero(e, p, "error", message) for e, p in ex.items()),
+        questions=tuple(WrittenAnswer(n, p, False) for n, p in (lesson.questions if lesson else ())),
+        notes=tuple(notes),
+        exercises=FrozenMap(ex),
+        log=tuple(log),
+    )
 
 
 class Overran(BaseException):
@@ -58,15 +67,25 @@ def grade_submission(job: Job, slot: int = 0) -> Graded:
         if not loaded.ok:
             return ungraded(lesson, loaded.status, loaded.message, notes=loaded.notes)
         if loaded.lesson != lesson.stem:
-            return ungraded(lesson, SubmissionStatus.WRONG_LESSON, f"this notebook is lesson {loaded.lesson}, "
-                            f"graded as {lesson.stem}: submit the notebook of the assignment", notes=loaded.notes)
+            return ungraded(
+                lesson,
+                SubmissionStatus.WRONG_LESSON,
+                f"this notebook is lesson {loaded.lesson}, "
+                f"graded as {lesson.stem}: submit the notebook of the assignment",
+                notes=loaded.notes,
+            )
         return _grade(loaded, job, limits, slot, log)
     except Overran as exc:
-        return ungraded(lesson, SubmissionStatus.TIMEOUT, f"{exc}; look for cells that wait forever",
-                        log=log + [f"overran: {exc}"])
+        return ungraded(
+            lesson, SubmissionStatus.TIMEOUT, f"{exc}; look for cells that wait forever", log=log + [f"overran: {exc}"]
+        )
     except Exception:
-        return ungraded(lesson, SubmissionStatus.GRADER_ERROR, "the grader failed on this submission; your "
-                        "instructor has the log", log=log + [f"grader error:\n{traceback.format_exc()}"])
+        return ungraded(
+            lesson,
+            SubmissionStatus.GRADER_ERROR,
+            "the grader failed on this submission; your instructor has the log",
+            log=log + [f"grader error:\n{traceback.format_exc()}"],
+        )
     finally:
         alarm()
 
@@ -86,8 +105,17 @@ def grade_as_reference(ref_job, slot: int = 0) -> tuple:
     loaded = load(Path(job.name), job.raw)
     if not loaded.ok or loaded.lesson != lesson.stem:
         raise RuntimeError(f"the solution of {lesson.stem} does not load as a submission: {loaded.message}")
-    ev = collect(loaded.nb, Path(job.name).name, lesson, job.seed, limits, slot, job.mask, also=tuple(ref_job.also),
-                 settle="redraw" if ref_job.redraw else "refuse")
+    ev = collect(
+        loaded.nb,
+        Path(job.name).name,
+        lesson,
+        job.seed,
+        limits,
+        slot,
+        job.mask,
+        also=tuple(ref_job.also),
+        settle="redraw" if ref_job.redraw else "refuse",
+    )
     by_seed = reference.checked(lesson, job.seed, ev)
     job = replace(job, reference=by_seed[job.seed], also=tuple((s, by_seed[s]) for s in ref_job.also))
     graded = _grade(loaded, job, limits, slot, log, ev)
@@ -97,18 +125,27 @@ def grade_as_reference(ref_job, slot: int = 0) -> tuple:
 def _grade(loaded, job: Job, limits: Limits, slot: int, log: list, ev=None) -> Graded:
     from labkit.grader.judging import judge as judge_step
     from labkit.grader.judging.checks import Context
-    from labkit.grader.sandboxed.evidence import collect
-    from labkit.grader.records.feedback_page import feedback_html
-    from labkit.grader.sandboxed.probe import redact
-    from labkit.grader.records.results import Result, Scored
-
     from labkit.grader.judging.reference import draws_of
+    from labkit.grader.records.feedback_page import feedback_html
+    from labkit.grader.records.results import Result, Scored
+    from labkit.grader.sandboxed.evidence import collect
+    from labkit.grader.sandboxed.probe import redact
 
     lesson = job.lesson
     draws = {job.seed: draws_of(job.reference), **{s: draws_of(ref) for s, ref in job.also}}
     if ev is None:  # else: the run of the reference itself (grade_as_reference)
-        ev = collect(loaded.nb, Path(job.name).name, lesson, job.seed, limits, slot, job.mask,
-                     also=tuple(s for s, _ in job.also), also_only=job.also_only, draws=draws)
+        ev = collect(
+            loaded.nb,
+            Path(job.name).name,
+            lesson,
+            job.seed,
+            limits,
+            slot,
+            job.mask,
+            also=tuple(s for s, _ in job.also),
+            also_only=job.also_only,
+            draws=draws,
+        )
     log += ev.log
     hidden = lesson.hidden()
 
@@ -116,17 +153,30 @@ def _grade(loaded, job: Job, limits: Limits, slot: int, log: list, ev=None) -> G
         for ex in redact(messages, _sent_code(lesson, hidden)):
             log.append(f"probe {ex}: the error text quoted the probe code sent into the kernel; redacted")
         ctx = Context(seed, lesson.stem, draws[seed])
-        return tuple(judge_step.judge(ex, pts, hidden.judge(ex) or _no_judge, messages[ex], reference[ex], ctx, log)
-                     for ex, pts in lesson.exercises.items() if ex in messages)  # extra seeds: maybe only some
+        return tuple(
+            judge_step.judge(ex, pts, hidden.judge(ex) or _no_judge, messages[ex], reference[ex], ctx, log)
+            for ex, pts in lesson.exercises.items()
+            if ex in messages
+        )  # extra seeds: maybe only some
 
     outcomes = judged(job.seed, ev.messages, job.reference)
     also = FrozenMap({s: judged(s, ev.also[s], ref) for s, ref in job.also})  # the same notebook, other draws
     points, max_points = score.total(outcomes)
-    g = Graded(lesson.stem, SubmissionStatus.GRADED, points=points, max_points=max_points, outcomes=outcomes,
-               cells=tuple(CellProblem(int(k), v) for k, v in sorted(ev.bad_cells.items())),
-               questions=tuple(WrittenAnswer(q.name, q.points, q.answered) for q in contract.questions(loaded.nb)),
-               notes=tuple(loaded.notes), exercises=FrozenMap(lesson.exercises), seconds=FrozenMap(ev.seconds),
-               log=tuple(log), also=also, draws=FrozenMap(draws[job.seed]))
+    g = Graded(
+        lesson.stem,
+        SubmissionStatus.GRADED,
+        points=points,
+        max_points=max_points,
+        outcomes=outcomes,
+        cells=tuple(CellProblem(int(k), v) for k, v in sorted(ev.bad_cells.items())),
+        questions=tuple(WrittenAnswer(q.name, q.points, q.answered) for q in contract.questions(loaded.nb)),
+        notes=tuple(loaded.notes),
+        exercises=FrozenMap(lesson.exercises),
+        seconds=FrozenMap(ev.seconds),
+        log=tuple(log),
+        also=also,
+        draws=FrozenMap(draws[job.seed]),
+    )
     page = feedback_html(ev.executed, Scored(Result.of(g, job.student, job.name, "", None)))
     executed = None
     if job.keep:

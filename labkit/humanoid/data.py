@@ -5,6 +5,7 @@ The lab's set-up: one steady-state gait cycle of the expert sampled every 8 ms a
 the training samples. A learned gait is any function `gait(t) -> (len(t), 20)` of the time in the
 cycle, t in [0, period).
 """
+
 from __future__ import annotations
 
 import functools
@@ -21,11 +22,11 @@ Gait = Callable[[np.ndarray], np.ndarray]
 
 @dataclass(frozen=True)
 class GaitData:
-    t: np.ndarray            # (N,) training times in [0, period) (s)
-    q: np.ndarray            # (N, 20) joint angles (rad)
-    t_heldout: np.ndarray    # (N,) times halfway between the training samples (s)
-    q_heldout: np.ndarray    # (N, 20) the expert there (rad)
-    period: float            # cycle duration (s)
+    t: np.ndarray  # (N,) training times in [0, period) (s)
+    q: np.ndarray  # (N, 20) joint angles (rad)
+    t_heldout: np.ndarray  # (N,) times halfway between the training samples (s)
+    q_heldout: np.ndarray  # (N, 20) the expert there (rad)
+    period: float  # cycle duration (s)
 
 
 def gait_dataset(expert: WalkingExpert | None = None, dt: float = 0.008) -> GaitData:
@@ -49,8 +50,9 @@ def wrap_jump_deg(gait: Gait, period: float) -> float:
     return float(np.degrees(np.abs(ends[0] - ends[1]).max()))
 
 
-def play_gait(gait: Gait | np.ndarray, expert: WalkingExpert | None = None,
-              simulator: Simulator | None = None, **play_kwargs) -> Rollout:
+def play_gait(
+    gait: Gait | np.ndarray, expert: WalkingExpert | None = None, simulator: Simulator | None = None, **play_kwargs
+) -> Rollout:
     """Walk the robot with a learned cycle looped over the walk's steady-state steps.
 
     `gait` is a function of the cycle time or its values (P, 20) at the control rate
@@ -73,8 +75,14 @@ def _yardstick() -> tuple:
     return expert, sim, sim.play(expert.trajectory()[1], expert.initial_pelvis())
 
 
-def gait_measures(times: np.ndarray, q_times: np.ndarray, q_control: np.ndarray, ends: np.ndarray,
-                  period: float = 1.0, control_dt: float = 0.01) -> tuple[float, float, Rollout, float]:
+def gait_measures(
+    times: np.ndarray,
+    q_times: np.ndarray,
+    q_control: np.ndarray,
+    ends: np.ndarray,
+    period: float = 1.0,
+    control_dt: float = 0.01,
+) -> tuple[float, float, Rollout, float]:
     """A learned cycle's yardsticks from its joint targets (rad) against the default expert (built once per
     process): at the cycle times `times` (N,) -> `q_times` (N, 20): the RMSE (deg); at the cycle's end and
     start -> `ends` (2, 20): the wrap jump (deg); at the control rate -> `q_control` (P, 20): the looped walk
@@ -88,8 +96,15 @@ def gait_measures(times: np.ndarray, q_times: np.ndarray, q_control: np.ndarray,
     return rmse, jump, walk, float(walk.distance / expert_walk.distance)
 
 
-def lesson_scheme(make_net: Callable, fit: Callable, features: Callable, data: GaitData, n_features: int,
-                  epochs: int = 300, seed: int = 0):
+def lesson_scheme(
+    make_net: Callable,
+    fit: Callable,
+    features: Callable,
+    data: GaitData,
+    n_features: int,
+    epochs: int = 300,
+    seed: int = 0,
+):
     """The lesson's scheme (section 3): per-joint normalised targets, a cosine schedule from lr 1e-2 to 1e-5.
     `make_net(n_features)` is trained by `fit(net, features(t), targets, epochs, lr=, final_lr=)` on the
     lab's samples; `features(t)` maps the float32 times (N,) to (N, n_features). Returns (net, q_mean, q_std)."""

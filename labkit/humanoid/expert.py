@@ -8,6 +8,7 @@ leg IK turns pelvis and foot poses into joint angles. Arms swing against the leg
 The preview controller runs at 100 Hz with a constant jerk between samples, so the CoM is an exact
 cubic between samples and the expert can be evaluated at any time (e.g. the lab's 8 ms samples).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -22,27 +23,33 @@ from labkit.humanoid.zmp import FootstepPlan, PreviewController, straight_walk, 
 
 @dataclass(frozen=True)
 class GaitConfig:
-    n_steps: int = 30             # walking steps (a final step then brings the feet together)
-    step_length: float = 0.06     # forward advance per step (m); strides of 4-8 cm walk well
-    step_time: float = 0.5        # duration of one step (s)
-    double_support: float = 0.2   # fraction of a step with both feet down (20-25 % walks well)
-    foot_lift: float = 0.025      # swing-foot apex above the floor (m)
-    foot_spacing: float = 0.09    # lateral distance between the two ankles (m)
-    squat: float = 0.10           # hip lowered by this fraction of the leg: keeps knees off the singularity
-    sway_gain: float = 1.0        # scale of the lateral CoM sway (the sway itself is indispensable)
-    stand_before: float = 1.0     # standing still before the first step (s)
-    stand_after: float = 1.0      # standing still after the last step (s)
-    control_dt: float = 0.01      # pattern-generator period (s): 100 Hz
+    n_steps: int = 30  # walking steps (a final step then brings the feet together)
+    step_length: float = 0.06  # forward advance per step (m); strides of 4-8 cm walk well
+    step_time: float = 0.5  # duration of one step (s)
+    double_support: float = 0.2  # fraction of a step with both feet down (20-25 % walks well)
+    foot_lift: float = 0.025  # swing-foot apex above the floor (m)
+    foot_spacing: float = 0.09  # lateral distance between the two ankles (m)
+    squat: float = 0.10  # hip lowered by this fraction of the leg: keeps knees off the singularity
+    sway_gain: float = 1.0  # scale of the lateral CoM sway (the sway itself is indispensable)
+    stand_before: float = 1.0  # standing still before the first step (s)
+    stand_after: float = 1.0  # standing still after the last step (s)
+    control_dt: float = 0.01  # pattern-generator period (s): 100 Hz
     preview_horizon: float = 1.6  # preview window (s); shorter than ~1 s degrades ZMP tracking
-    preview_r: float = 1e-6       # jerk weight relative to ZMP-error weight (R / Q)
-    arm_swing: float = 2.0        # shoulder pitch per metre of fore-aft foot separation (rad / m)
-    com_iterations: int = 5       # fixed-point iterations matching the whole-body CoM to the plan
-    cycle_step: int = 10          # the lesson's gait cycle starts at this step (steady state)
+    preview_r: float = 1e-6  # jerk weight relative to ZMP-error weight (R / Q)
+    arm_swing: float = 2.0  # shoulder pitch per metre of fore-aft foot separation (rad / m)
+    com_iterations: int = 5  # fixed-point iterations matching the whole-body CoM to the plan
+    cycle_step: int = 10  # the lesson's gait cycle starts at this step (steady state)
 
 
 # Joint angles that the gait does not use for walking (rad).
-STATIC_POSE = {"neck_yaw": 0.0, "neck_pitch": 0.15, "l_shoulder_roll": 0.12,
-               "r_shoulder_roll": -0.12, "l_elbow": -0.5, "r_elbow": -0.5}
+STATIC_POSE = {
+    "neck_yaw": 0.0,
+    "neck_pitch": 0.15,
+    "l_shoulder_roll": 0.12,
+    "r_shoulder_roll": -0.12,
+    "l_elbow": -0.5,
+    "r_elbow": -0.5,
+}
 
 
 def _smooth(s: np.ndarray) -> np.ndarray:
@@ -63,23 +70,28 @@ class WalkingExpert:
         leg = robot.thigh + robot.shank
         self.pelvis_height = robot.ankle_height + leg * (1 - gait.squat)
         self.plan: FootstepPlan = straight_walk(
-            gait.n_steps, gait.step_length, gait.foot_spacing, gait.step_time,
-            gait.double_support, gait.stand_before, gait.stand_after)
+            gait.n_steps,
+            gait.step_length,
+            gait.foot_spacing,
+            gait.step_time,
+            gait.double_support,
+            gait.stand_before,
+            gait.stand_after,
+        )
         self.duration = self.plan.t_end
         self.times = np.arange(0.0, self.duration + 1e-9, gait.control_dt)
         self.planned_distance = gait.n_steps * gait.step_length
         # The cart-table height is the whole-body CoM height in the standing posture.
         self._offset = np.zeros(3)
         com0 = self._body_com(self._pelvis_and_feet(0.0, com_xy=np.zeros(2))[0], 0.0)
-        self._offset = np.array([com0[0], com0[1], 0.0])   # CoM minus pelvis, first guess
+        self._offset = np.array([com0[0], com0[1], 0.0])  # CoM minus pelvis, first guess
         self.com_height = com0[2]
         self.zmp_ref = zmp_reference(self.plan, self.times)
-        preview = PreviewController(gait.control_dt, self.com_height, gait.preview_horizon,
-                                    1.0, gait.preview_r)
+        preview = PreviewController(gait.control_dt, self.com_height, gait.preview_horizon, 1.0, gait.preview_r)
         runs = [preview.run(self.zmp_ref[:, k]) for k in range(2)]
-        self.com_states = np.stack([r[0] for r in runs], axis=2)   # (K, 3, 2): c, c', c''
-        self.com_jerks = np.stack([r[1] for r in runs], axis=1)    # (K, 2)
-        self.zmp = np.stack([r[2] for r in runs], axis=1)          # (K, 2) of the cart-table
+        self.com_states = np.stack([r[0] for r in runs], axis=2)  # (K, 3, 2): c, c', c''
+        self.com_jerks = np.stack([r[1] for r in runs], axis=1)  # (K, 2)
+        self.zmp = np.stack([r[2] for r in runs], axis=1)  # (K, 2) of the cart-table
         self._trajectory = None
 
     # --- trajectories in task space ---------------------------------------------------------
@@ -90,7 +102,7 @@ class WalkingExpert:
         tau = t - k * dt
         s, u = self.com_states[k], self.com_jerks[k]
         xy = s[0] + s[1] * tau + s[2] * tau**2 / 2 + u * tau**3 / 6
-        mid_y = 0.0   # straight walk along x: the feet are symmetric about y = 0
+        mid_y = 0.0  # straight walk along x: the feet are symmetric about y = 0
         xy[1] = mid_y + self.gait.sway_gain * (xy[1] - mid_y)
         return xy
 
@@ -114,8 +126,7 @@ class WalkingExpert:
 
     def _pelvis_and_feet(self, t: float, com_xy: np.ndarray | None = None):
         com_xy = self.com(t) if com_xy is None else com_xy
-        pelvis = np.array([com_xy[0] - self._offset[0], com_xy[1] - self._offset[1],
-                           self.pelvis_height])
+        pelvis = np.array([com_xy[0] - self._offset[0], com_xy[1] - self._offset[1], self.pelvis_height])
         return pelvis, self.feet(t)
 
     # --- joint space --------------------------------------------------------------------------
@@ -157,7 +168,7 @@ class WalkingExpert:
 
     def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
         """The whole walk at the pattern generator's rate: times (K,), joint targets (K, 20)."""
-        if self._trajectory is None:   # computed once: about a second for a 30-step walk
+        if self._trajectory is None:  # computed once: about a second for a 30-step walk
             self._trajectory = np.array([self.joint_targets(t) for t in self.times])
         return self.times, self._trajectory.copy()
 
@@ -192,14 +203,13 @@ class WalkingExpert:
         cycle_targets = np.asarray(cycle_targets, float)
         period_steps = int(round(self.cycle_period / self.gait.control_dt))
         if cycle_targets.shape != (period_steps, len(JOINT_NAMES)):
-            raise ValueError(f"cycle_targets must be ({period_steps}, {len(JOINT_NAMES)}), "
-                             f"got {cycle_targets.shape}")
+            raise ValueError(f"cycle_targets must be ({period_steps}, {len(JOINT_NAMES)}), got {cycle_targets.shape}")
         _, q = self.trajectory()
         first, last = self.looped_steps()
         k0 = int(round(self.plan.step_start[first] / self.gait.control_dt))
         n_cycles = (last - first) // 2
         q = q.copy()
-        q[k0:k0 + n_cycles * period_steps] = np.tile(cycle_targets, (n_cycles, 1))
+        q[k0 : k0 + n_cycles * period_steps] = np.tile(cycle_targets, (n_cycles, 1))
         return q
 
     def gait_cycle(self, dt: float = 0.008, offset: float = 0.0) -> tuple[np.ndarray, np.ndarray]:

@@ -5,6 +5,7 @@ ankle pitch (y) -> ankle roll (x). The hip axes meet at the hip point and the an
 ankle point, so the ankle position fixes the knee and ankle angles, and the remaining hip rotation
 is read off a rotation matrix.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -25,8 +26,9 @@ def rot_z(a: float) -> np.ndarray:
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
-def leg_ik(hip_pos: np.ndarray, body_rot: np.ndarray, ankle_pos: np.ndarray, foot_rot: np.ndarray,
-           thigh: float, shank: float) -> np.ndarray:
+def leg_ik(
+    hip_pos: np.ndarray, body_rot: np.ndarray, ankle_pos: np.ndarray, foot_rot: np.ndarray, thigh: float, shank: float
+) -> np.ndarray:
     """Joint angles [hip yaw, hip roll, hip pitch, knee, ankle pitch, ankle roll] (rad).
 
     hip_pos: world position of the hip point (3,); body_rot: pelvis orientation (3, 3);
@@ -55,8 +57,9 @@ def leg_ik(hip_pos: np.ndarray, body_rot: np.ndarray, ankle_pos: np.ndarray, foo
     return np.array([hip_yaw, hip_roll, hip_pitch, knee, ankle_pitch, ankle_roll])
 
 
-def leg_fk(hip_pos: np.ndarray, body_rot: np.ndarray, q: np.ndarray, thigh: float,
-           shank: float) -> tuple[np.ndarray, np.ndarray]:
+def leg_fk(
+    hip_pos: np.ndarray, body_rot: np.ndarray, q: np.ndarray, thigh: float, shank: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Ankle position and foot orientation for leg angles q (the inverse of :func:`leg_ik`)."""
     r_thigh = body_rot @ rot_z(q[0]) @ rot_x(q[1]) @ rot_y(q[2])
     knee_pos = hip_pos + r_thigh @ np.array([0, 0, -thigh])

@@ -1,4 +1,5 @@
 """Figures and the inline video of lesson 02 (provided code)."""
+
 from __future__ import annotations
 
 import base64
@@ -61,8 +62,10 @@ def video_html(frames: list, fps: float, width: int = 480):
     with tempfile.TemporaryDirectory() as tmp:
         path = save_video(frames, os.path.join(tmp, "walk.mp4"), fps)
         data = base64.b64encode(open(path, "rb").read()).decode()
-    return HTML(f'<video width="{width}" controls loop autoplay muted>'
-                f'<source src="data:video/mp4;base64,{data}" type="video/mp4"></video>')
+    return HTML(
+        f'<video width="{width}" controls loop autoplay muted>'
+        f'<source src="data:video/mp4;base64,{data}" type="video/mp4"></video>'
+    )
 
 
 def plot_survival(table: dict, n_pushes: int, title: str = "Survival under random pushes"):

@@ -9,6 +9,7 @@ A walk under a push is cut `settle` seconds after the push ends: a walker still 
 absorbed it (the walk's later steps are the same cycle again), and a walk costs a third as much.
 Survives = not fallen (pelvis above `FallLimits.min_height`, tilt below `max_tilt_deg`) until the cut.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -24,17 +25,18 @@ Policy = Callable[[np.ndarray], np.ndarray]
 
 @dataclass(frozen=True)
 class PushConfig:
-    n_pushes: int = 20            # pushes in a test set (one walk each)
-    max_newtons: float = 10.0     # magnitudes uniform in [min_newtons, max_newtons]
+    n_pushes: int = 20  # pushes in a test set (one walk each)
+    max_newtons: float = 10.0  # magnitudes uniform in [min_newtons, max_newtons]
     min_newtons: float = 2.0
-    duration: float = 0.1         # s
-    earliest: float = 1.0         # s after the first steady-state step
-    window: float = 5.0           # push times uniform in [earliest, earliest + window] after it
-    settle: float = 2.5           # s simulated after the push ends
+    duration: float = 0.1  # s
+    earliest: float = 1.0  # s after the first steady-state step
+    window: float = 5.0  # push times uniform in [earliest, earliest + window] after it
+    settle: float = 2.5  # s simulated after the push ends
 
 
-def push_set(seed: int, config: PushConfig = PushConfig(), stabilized: StabilizedExpert | None = None,
-             n: int | None = None) -> list[Push]:
+def push_set(
+    seed: int, config: PushConfig = PushConfig(), stabilized: StabilizedExpert | None = None, n: int | None = None
+) -> list[Push]:
     """`n` (default config.n_pushes) pushes drawn from `seed`: time, direction (uniform angle in the
     horizontal plane) and magnitude per walk. The same seed gives the same set to every walker."""
     stabilized = stabilized or _default_expert()
@@ -78,15 +80,21 @@ def _default_expert() -> StabilizedExpert:
 class Walk:
     survived: bool
     fall_time: float | None
-    steps: np.ndarray             # (M,) control steps the policy drove (k)
-    obs: np.ndarray               # (M, 5) the observations it saw there
-    action: np.ndarray            # (M, 20) what drove the robot
+    steps: np.ndarray  # (M,) control steps the policy drove (k)
+    obs: np.ndarray  # (M, 5) the observations it saw there
+    action: np.ndarray  # (M, 20) what drove the robot
     frames: list
 
 
-def walk(policy: Policy | None, push: Push | None, stabilized: StabilizedExpert | None = None,
-         simulator: Simulator | None = None, config: PushConfig = PushConfig(),
-         render_every: int = 0, n_steps: int | None = None) -> Walk:
+def walk(
+    policy: Policy | None,
+    push: Push | None,
+    stabilized: StabilizedExpert | None = None,
+    simulator: Simulator | None = None,
+    config: PushConfig = PushConfig(),
+    render_every: int = 0,
+    n_steps: int | None = None,
+) -> Walk:
     """One walk: the stabilised expert starts it, `policy` (None: the expert) drives the steady-state
     steps, cut `config.settle` s after the push. Records every state the policy drove in."""
     stabilized = stabilized or _default_expert()
@@ -110,11 +118,23 @@ def walk(policy: Policy | None, push: Push | None, stabilized: StabilizedExpert 
             log["action"].append(action)
         return action
 
-    result = sim.run_policy(drive, n_steps, stabilized.pattern[0], stabilized.expert.initial_pelvis(), dt,
-                            push=push, render_every=render_every)
-    return Walk(not result.fell, result.fall_time, np.array(log["k"], int),
-                np.array(log["obs"], float).reshape(-1, len(OBS_NAMES)),
-                np.array(log["action"], float).reshape(-1, 20), result.frames)
+    result = sim.run_policy(
+        drive,
+        n_steps,
+        stabilized.pattern[0],
+        stabilized.expert.initial_pelvis(),
+        dt,
+        push=push,
+        render_every=render_every,
+    )
+    return Walk(
+        not result.fell,
+        result.fall_time,
+        np.array(log["k"], int),
+        np.array(log["obs"], float).reshape(-1, len(OBS_NAMES)),
+        np.array(log["action"], float).reshape(-1, 20),
+        result.frames,
+    )
 
 
 def expert_labels(steps: np.ndarray, obs: np.ndarray, stabilized: StabilizedExpert | None = None) -> np.ndarray:
@@ -124,13 +144,20 @@ def expert_labels(steps: np.ndarray, obs: np.ndarray, stabilized: StabilizedExpe
     return np.array([stabilized.act(int(k), o) for k, o in zip(steps, np.asarray(obs, float))]).reshape(-1, 20)
 
 
-def survival(policy: Policy | None, pushes: list[Push], stabilized: StabilizedExpert | None = None,
-             simulator: Simulator | None = None, config: PushConfig = PushConfig(), progress: bool = False) -> float:
+def survival(
+    policy: Policy | None,
+    pushes: list[Push],
+    stabilized: StabilizedExpert | None = None,
+    simulator: Simulator | None = None,
+    config: PushConfig = PushConfig(),
+    progress: bool = False,
+) -> float:
     """Share of the pushes the walker survives (each push: one walk)."""
     stabilized = stabilized or _default_expert()
     sim = simulator or Simulator(stabilized.expert.robot)
     if progress:
         from tqdm.auto import tqdm
+
         pushes = tqdm(pushes, desc="pushes", leave=False)
     return float(np.mean([walk(policy, p, stabilized, sim, config).survived for p in pushes]))
 
@@ -141,21 +168,31 @@ def time_indexed(stabilized: StabilizedExpert | None = None, gait: Callable | No
     stabilized = stabilized or _default_expert()
     period = stabilized.expert.cycle_period
     steps = int(round(period / stabilized.control_dt))
-    cycle = stabilized.pattern[stabilized.k_begin:stabilized.k_begin + steps] if gait is None else \
-        np.asarray(gait(np.arange(steps) * stabilized.control_dt), float)
+    cycle = (
+        stabilized.pattern[stabilized.k_begin : stabilized.k_begin + steps]
+        if gait is None
+        else np.asarray(gait(np.arange(steps) * stabilized.control_dt), float)
+    )
     return lambda obs: cycle[int(round(float(obs[0]) * steps)) % steps]
 
 
-def demonstrations(n_walks: int, pushes: list[Push] | None, stabilized: StabilizedExpert | None = None,
-                   simulator: Simulator | None = None, config: PushConfig = PushConfig()):
+def demonstrations(
+    n_walks: int,
+    pushes: list[Push] | None,
+    stabilized: StabilizedExpert | None = None,
+    simulator: Simulator | None = None,
+    config: PushConfig = PushConfig(),
+):
     """(steps (M,), obs (M, 5), expert labels (M, 20)) of `n_walks` expert walks that stayed upright:
     clean walks of 8 s of steady state (pushes None), or walks pushed by pushes[0], pushes[1], ... in
     order, skipping a push the expert falls under (a fallen demonstration teaches the fall)."""
     out, tried = ([], [], []), 0
     while len(out[0]) < n_walks:
         if pushes is not None and tried >= len(pushes):
-            raise RuntimeError(f"the expert fell under {tried - len(out[0])} of the {tried} pushes: "
-                               f"give more than {len(pushes)} pushes for {n_walks} walks")
+            raise RuntimeError(
+                f"the expert fell under {tried - len(out[0])} of the {tried} pushes: "
+                f"give more than {len(pushes)} pushes for {n_walks} walks"
+            )
         w = walk(None, None if pushes is None else pushes[tried], stabilized, simulator, config)
         tried += 1
         if w.survived:
@@ -164,8 +201,13 @@ def demonstrations(n_walks: int, pushes: list[Push] | None, stabilized: Stabiliz
     return tuple(np.concatenate(v) for v in out)
 
 
-def survival_table(curves: dict, pushes: list[Push], stabilized: StabilizedExpert | None = None,
-                   simulator: Simulator | None = None, config: PushConfig = PushConfig()) -> dict:
+def survival_table(
+    curves: dict,
+    pushes: list[Push],
+    stabilized: StabilizedExpert | None = None,
+    simulator: Simulator | None = None,
+    config: PushConfig = PushConfig(),
+) -> dict:
     """The experiment: {walker: [(labels, policy), ...]} -> {walker: [(labels, survival), ...]},
     every policy walked once under each push of the same set (None: the stabilised expert)."""
     from tqdm.auto import tqdm

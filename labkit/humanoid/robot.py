@@ -8,6 +8,7 @@ roll joints about +x, yaw joints about +z.
 The three hip axes intersect at one point and the two ankle axes at another, which is what makes
 the closed-form leg inverse kinematics in :mod:`labkit.humanoid.ik` possible.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -17,31 +18,48 @@ import numpy as np
 
 # Order of the 20-dimensional joint vector used everywhere (datasets, targets, grading).
 JOINT_NAMES = (
-    "neck_yaw", "neck_pitch",
-    "l_shoulder_pitch", "l_shoulder_roll", "l_elbow",
-    "r_shoulder_pitch", "r_shoulder_roll", "r_elbow",
-    "l_hip_yaw", "l_hip_roll", "l_hip_pitch", "l_knee", "l_ankle_pitch", "l_ankle_roll",
-    "r_hip_yaw", "r_hip_roll", "r_hip_pitch", "r_knee", "r_ankle_pitch", "r_ankle_roll",
+    "neck_yaw",
+    "neck_pitch",
+    "l_shoulder_pitch",
+    "l_shoulder_roll",
+    "l_elbow",
+    "r_shoulder_pitch",
+    "r_shoulder_roll",
+    "r_elbow",
+    "l_hip_yaw",
+    "l_hip_roll",
+    "l_hip_pitch",
+    "l_knee",
+    "l_ankle_pitch",
+    "l_ankle_roll",
+    "r_hip_yaw",
+    "r_hip_roll",
+    "r_hip_pitch",
+    "r_knee",
+    "r_ankle_pitch",
+    "r_ankle_roll",
 )
-LEG_JOINTS = {side: [f"{side}_{j}" for j in ("hip_yaw", "hip_roll", "hip_pitch", "knee",
-                                              "ankle_pitch", "ankle_roll")] for side in "lr"}
+LEG_JOINTS = {
+    side: [f"{side}_{j}" for j in ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")]
+    for side in "lr"
+}
 # The five right-leg joints the lab plots.
 RIGHT_LEG_PLOT = ("r_ankle_pitch", "r_ankle_roll", "r_hip_pitch", "r_hip_roll", "r_knee")
 
 
 @dataclass(frozen=True)
 class RobotConfig:
-    thigh: float = 0.12          # hip-to-knee length (m)
-    shank: float = 0.12          # knee-to-ankle length (m)
-    ankle_height: float = 0.03   # ankle axis above the sole (m)
-    hip_width: float = 0.045     # lateral offset of each hip from the pelvis centre (m)
-    foot_size: tuple = (0.10, 0.06, 0.02)   # box foot length, width, thickness (m)
-    foot_forward: float = 0.01   # foot box centre ahead of the ankle (m): more support for toes
-    kp: float = 80.0             # servo stiffness (N m / rad); kp 30 lets the robot sag and fall
-    kv: float = 1.5              # servo damping (N m s / rad)
-    max_torque: float = 6.0      # servo torque limit (N m), a kid-size servo's order
-    timestep: float = 0.002      # physics step (s); implicitfast is stable with stiff servos here
-    friction: float = 1.0        # sliding friction between foot and floor
+    thigh: float = 0.12  # hip-to-knee length (m)
+    shank: float = 0.12  # knee-to-ankle length (m)
+    ankle_height: float = 0.03  # ankle axis above the sole (m)
+    hip_width: float = 0.045  # lateral offset of each hip from the pelvis centre (m)
+    foot_size: tuple = (0.10, 0.06, 0.02)  # box foot length, width, thickness (m)
+    foot_forward: float = 0.01  # foot box centre ahead of the ankle (m): more support for toes
+    kp: float = 80.0  # servo stiffness (N m / rad); kp 30 lets the robot sag and fall
+    kv: float = 1.5  # servo damping (N m s / rad)
+    max_torque: float = 6.0  # servo torque limit (N m), a kid-size servo's order
+    timestep: float = 0.002  # physics step (s); implicitfast is stable with stiff servos here
+    friction: float = 1.0  # sliding friction between foot and floor
 
 
 def _leg(side: str, y: float, c: RobotConfig) -> str:
@@ -72,7 +90,7 @@ def _arm(side: str, y: float) -> str:
     return f"""
       <body name="{side}_upper_arm" pos="0 {y} 0.16">
         <joint name="{side}_shoulder_pitch" axis="0 1 0" range="-2.0 2.0"/>
-        <joint name="{side}_shoulder_roll" axis="1 0 0" range="{'-0.2 1.5' if sign > 0 else '-1.5 0.2'}"/>
+        <joint name="{side}_shoulder_roll" axis="1 0 0" range="{"-0.2 1.5" if sign > 0 else "-1.5 0.2"}"/>
         <geom type="capsule" fromto="0 {sign * 0.015} -0.01 0 {sign * 0.015} -0.075" size="0.016" mass="0.08"/>
         <body name="{side}_forearm" pos="0 {sign * 0.015} -0.085">
           <joint name="{side}_elbow" axis="0 1 0" range="-2.0 0.0"/>
@@ -83,10 +101,12 @@ def _arm(side: str, y: float) -> str:
 
 def build_mjcf(c: RobotConfig = RobotConfig()) -> str:
     """The robot and a flat floor as an MJCF string."""
-    hip_z0 = c.thigh + c.shank + c.ankle_height   # pelvis height with straight legs
+    hip_z0 = c.thigh + c.shank + c.ankle_height  # pelvis height with straight legs
     actuators = "\n".join(
         f'    <position name="{j}" joint="{j}" kp="{c.kp}" kv="{c.kv}" ctrlrange="-3 3"'
-        f' forcerange="{-c.max_torque} {c.max_torque}"/>' for j in JOINT_NAMES)
+        f' forcerange="{-c.max_torque} {c.max_torque}"/>'
+        for j in JOINT_NAMES
+    )
     return f"""
 <mujoco model="kid_humanoid">
   <compiler angle="radian" inertiafromgeom="true"/>

@@ -4,6 +4,7 @@ A trajectory is a (K, 20) array of joint targets at the control rate (100 Hz by 
 between control steps (zero-order hold, as a servo bus does). The robot starts at rest in the
 trajectory's first posture with its soles on the floor.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -18,13 +19,14 @@ from labkit.render_backend import make_renderer
 
 @dataclass(frozen=True)
 class FallLimits:
-    min_height: float = 0.15     # pelvis below this (m) = fallen (standing is about 0.25 m)
-    max_tilt_deg: float = 40.0   # torso tilt from vertical beyond this = fallen
+    min_height: float = 0.15  # pelvis below this (m) = fallen (standing is about 0.25 m)
+    max_tilt_deg: float = 40.0  # torso tilt from vertical beyond this = fallen
 
 
 @dataclass(frozen=True)
 class Push:
     """A horizontal force on the torso: `force` (N, world x/y) for `duration` s from `time` s."""
+
     time: float
     force: tuple[float, float]
     duration: float = 0.1
@@ -32,16 +34,16 @@ class Push:
 
 @dataclass
 class Rollout:
-    fell: bool                 # did the robot fall before the end?
-    fall_time: float | None    # when (s)
-    distance: float            # forward displacement of the pelvis, x (m), at the end or at the fall
-    lateral: float             # sideways displacement of the pelvis (m)
-    duration: float            # simulated seconds
-    sim_seconds_per_second: float   # simulated time / wall-clock time (x real time)
-    max_tilt_deg: float        # largest torso tilt seen (degrees)
-    min_height: float          # lowest pelvis height seen (m)
-    pelvis: np.ndarray = field(repr=False)       # (K, 3) pelvis position at each control step
-    frames: list = field(default_factory=list, repr=False)   # RGB frames when rendering
+    fell: bool  # did the robot fall before the end?
+    fall_time: float | None  # when (s)
+    distance: float  # forward displacement of the pelvis, x (m), at the end or at the fall
+    lateral: float  # sideways displacement of the pelvis (m)
+    duration: float  # simulated seconds
+    sim_seconds_per_second: float  # simulated time / wall-clock time (x real time)
+    max_tilt_deg: float  # largest torso tilt seen (degrees)
+    min_height: float  # lowest pelvis height seen (m)
+    pelvis: np.ndarray = field(repr=False)  # (K, 3) pelvis position at each control step
+    frames: list = field(default_factory=list, repr=False)  # RGB frames when rendering
 
 
 class Simulator:
@@ -71,8 +73,7 @@ class Simulator:
         return float(np.degrees(np.arccos(np.clip(zz, -1.0, 1.0))))
 
     def fallen(self) -> bool:
-        return (self.data.qpos[2] < self.limits.min_height
-                or self.tilt_deg() > self.limits.max_tilt_deg)
+        return self.data.qpos[2] < self.limits.min_height or self.tilt_deg() > self.limits.max_tilt_deg
 
     def observation(self) -> np.ndarray:
         """Proprioception a feedback policy may use: torso height, orientation (quaternion),
@@ -81,17 +82,44 @@ class Simulator:
         return np.concatenate([d.qpos[2:7], d.qvel[:6], d.qpos[self.qadr]]).astype(np.float64)
 
     # --- playback ---------------------------------------------------------------------------
-    def play(self, targets: np.ndarray, pelvis0: np.ndarray, control_dt: float = 0.01,
-             push: Push | None = None, render_every: int = 0, width: int = 320,
-             height: int = 240, stop_on_fall: bool = True) -> Rollout:
+    def play(
+        self,
+        targets: np.ndarray,
+        pelvis0: np.ndarray,
+        control_dt: float = 0.01,
+        push: Push | None = None,
+        render_every: int = 0,
+        width: int = 320,
+        height: int = 240,
+        stop_on_fall: bool = True,
+    ) -> Rollout:
         """Drive the servos with `targets` (K, 20) and report what happened."""
-        return self.run_policy(lambda k, sim: targets[k], len(targets), targets[0], pelvis0,
-                               control_dt, push, render_every, width, height, stop_on_fall)
+        return self.run_policy(
+            lambda k, sim: targets[k],
+            len(targets),
+            targets[0],
+            pelvis0,
+            control_dt,
+            push,
+            render_every,
+            width,
+            height,
+            stop_on_fall,
+        )
 
-    def run_policy(self, policy: Callable[[int, "Simulator"], np.ndarray], n_steps: int,
-                   q0: np.ndarray, pelvis0: np.ndarray, control_dt: float = 0.01,
-                   push: Push | None = None, render_every: int = 0, width: int = 320,
-                   height: int = 240, stop_on_fall: bool = True) -> Rollout:
+    def run_policy(
+        self,
+        policy: Callable[[int, "Simulator"], np.ndarray],
+        n_steps: int,
+        q0: np.ndarray,
+        pelvis0: np.ndarray,
+        control_dt: float = 0.01,
+        push: Push | None = None,
+        render_every: int = 0,
+        width: int = 320,
+        height: int = 240,
+        stop_on_fall: bool = True,
+    ) -> Rollout:
         """Closed loop: at control step k the servo targets are `policy(k, self)` (20,)."""
         import time
 
@@ -119,10 +147,18 @@ class Simulator:
                     break
         wall = time.perf_counter() - wall0
         n_done = k + 1
-        return Rollout(fell, fall_time, float(d.qpos[0] - start_xy[0]),
-                       float(d.qpos[1] - start_xy[1]), float(d.time),
-                       float(d.time / max(wall, 1e-9)), max_tilt, float(pelvis[:n_done, 2].min()),
-                       pelvis[:n_done], frames)
+        return Rollout(
+            fell,
+            fall_time,
+            float(d.qpos[0] - start_xy[0]),
+            float(d.qpos[1] - start_xy[1]),
+            float(d.time),
+            float(d.time / max(wall, 1e-9)),
+            max_tilt,
+            float(pelvis[:n_done, 2].min()),
+            pelvis[:n_done],
+            frames,
+        )
 
     # --- video ------------------------------------------------------------------------------
     def render(self, width: int = 320, height: int = 240) -> np.ndarray:

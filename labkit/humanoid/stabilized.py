@@ -9,6 +9,7 @@ cloning can imitate from its rollouts.
 Observation (5 numbers): gait phase in [0, 1), torso roll, torso pitch (rad), roll rate,
 pitch rate (rad/s, body frame).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -25,10 +26,10 @@ OBS_NAMES = ("phase", "roll", "pitch", "roll_rate", "pitch_rate")
 
 @dataclass(frozen=True)
 class StabilizerGains:
-    pitch: float = -0.5        # ankle pitch per rad of torso pitch
-    pitch_rate: float = 0.05   # ankle pitch per rad/s of pitch rate
-    roll: float = -0.5         # ankle roll per rad of torso roll
-    roll_rate: float = 0.05    # ankle roll per rad/s of roll rate
+    pitch: float = -0.5  # ankle pitch per rad of torso pitch
+    pitch_rate: float = 0.05  # ankle pitch per rad/s of pitch rate
+    roll: float = -0.5  # ankle roll per rad of torso roll
+    roll_rate: float = 0.05  # ankle roll per rad/s of roll rate
 
 
 def torso_attitude(sim: Simulator) -> np.ndarray:
@@ -50,8 +51,7 @@ class StabilizedExpert:
         first, last = self.expert.looped_steps()
         self.k_begin = int(round(self.expert.plan.step_start[first] / self.control_dt))
         self.k_end = int(round(self.expert.plan.step_start[last] / self.control_dt))
-        self._ankles = {s: (JOINT_NAMES.index(f"{s}_ankle_pitch"), JOINT_NAMES.index(f"{s}_ankle_roll"))
-                        for s in "lr"}
+        self._ankles = {s: (JOINT_NAMES.index(f"{s}_ankle_pitch"), JOINT_NAMES.index(f"{s}_ankle_roll")) for s in "lr"}
 
     def observation(self, k: int, sim: Simulator) -> np.ndarray:
         """The 5-number observation at control step k (see the module docstring)."""
@@ -69,9 +69,14 @@ class StabilizedExpert:
             a[roll_i] += g.roll * roll + g.roll_rate * roll_rate
         return a
 
-    def rollout(self, policy: Callable[[np.ndarray], np.ndarray] | None = None,
-                simulator: Simulator | None = None, push: Push | None = None, record: bool = False,
-                **play_kwargs) -> tuple[Rollout, dict]:
+    def rollout(
+        self,
+        policy: Callable[[np.ndarray], np.ndarray] | None = None,
+        simulator: Simulator | None = None,
+        push: Push | None = None,
+        record: bool = False,
+        **play_kwargs,
+    ) -> tuple[Rollout, dict]:
         """Walk: the stabilised expert drives, except `policy(obs) -> (20,)` (when given) drives
         the steady-state steps. With record=True also returns the steady-state observations,
         the targets that drove the robot and the expert's targets for the same observations
@@ -90,13 +95,21 @@ class StabilizedExpert:
                 log["expert_action"].append(expert_action)
             return action
 
-        result = sim.run_policy(drive, len(self.pattern), self.pattern[0], self.expert.initial_pelvis(),
-                                self.control_dt, push=push, **play_kwargs)
+        result = sim.run_policy(
+            drive,
+            len(self.pattern),
+            self.pattern[0],
+            self.expert.initial_pelvis(),
+            self.control_dt,
+            push=push,
+            **play_kwargs,
+        )
         widths = {"obs": len(OBS_NAMES), "action": len(JOINT_NAMES), "expert_action": len(JOINT_NAMES)}
         return result, {k: np.array(v, float).reshape(len(v), widths[k]) for k, v in log.items()}
 
-    def demonstrations(self, n_rollouts: int = 4, push_newtons: float = 0.0, seed: int = 0,
-                       simulator: Simulator | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def demonstrations(
+        self, n_rollouts: int = 4, push_newtons: float = 0.0, seed: int = 0, simulator: Simulator | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(observations (M, 5), expert targets (M, 20)) from `n_rollouts` walks of the stabilised
         expert, each pushed once at a random time and direction with `push_newtons` (0: no push)."""
         rng = np.random.default_rng(seed)
@@ -109,7 +122,7 @@ class StabilizedExpert:
                 t = rng.uniform(self.k_begin, self.k_end - 100) * self.control_dt
                 push = Push(t, (push_newtons * np.cos(angle), push_newtons * np.sin(angle)), 0.1)
             result, log = self.rollout(simulator=sim, push=push, record=True)
-            if not result.fell:   # a fallen demonstration teaches the fall
+            if not result.fell:  # a fallen demonstration teaches the fall
                 obs.append(log["obs"])
                 act.append(log["expert_action"])
         if not obs:

@@ -13,6 +13,7 @@ with gains from the discrete algebraic Riccati equation of the system augmented 
 the ZMP error. The preview gains G_p(j) are negative: the future reference pulls the CoM ahead of time
 (flip their sign and the ZMP diverges).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -22,8 +23,9 @@ import numpy as np
 GRAVITY = 9.81
 
 
-def solve_dare(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: float, tol: float = 1e-13,
-               max_iter: int = 200_000) -> np.ndarray:
+def solve_dare(
+    a: np.ndarray, b: np.ndarray, q: np.ndarray, r: float, tol: float = 1e-13, max_iter: int = 200_000
+) -> np.ndarray:
     """Stabilising solution of P = Q + A'PA - A'PB (R + B'PB)^-1 B'PA, by fixed-point iteration."""
     p = q.copy()
     for _ in range(max_iter):
@@ -38,8 +40,7 @@ def solve_dare(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: float, tol: float
 class PreviewController:
     """Preview controller of one horizontal axis of the cart-table model."""
 
-    def __init__(self, dt: float, com_height: float, horizon: float = 1.6, q: float = 1.0,
-                 r: float = 1e-6):
+    def __init__(self, dt: float, com_height: float, horizon: float = 1.6, q: float = 1.0, r: float = 1e-6):
         self.dt, self.com_height = dt, com_height
         self.a = np.array([[1, dt, dt**2 / 2], [0, 1, dt], [0, 0, 1]])
         self.b = np.array([[dt**3 / 6], [dt**2 / 2], [dt]])
@@ -76,7 +77,7 @@ class PreviewController:
         for k in range(n):
             p = (self.c @ x).item()
             err_sum += p - ref[k]
-            u = -self.g_i * err_sum - self.g_x @ x - self.g_p @ ref[k + 1:k + 1 + self.preview_steps]
+            u = -self.g_i * err_sum - self.g_x @ x - self.g_p @ ref[k + 1 : k + 1 + self.preview_steps]
             states[k], jerks[k], zmp[k] = x, u, p
             x = self.a @ x + self.b[:, 0] * u
         return states, jerks, zmp
@@ -89,10 +90,11 @@ class FootstepPlan:
     step_start[i]: time step i begins; support[i]: 0 = left foot supports, 1 = right;
     swing_from[i], swing_to[i]: swing-foot ankle xy during step i; support_xy[i]: support foot xy.
     """
+
     step_time: float
     double_support: float
-    t_begin: float       # end of the initial standing phase
-    t_end: float         # end of the plan (after the final standing phase)
+    t_begin: float  # end of the initial standing phase
+    t_end: float  # end of the plan (after the final standing phase)
     step_start: np.ndarray
     support: np.ndarray
     support_xy: np.ndarray
@@ -100,8 +102,15 @@ class FootstepPlan:
     swing_to: np.ndarray
 
 
-def straight_walk(n_steps: int, step_length: float, foot_spacing: float, step_time: float,
-                  double_support: float, stand_before: float, stand_after: float) -> FootstepPlan:
+def straight_walk(
+    n_steps: int,
+    step_length: float,
+    foot_spacing: float,
+    step_time: float,
+    double_support: float,
+    stand_before: float,
+    stand_after: float,
+) -> FootstepPlan:
     """A straight walk: `n_steps` steps of `step_length`, then one step bringing the feet together.
 
     The right foot swings first. Feet start side by side at x = 0, y = +-foot_spacing / 2, and end
@@ -121,9 +130,17 @@ def straight_walk(n_steps: int, step_length: float, foot_spacing: float, step_ti
         feet[swing] = target
     n = n_steps + 1
     step_start = stand_before + step_time * np.arange(n)
-    return FootstepPlan(step_time, double_support, stand_before, stand_before + n * step_time
-                        + stand_after, step_start, np.array(support), np.array(support_xy),
-                        np.array(swing_from), np.array(swing_to))
+    return FootstepPlan(
+        step_time,
+        double_support,
+        stand_before,
+        stand_before + n * step_time + stand_after,
+        step_start,
+        np.array(support),
+        np.array(support_xy),
+        np.array(swing_from),
+        np.array(swing_to),
+    )
 
 
 def zmp_reference(plan: FootstepPlan, times: np.ndarray) -> np.ndarray:

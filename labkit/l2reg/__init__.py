@@ -3,6 +3,7 @@
 Every lesson's helpers share one layout: a package named for its domain, whose ``__init__`` re-exports
 the public names; ``plots`` holds the figures. Imports nothing from the grader.
 """
-from labkit.l2reg.core import *  # noqa: F401,F403
-from labkit.l2reg.core import _glorot_uniform  # noqa: F401
-from labkit.l2reg.plots import plot_costs, plot_dataset, plot_decision_regions, results_table_html  # noqa: F401
+
+from labkit.l2reg.core import *
+from labkit.l2reg.core import _glorot_uniform
+from labkit.l2reg.plots import plot_costs, plot_dataset, plot_decision_regions, results_table_html

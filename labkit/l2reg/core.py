@@ -14,6 +14,7 @@ backward and one (fused) Adam step train all K at once. Because the summed loss 
 models has block-separate gradients and Adam is element-wise, this is *exactly* K independent
 trainings (``tests/test_l2reg.py`` checks it against ``nn.Sequential`` copies).
 """
+
 from __future__ import annotations
 
 import math
@@ -83,14 +84,19 @@ def make_dataset(kind: str, n: int = 200, box: float = 10.0, noise: float = 2.0,
     x_clean = rng.uniform(-box, box, size=(n, 2))
     y = label(kind, x_clean)  # labels of the clean points: the noise below corrupts the inputs only
     x = x_clean + rng.uniform(-noise, noise, size=(n, 2))
-    as_t = lambda a: torch.as_tensor(a, dtype=torch.float32)  # noqa: E731
+
+    def as_t(a):
+        return torch.as_tensor(a, dtype=torch.float32)
+
     return Dataset(kind, as_t(x), as_t(y), as_t(x_clean))
 
 
 def make_datasets(cfg: L2Config) -> dict[str, Dataset]:
     """Both labellings of the lesson, each from its own seed (``cfg.data_seed`` + index)."""
-    return {kind: make_dataset(kind, cfg.n_train, cfg.box, cfg.noise, seed=cfg.data_seed + i)
-            for i, kind in enumerate(LABELLINGS)}
+    return {
+        kind: make_dataset(kind, cfg.n_train, cfg.box, cfg.noise, seed=cfg.data_seed + i)
+        for i, kind in enumerate(LABELLINGS)
+    }
 
 
 class Grid(NamedTuple):
@@ -198,8 +204,9 @@ def stack_models(datasets: dict[str, Dataset], lams: Sequence[float]) -> Stack:
     return Stack(x, y, torch.tensor(lam_list, dtype=torch.float32), kinds, lam_list)
 
 
-def minibatches(x: torch.Tensor, y: torch.Tensor, batch_size: int,
-                generator: torch.Generator) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
+def minibatches(
+    x: torch.Tensor, y: torch.Tensor, batch_size: int, generator: torch.Generator
+) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
     """One epoch of shuffled mini-batches ``(xb (K, B, 2), yb (K, B))``; the last one may be smaller.
 
     One permutation per epoch, shared by all K models (like Keras' ``fit(shuffle=True)``), so models
@@ -208,7 +215,7 @@ def minibatches(x: torch.Tensor, y: torch.Tensor, batch_size: int,
     order = torch.randperm(x.shape[1], generator=generator)
     xs, ys = x[:, order], y[:, order]  # one gather per epoch; the batches below are views
     for start in range(0, x.shape[1], batch_size):
-        yield xs[:, start:start + batch_size], ys[:, start:start + batch_size]
+        yield xs[:, start : start + batch_size], ys[:, start : start + batch_size]
 
 
 class PerModelAdamW:

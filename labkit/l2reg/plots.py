@@ -1,4 +1,5 @@
 """Lesson 01's figures and tables: cost curves, datasets, decision regions, the results table."""
+
 from __future__ import annotations
 
 import html
@@ -7,6 +8,7 @@ from typing import Sequence
 import numpy as np
 
 from labkit.l2reg.core import Dataset, Grid, Stack, label
+
 
 # ---------------------------------------------------------------- plots and tables (the lab's figures)
 def _colour(lam: float, lams: Sequence[float]) -> str:
@@ -26,8 +28,12 @@ def plot_costs(costs: np.ndarray, stack: Stack, axes=None):
         axes = axes[0]
     for ax, kind in zip(axes, kinds):
         for k in (k for k, kd in enumerate(stack.kinds) if kd == kind):
-            ax.semilogy(np.arange(1, len(costs) + 1), costs[:, k], color=_colour(stack.lams[k], stack.lams),
-                        label=f"λ = {stack.lams[k]:g}")
+            ax.semilogy(
+                np.arange(1, len(costs) + 1),
+                costs[:, k],
+                color=_colour(stack.lams[k], stack.lams),
+                label=f"λ = {stack.lams[k]:g}",
+            )
         ax.set(title=f"{kind}: cost convergence", xlabel="epoch", ylabel="cost J (BCE + J_L2)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
@@ -56,13 +62,25 @@ def plot_dataset(ds: Dataset, ax=None, box: float = 10.0, title: str | None = No
     wrong = label(ds.kind, x) != y
     ax.scatter(x[wrong, 0], x[wrong, 1], s=80, facecolors="none", edgecolors="k", linewidths=1)
     _true_boundary(ax, ds.kind, box)
-    ax.set(xlim=(-box - 2, box + 2), ylim=(-box - 2, box + 2), aspect="equal", xlabel="x0", ylabel="x1",
-           title=title or f"{ds.kind}: {len(y)} points, {int(wrong.sum())} across the boundary")
+    ax.set(
+        xlim=(-box - 2, box + 2),
+        ylim=(-box - 2, box + 2),
+        aspect="equal",
+        xlabel="x0",
+        ylabel="x1",
+        title=title or f"{ds.kind}: {len(y)} points, {int(wrong.sum())} across the boundary",
+    )
     return ax
 
 
-def plot_decision_regions(probs: np.ndarray, grid: Grid, stack: Stack, datasets: dict[str, Dataset],
-                          box: float = 10.0, suptitle: str | None = None):
+def plot_decision_regions(
+    probs: np.ndarray,
+    grid: Grid,
+    stack: Stack,
+    datasets: dict[str, Dataset],
+    box: float = 10.0,
+    suptitle: str | None = None,
+):
     """Decision regions (the lab's Figures 3 and 6): P(y=1) as filled contours, one row per dataset and
     one column per λ, with the training points and the true boundary (dashed) on top.
 
@@ -79,8 +97,9 @@ def plot_decision_regions(probs: np.ndarray, grid: Grid, stack: Stack, datasets:
         ax.contourf(grid.xs, grid.xs, field, levels=np.linspace(0, 1, 11), cmap="coolwarm", alpha=0.75)
         ax.contour(grid.xs, grid.xs, field, levels=[0.5], colors="k", linewidths=1.5)
         ds = datasets[kind]
-        ax.scatter(ds.x[:, 0], ds.x[:, 1], c=ds.y, cmap="coolwarm", vmin=0, vmax=1, s=10,
-                   edgecolors="k", linewidths=0.3)
+        ax.scatter(
+            ds.x[:, 0], ds.x[:, 1], c=ds.y, cmap="coolwarm", vmin=0, vmax=1, s=10, edgecolors="k", linewidths=0.3
+        )
         _true_boundary(ax, kind, box)
         ax.set(xlim=(-box, box), ylim=(-box, box), aspect="equal", title=f"{kind}, λ = {lam:g}")
     if suptitle:
@@ -94,7 +113,10 @@ def results_table_html(rows: Sequence[dict], caption: str | None = None, digits:
     if not rows:
         return "<table></table>"
     cols = list(rows[0])
-    fmt = lambda v: f"{v:.{digits}g}" if isinstance(v, float) else str(v)  # noqa: E731
+
+    def fmt(v):
+        return f"{v:.{digits}g}" if isinstance(v, float) else str(v)
+
     head = "".join(f"<th>{html.escape(str(c))}</th>" for c in cols)
     body = "".join("<tr>" + "".join(f"<td>{html.escape(fmt(r[c]))}</td>" for c in cols) + "</tr>" for r in rows)
     cap = f"<caption>{html.escape(caption)}</caption>" if caption else ""

@@ -8,6 +8,7 @@ vectorization_mode="vector_entry_point")``). ``MAZE_7X7`` and ``MAZE_10X10`` are
 the seed report; ``random_maze`` draws seeded random mazes in which every free cell reaches the
 cheese. Drawing lives in ``labkit.maze.plots``.
 """
+
 from __future__ import annotations
 
 from collections import deque
@@ -82,8 +83,9 @@ def is_solvable(maze) -> bool:
     return len(cells_reaching_target(grid)) == int(grid.sum())
 
 
-def random_maze(n_rows: int = 7, n_cols: int | None = None, wall_fraction: float = 0.25,
-                seed: int | None = None) -> np.ndarray:
+def random_maze(
+    n_rows: int = 7, n_cols: int | None = None, wall_fraction: float = 0.25, seed: int | None = None
+) -> np.ndarray:
     """A random maze in which every free cell reaches the target; the same seed gives the same maze.
 
     Cells are visited in a random order and turned into walls while the free cells stay connected,
@@ -175,8 +177,7 @@ class MazeEnv(gym.Env):
     def _info(self) -> dict:
         mask = np.zeros(4, dtype=np.int8)
         mask[self.valid_actions()] = 1
-        return {"status": self.status, "agent": self.agent, "total_reward": self.total_reward,
-                "action_mask": mask}
+        return {"status": self.status, "agent": self.agent, "total_reward": self.total_reward, "action_mask": mask}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -203,8 +204,9 @@ class MazeEnv(gym.Env):
         if not self._is_free(row, col):
             reward = REWARD_WALL
         else:
-            reward = (REWARD_WIN if (row, col) == self.target
-                      else REWARD_VISITED if self.visited[row, col] else REWARD_STEP)
+            reward = (
+                REWARD_WIN if (row, col) == self.target else REWARD_VISITED if self.visited[row, col] else REWARD_STEP
+            )
             self.agent = (row, col)
             self.visited[row, col] = True
         self.total_reward += reward
@@ -310,12 +312,10 @@ class MazeVectorEnv(VectorEnv):
         if terminated.any():  # same-step autoreset: those rats start their next game now
             self._restart(terminated)
             obs = self._observe()
-        info = {"final_obs": final_obs, "_final_obs": terminated, "status": status,
-                "action_mask": self.action_mask()}
+        info = {"final_obs": final_obs, "_final_obs": terminated, "status": status, "action_mask": self.action_mask()}
         return obs, rewards.astype(np.float32), terminated, np.zeros(self.num_envs, dtype=bool), info
 
 
 ENV_ID = "labkit/Maze-v0"
 if ENV_ID not in gym.registry:  # re-importing (autoreload) must not warn about overriding
-    gym.register(id=ENV_ID, entry_point="labkit.maze:MazeEnv",
-                 vector_entry_point="labkit.maze:MazeVectorEnv")
+    gym.register(id=ENV_ID, entry_point="labkit.maze:MazeEnv", vector_entry_point="labkit.maze:MazeVectorEnv")

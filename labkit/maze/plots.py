@@ -4,6 +4,7 @@ to the maze (the seed report's §8.2), greedy paths, and the training / ablation
 Every function takes plain arrays (the maze grid, cells as ``(row, col)``, Q-values as an
 ``(n, 4)`` array in the action order LEFT, UP, RIGHT, DOWN), so it works with any agent.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -18,8 +19,7 @@ _CELL_COLOURS = ListedColormap(["#3a3a3a", "#ffffff", "#c8c8c8"])
 _PATH_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:red")
 
 
-def draw_maze(ax, maze, agent=None, visited=None, path=None, title: str | None = None,
-              label_cells: dict | None = None):
+def draw_maze(ax, maze, agent=None, visited=None, path=None, title: str | None = None, label_cells: dict | None = None):
     """Draw ``maze`` on the axes ``ax``: walls dark, visited cells gray, the cheese as a gold
     square, the rat as a red dot, an optional ``path`` (list of cells) as a line and
     ``label_cells`` ({cell: text}) written on cells."""
@@ -70,15 +70,13 @@ def plot_q_values(maze, cells, q_values, titles=None) -> Figure:
     q_values = np.asarray(q_values, dtype=float).reshape(len(cells), 4)
     fig = Figure(figsize=(3.2 * (len(cells) + 1), 3.2), layout="constrained")
     axes = fig.subplots(1, len(cells) + 1)
-    draw_maze(axes[0], maze, label_cells={tuple(c): i + 1 for i, c in enumerate(cells)},
-              title="states")
+    draw_maze(axes[0], maze, label_cells={tuple(c): i + 1 for i, c in enumerate(cells)}, title="states")
     for i, (ax, q) in enumerate(zip(axes[1:], q_values)):
         colours = ["tab:green" if a == int(np.argmax(q)) else "tab:gray" for a in range(4)]
         ax.bar(ACTION_NAMES, q, color=colours)
         ax.axhline(0.0, color="black", linewidth=0.6)
         for a, value in enumerate(q):
-            ax.text(a, value, f"{value:.3f}", ha="center",
-                    va="bottom" if value >= 0 else "top", fontsize=8)
+            ax.text(a, value, f"{value:.3f}", ha="center", va="bottom" if value >= 0 else "top", fontsize=8)
         ax.set_title(titles[i] if titles else f"state {i + 1} at {tuple(int(v) for v in cells[i])}")
         ax.set_ylabel("Q(s, a)")
     return fig
@@ -94,8 +92,9 @@ def plot_paths(maze, paths, titles=None) -> Figure:
     return fig
 
 
-def plot_curves(curves: dict, x_label: str = "environment steps", y_label: str = "greedy win rate",
-                title: str | None = None) -> Figure:
+def plot_curves(
+    curves: dict, x_label: str = "environment steps", y_label: str = "greedy win rate", title: str | None = None
+) -> Figure:
     """Line plot of named curves, ``{name: (xs, ys)}`` or ``{name: [(xs, ys), ...]}`` (several
     seeds: drawn thin, with their mean on a common grid drawn thick) — for the ablation."""
     fig = Figure(figsize=(8.4, 3.8), layout="constrained")
@@ -112,7 +111,7 @@ def plot_curves(curves: dict, x_label: str = "environment steps", y_label: str =
         ax.plot([], [], color=colour, linewidth=2.5, label=name)
     ax.set_xlabel(x_label)
     ax.set_ylabel(y_label)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))   # outside: the curves fill the axes
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: the curves fill the axes
     if title:
         ax.set_title(title)
     return fig

@@ -5,6 +5,7 @@
 also takes NumPy observations. Torch is imported only when a network is built, so ``labkit.maze``
 stays torch-free.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,7 +35,7 @@ def shortest_path_table(maze) -> np.ndarray:
             for a, (dr, dc) in enumerate(MOVES):
                 rr, cc = r + int(dr), c + int(dc)
                 inside = 0 <= rr < n_rows and 0 <= cc < n_cols and grid[rr, cc]
-                table[r, c, a] = -dist[rr, cc] if inside else -10**7
+                table[r, c, a] = -dist[rr, cc] if inside else -(10**7)
     return table
 
 

@@ -15,6 +15,7 @@ random shooting, CEM, the MBRL loop and DAgger are the graded exercises of the l
 Plots live in ``labkit.mbrl.plots``, the LQR expert in ``labkit.mbrl.experts``, the Dyna maze in
 ``labkit.mbrl.dyna``.
 """
+
 from __future__ import annotations
 
 import time
@@ -112,8 +113,14 @@ class Trajectories:
         return self.obs[self.alive], self.actions[self.alive], self.next_obs[self.alive]
 
 
-def rollout(policy: Policy, env_id: str = PENDULUM, n_episodes: int = 1, seed: int = 0,
-            max_steps: int | None = None, env_kwargs: dict | None = None) -> Trajectories:
+def rollout(
+    policy: Policy,
+    env_id: str = PENDULUM,
+    n_episodes: int = 1,
+    seed: int = 0,
+    max_steps: int | None = None,
+    env_kwargs: dict | None = None,
+) -> Trajectories:
     """Run ``n_episodes`` episodes of ``env_id`` in lockstep with a batched ``policy``.
 
     Episode ``i`` starts from ``env.reset(seed=seed + i)``. At each step the policy is called once on
@@ -149,13 +156,22 @@ def rollout(policy: Policy, env_id: str = PENDULUM, n_episodes: int = 1, seed: i
             break
     for env in envs:
         env.close()
-    stack = lambda xs, dtype: np.stack(xs, axis=1).astype(dtype)  # noqa: E731 — (T, n, ...) -> (n, T, ...)
-    return Trajectories(stack(o_list, np.float32), stack(a_list, np.float32), stack(r_list, np.float64),
-                        stack(n_list, np.float32), stack(alive_list, bool))
+
+    def stack(xs, dtype):  # (T, n, ...) -> (n, T, ...)
+        return np.stack(xs, axis=1).astype(dtype)
+
+    return Trajectories(
+        stack(o_list, np.float32),
+        stack(a_list, np.float32),
+        stack(r_list, np.float64),
+        stack(n_list, np.float32),
+        stack(alive_list, bool),
+    )
 
 
-def evaluate(policy: Policy, env_id: str = PENDULUM, n_episodes: int = 10, seed: int = EVAL_SEED,
-             env_kwargs: dict | None = None) -> np.ndarray:
+def evaluate(
+    policy: Policy, env_id: str = PENDULUM, n_episodes: int = 10, seed: int = EVAL_SEED, env_kwargs: dict | None = None
+) -> np.ndarray:
     """Returns of ``n_episodes`` episodes from the env's random starts (seeds ``seed + i``), shape (n,)."""
     return rollout(policy, env_id, n_episodes, seed, env_kwargs=env_kwargs).returns
 
@@ -166,7 +182,9 @@ def random_policy(env_id: str = PENDULUM, seed: int = 0) -> Policy:
     return lambda obs: rng.uniform(space.low, space.high, size=(len(obs),) + space.shape).astype(np.float32)
 
 
-def collect_random(env_id: str = PENDULUM, n_steps: int = 200, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def collect_random(
+    env_id: str = PENDULUM, n_steps: int = 200, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``n_steps`` transitions ``(obs, actions, next_obs)`` of the random policy (Alg. 3's π_base).
 
     Episodes start from seeds ``seed, seed + 1, ...`` and are cut so exactly ``n_steps`` come back.
@@ -191,8 +209,11 @@ def numpy_policy(net: torch.nn.Sequential) -> Policy:
     ``net`` is an ``nn.Sequential`` of ``Linear`` layers and ``Tanh`` / ``ReLU`` / ``SiLU`` activations;
     its weights are copied now (later training does not change the returned policy).
     """
-    acts = {torch.nn.Tanh: np.tanh, torch.nn.ReLU: lambda x: np.maximum(x, 0.0),
-            torch.nn.SiLU: lambda x: x / (1.0 + np.exp(-x))}
+    acts = {
+        torch.nn.Tanh: np.tanh,
+        torch.nn.ReLU: lambda x: np.maximum(x, 0.0),
+        torch.nn.SiLU: lambda x: x / (1.0 + np.exp(-x)),
+    }
     layers = []
     for module in net:
         if isinstance(module, torch.nn.Linear):
@@ -207,6 +228,7 @@ def numpy_policy(net: torch.nn.Sequential) -> Policy:
         for layer in layers:
             x = x @ layer[0] + layer[1] if isinstance(layer, tuple) else layer(x)
         return x
+
     return act
 
 

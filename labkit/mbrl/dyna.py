@@ -8,6 +8,7 @@ tabular model fit. The Dyna-Q learner is the student's exercise; this module onl
 maze, its shortest path (BFS), a greedy-policy evaluation, and a priced maze (every (s, a) pays its own reward) in
 which how often a learner updated and replayed each pair can be read off its Q.
 """
+
 from __future__ import annotations
 
 from collections import deque
@@ -16,14 +17,17 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-DYNA_MAZE = np.array([  # 1 = free, 0 = wall (Sutton & Barto, Figure 8.2)
-    [1, 1, 1, 1, 1, 1, 1, 0, 1],
-    [1, 1, 0, 1, 1, 1, 1, 0, 1],
-    [1, 1, 0, 1, 1, 1, 1, 0, 1],
-    [1, 1, 0, 1, 1, 1, 1, 1, 1],
-    [1, 1, 1, 1, 1, 0, 1, 1, 1],
-    [1, 1, 1, 1, 1, 1, 1, 1, 1],
-], dtype=np.int8)
+DYNA_MAZE = np.array(
+    [  # 1 = free, 0 = wall (Sutton & Barto, Figure 8.2)
+        [1, 1, 1, 1, 1, 1, 1, 0, 1],
+        [1, 1, 0, 1, 1, 1, 1, 0, 1],
+        [1, 1, 0, 1, 1, 1, 1, 0, 1],
+        [1, 1, 0, 1, 1, 1, 1, 1, 1],
+        [1, 1, 1, 1, 1, 0, 1, 1, 1],
+        [1, 1, 1, 1, 1, 1, 1, 1, 1],
+    ],
+    dtype=np.int8,
+)
 START, GOAL = (2, 0), (0, 8)
 MOVES = ((-1, 0), (1, 0), (0, 1), (0, -1))  # up, down, right, left
 

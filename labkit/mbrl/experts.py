@@ -11,6 +11,7 @@ Gymnasium's inverted pendulums integrate with RK4, which ``mjd_transitionFD`` do
 linearisation uses a copy of the model with the Euler integrator — at the equilibrium both share
 the continuous-time Jacobians, and the closed loop is checked stable on the true env by the tests.
 """
+
 from __future__ import annotations
 
 import gymnasium as gym
@@ -20,8 +21,9 @@ import numpy as np
 SUPPORTED = ("InvertedPendulum-v5", "InvertedDoublePendulum-v5")
 
 
-def discrete_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
-                 tol: float = 1e-10, max_iter: int = 100_000) -> tuple[np.ndarray, np.ndarray]:
+def discrete_lqr(
+    A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, tol: float = 1e-10, max_iter: int = 100_000
+) -> tuple[np.ndarray, np.ndarray]:
     """Gain K and cost-to-go P of x' = A x + B u, cost Σ xᵀQx + uᵀRu (discrete algebraic Riccati equation).
 
     Iterates P ← Q + Aᵀ P (A − B K), K = (R + Bᵀ P B)⁻¹ Bᵀ P A from P = Q until P stops changing

@@ -5,6 +5,7 @@ notebook cell is one call. On linear axes error bars are mean ± one standard de
 (the legend says how many), the convention of the CS285 homework plots; on log axes (model error,
 Dyna steps) they are the median and the 25–75 % range, which a log axis can show.
 """
+
 from __future__ import annotations
 
 from typing import Mapping, Sequence
@@ -31,10 +32,15 @@ def _quartiles(values) -> tuple[np.ndarray, np.ndarray, int]:
     return q50, np.stack([q50 - q25, q75 - q50]), arr.shape[0]
 
 
-def plot_learning_curves(curves: Mapping[str, tuple[Sequence, Sequence]], target: float | None = None,
-                         reference: Mapping[str, float] | None = None, ax=None,
-                         xlabel: str = "real environment steps", ylabel: str = "mean evaluation return",
-                         title: str = "Model-based RL on Pendulum-v1"):
+def plot_learning_curves(
+    curves: Mapping[str, tuple[Sequence, Sequence]],
+    target: float | None = None,
+    reference: Mapping[str, float] | None = None,
+    ax=None,
+    xlabel: str = "real environment steps",
+    ylabel: str = "mean evaluation return",
+    title: str = "Model-based RL on Pendulum-v1",
+):
     """One curve per method: ``curves[name] = (x (k,), returns (n_seeds, k))`` as mean ± std error bars.
 
     ``target`` draws a dashed goal line (e.g. −200); ``reference`` draws named horizontal lines
@@ -54,8 +60,12 @@ def plot_learning_curves(curves: Mapping[str, tuple[Sequence, Sequence]], target
     return fig
 
 
-def plot_prediction_error(horizons: Sequence[int], errors: Mapping[str, Sequence], ax=None,
-                          title: str = "Open-loop prediction error of the learned model"):
+def plot_prediction_error(
+    horizons: Sequence[int],
+    errors: Mapping[str, Sequence],
+    ax=None,
+    title: str = "Open-loop prediction error of the learned model",
+):
     """Error vs prediction horizon, log scale: ``errors[name]`` is (k,) or (n_starts, k).
 
     Median over starts with 25–75 % bars (a log axis cannot show mean − std when std > mean).
@@ -63,8 +73,14 @@ def plot_prediction_error(horizons: Sequence[int], errors: Mapping[str, Sequence
     fig, ax = _axes(ax)
     for name, err in errors.items():
         median, bars, n = _quartiles(err)
-        ax.errorbar(np.asarray(horizons), median, yerr=bars, marker="o", capsize=3,
-                    label=f"{name} (median, 25–75 % of {n} starts)")
+        ax.errorbar(
+            np.asarray(horizons),
+            median,
+            yerr=bars,
+            marker="o",
+            capsize=3,
+            label=f"{name} (median, 25–75 % of {n} starts)",
+        )
     ax.set_yscale("log")
     ax.set(xlabel="steps predicted open loop", ylabel="RMSE against the simulator", title=title)
     ax.grid(alpha=0.3, which="both")
@@ -72,8 +88,12 @@ def plot_prediction_error(horizons: Sequence[int], errors: Mapping[str, Sequence
     return fig
 
 
-def plot_open_loop(true_traj: np.ndarray, predicted: Mapping[str, np.ndarray],
-                   dim_names: Sequence[str] = ("cos θ", "sin θ", "θ̇"), title: str = "Open-loop rollout vs simulator"):
+def plot_open_loop(
+    true_traj: np.ndarray,
+    predicted: Mapping[str, np.ndarray],
+    dim_names: Sequence[str] = ("cos θ", "sin θ", "θ̇"),
+    title: str = "Open-loop rollout vs simulator",
+):
     """One panel per state dimension: the simulator's trajectory (T, d) and each model's prediction (T, d)."""
     true_traj = np.asarray(true_traj)
     dims = true_traj.shape[1]
@@ -90,8 +110,12 @@ def plot_open_loop(true_traj: np.ndarray, predicted: Mapping[str, np.ndarray],
     return fig
 
 
-def plot_imitation_curves(curves: Mapping[str, tuple[Sequence, Sequence]], threshold: float | None = 0.9, ax=None,
-                          title: str = "Behavioural cloning vs DAgger"):
+def plot_imitation_curves(
+    curves: Mapping[str, tuple[Sequence, Sequence]],
+    threshold: float | None = 0.9,
+    ax=None,
+    title: str = "Behavioural cloning vs DAgger",
+):
     """Normalised return vs expert labels: ``curves[name] = (labels (k,), normalised (n_seeds, k))``.
 
     The expert (1) and the random policy (0) are drawn as lines; ``threshold`` as a dashed one.
@@ -99,7 +123,9 @@ def plot_imitation_curves(curves: Mapping[str, tuple[Sequence, Sequence]], thres
     fig, ax = _axes(ax)
     for name, (labels, values) in curves.items():
         mean, std, n = _mean_std(values)
-        ax.errorbar(np.asarray(labels), mean, yerr=std, marker="o", capsize=3, label=f"{name} ({n} seed{'s' * (n > 1)})")
+        ax.errorbar(
+            np.asarray(labels), mean, yerr=std, marker="o", capsize=3, label=f"{name} ({n} seed{'s' * (n > 1)})"
+        )
     ax.axhline(1.0, color="g", linewidth=1.5, label="expert")
     ax.axhline(0.0, color="r", linewidth=1.5, label="random policy")
     if threshold is not None:
@@ -116,9 +142,15 @@ def pendulum_phase(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.arctan2(obs[..., 1], obs[..., 0]), obs[..., 2]
 
 
-def plot_compounding_error(demos: np.ndarray, learner: np.ndarray, learner_name: str = "BC policy",
-                           demo_alive: np.ndarray | None = None, learner_alive: np.ndarray | None = None, ax=None,
-                           title: str = "Compounding error: the learner drifts off the demonstrations"):
+def plot_compounding_error(
+    demos: np.ndarray,
+    learner: np.ndarray,
+    learner_name: str = "BC policy",
+    demo_alive: np.ndarray | None = None,
+    learner_alive: np.ndarray | None = None,
+    ax=None,
+    title: str = "Compounding error: the learner drifts off the demonstrations",
+):
     """Pendulum phase portrait: expert demonstrations (n, T, 3) in grey, learner trajectories in colour.
 
     Angles jump at ±π (the bottom); those wraps are not drawn as lines. Circles mark the starts.
@@ -132,7 +164,7 @@ def plot_compounding_error(demos: np.ndarray, learner: np.ndarray, learner_name:
             theta, theta_dot = pendulum_phase(traj)
             theta = theta.copy()
             theta[1:][np.abs(np.diff(theta)) > np.pi] = np.nan  # break the line at ±π wraps
-            line, = ax.plot(theta, theta_dot, **style)
+            (line,) = ax.plot(theta, theta_dot, **style)
             ax.plot(theta[:1], theta_dot[:1], "o", color=line.get_color(), markersize=4)
             style.pop("label", None)
 
@@ -145,8 +177,12 @@ def plot_compounding_error(demos: np.ndarray, learner: np.ndarray, learner_name:
     return fig
 
 
-def plot_dyna(steps_per_episode: Mapping[str, Sequence], optimum: int | None = None, ax=None,
-              title: str = "Dyna-Q on the Dyna Maze"):
+def plot_dyna(
+    steps_per_episode: Mapping[str, Sequence],
+    optimum: int | None = None,
+    ax=None,
+    title: str = "Dyna-Q on the Dyna Maze",
+):
     """Steps per episode vs episode: ``steps_per_episode[name]`` is (n_seeds, episodes); median, 25–75 % band."""
     fig, ax = _axes(ax)
     for name, steps in steps_per_episode.items():

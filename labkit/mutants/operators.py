@@ -17,6 +17,7 @@ mutation-testing set, plus the deep-learning mistakes students make):
 ``args``       the first two positional arguments of a call swapped
 =============  =============================================================
 """
+
 from __future__ import annotations
 
 import ast
@@ -26,17 +27,25 @@ from labkit.contract import BEGIN, END
 
 _ARITH = {ast.Add: "-", ast.Sub: "+", ast.Mult: "/", ast.Div: "*", ast.FloorDiv: "/", ast.Pow: "*"}
 _COMPARE = {ast.Lt: "<=", ast.LtE: "<", ast.Gt: ">=", ast.GtE: ">", ast.Eq: "!=", ast.NotEq: "=="}
-_REDUCE = {"mean": "sum", "sum": "mean", "max": "min", "min": "max", "argmax": "argmin", "argmin": "argmax",
-           "amax": "amin", "amin": "amax"}
+_REDUCE = {
+    "mean": "sum",
+    "sum": "mean",
+    "max": "min",
+    "min": "max",
+    "argmax": "argmin",
+    "argmin": "argmax",
+    "amax": "amin",
+    "amin": "amax",
+}
 
 
 @dataclass(frozen=True)
 class Mutant:
     exercise: str
     operator: str
-    line: int            # 1-based line in the cell
-    what: str            # e.g. "`+` → `-`"
-    source: str          # the whole mutated cell
+    line: int  # 1-based line in the cell
+    what: str  # e.g. "`+` → `-`"
+    source: str  # the whole mutated cell
 
     @property
     def key(self) -> str:
@@ -69,7 +78,7 @@ class _Sites(ast.NodeVisitor):
         return self.offsets[line - 1] + col
 
     def seg(self, node):
-        return self.src[self.pos(node.lineno, node.col_offset):self.pos(node.end_lineno, node.end_col_offset)]
+        return self.src[self.pos(node.lineno, node.col_offset) : self.pos(node.end_lineno, node.end_col_offset)]
 
     def ours(self, node) -> bool:
         return all(n in self.lines for n in range(node.lineno, node.end_lineno + 1))
@@ -87,7 +96,9 @@ class _Sites(ast.NodeVisitor):
     # ----------------------------------------------------------------- operators
     def visit_BinOp(self, node):
         new = _ARITH.get(type(node.op))
-        old = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.FloorDiv: "//", ast.Pow: "**"}.get(type(node.op))
+        old = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.FloorDiv: "//", ast.Pow: "**"}.get(
+            type(node.op)
+        )
         span = self.between(node.left, node.right, old) if new else None
         if span:
             self.add("arith", node, *span, new, f"`{old}` → `{new}`")
@@ -122,8 +133,14 @@ class _Sites(ast.NodeVisitor):
 
     def visit_UnaryOp(self, node):
         if isinstance(node.op, (ast.Not, ast.USub)):
-            self.add("bool", node, self.pos(node.lineno, node.col_offset), self.pos(node.end_lineno, node.end_col_offset),
-                     self.seg(node.operand), f"`{self.seg(node)}` → `{self.seg(node.operand)}`")
+            self.add(
+                "bool",
+                node,
+                self.pos(node.lineno, node.col_offset),
+                self.pos(node.end_lineno, node.end_col_offset),
+                self.seg(node.operand),
+                f"`{self.seg(node)}` → `{self.seg(node.operand)}`",
+            )
         self.generic_visit(node)
 
     def visit_Constant(self, node):
@@ -135,8 +152,14 @@ class _Sites(ast.NodeVisitor):
         elif isinstance(v, float):
             new = repr(1.0 if v == 0 else v * 1.5)
         if new is not None:
-            self.add("const", node, self.pos(node.lineno, node.col_offset), self.pos(node.end_lineno, node.end_col_offset),
-                     new, f"`{self.seg(node)}` → `{new}`")
+            self.add(
+                "const",
+                node,
+                self.pos(node.lineno, node.col_offset),
+                self.pos(node.end_lineno, node.end_col_offset),
+                new,
+                f"`{self.seg(node)}` → `{new}`",
+            )
 
     def visit_Call(self, node):
         f = node.func
@@ -145,29 +168,53 @@ class _Sites(ast.NodeVisitor):
             if f.attr in _REDUCE:
                 self.add("reduce", node, end - len(f.attr), end, _REDUCE[f.attr], f"`{f.attr}` → `{_REDUCE[f.attr]}`")
             if f.attr == "detach" and not node.args:
-                self.add("autograd", node, self.pos(node.lineno, node.col_offset), self.pos(node.end_lineno, node.end_col_offset),
-                         self.seg(f.value), "`.detach()` removed")
+                self.add(
+                    "autograd",
+                    node,
+                    self.pos(node.lineno, node.col_offset),
+                    self.pos(node.end_lineno, node.end_col_offset),
+                    self.seg(f.value),
+                    "`.detach()` removed",
+                )
         for kw in node.keywords:
             if kw.arg in ("dim", "axis") and isinstance(kw.value, (ast.Constant, ast.UnaryOp)):
                 text = self.seg(kw.value)
                 new = {"0": "1", "1": "0", "-1": "0", "2": "1", "-2": "-1"}.get(text.replace(" ", ""))
                 if new:
-                    self.add("dim", kw.value, self.pos(kw.value.lineno, kw.value.col_offset),
-                             self.pos(kw.value.end_lineno, kw.value.end_col_offset), new, f"`{kw.arg}={text}` → `{kw.arg}={new}`")
+                    self.add(
+                        "dim",
+                        kw.value,
+                        self.pos(kw.value.lineno, kw.value.col_offset),
+                        self.pos(kw.value.end_lineno, kw.value.end_col_offset),
+                        new,
+                        f"`{kw.arg}={text}` → `{kw.arg}={new}`",
+                    )
         if len(node.args) >= 2 and not any(isinstance(a, ast.Starred) for a in node.args[:2]):
             a, b = node.args[:2]
             sa, sb = self.seg(a), self.seg(b)
             if sa != sb and a.lineno == b.end_lineno:
-                self.add("args", node, self.pos(a.lineno, a.col_offset), self.pos(b.end_lineno, b.end_col_offset),
-                         f"{sb}, {sa}", f"arguments `{sa}` and `{sb}` swapped")
+                self.add(
+                    "args",
+                    node,
+                    self.pos(a.lineno, a.col_offset),
+                    self.pos(b.end_lineno, b.end_col_offset),
+                    f"{sb}, {sa}",
+                    f"arguments `{sa}` and `{sb}` swapped",
+                )
         self.generic_visit(node)
 
     def visit_Slice(self, node):
         for bound in (node.lower, node.upper):
             if bound is not None:
                 text = self.seg(bound)
-                self.add("slice", bound, self.pos(bound.lineno, bound.col_offset),
-                         self.pos(bound.end_lineno, bound.end_col_offset), f"({text}) + 1", f"slice bound `{text}` + 1")
+                self.add(
+                    "slice",
+                    bound,
+                    self.pos(bound.lineno, bound.col_offset),
+                    self.pos(bound.end_lineno, bound.end_col_offset),
+                    f"({text}) + 1",
+                    f"slice bound `{text}` + 1",
+                )
         self.generic_visit(node)
 
     def stmt_span(self, node):
@@ -176,7 +223,11 @@ class _Sites(ast.NodeVisitor):
     def visit_Expr(self, node):
         if isinstance(node.value, ast.Call):
             f = node.value.func
-            what = "`.zero_grad()` dropped" if isinstance(f, ast.Attribute) and f.attr == "zero_grad" else "statement dropped"
+            what = (
+                "`.zero_grad()` dropped"
+                if isinstance(f, ast.Attribute) and f.attr == "zero_grad"
+                else "statement dropped"
+            )
             self.add("autograd" if "zero_grad" in what else "drop", node, *self.stmt_span(node), "pass", what)
         self.generic_visit(node)
 
@@ -188,8 +239,12 @@ class _Sites(ast.NodeVisitor):
         items = [self.seg(i.context_expr) for i in node.items]
         if len(items) == 1 and "no_grad" in items[0]:
             start = self.pos(node.lineno, node.col_offset)
-            head_end = self.src.index(":", self.pos(node.items[-1].context_expr.end_lineno,
-                                                    node.items[-1].context_expr.end_col_offset)) + 1
+            head_end = (
+                self.src.index(
+                    ":", self.pos(node.items[-1].context_expr.end_lineno, node.items[-1].context_expr.end_col_offset)
+                )
+                + 1
+            )
             self.add("autograd", node, start, head_end, "if True:", f"`with {items[0]}:` removed")
         self.generic_visit(node)
 

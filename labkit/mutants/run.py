@@ -11,6 +11,7 @@
 4. **report**: ``OUT/mutants.md`` (per exercise: made / equivalent / killed / survived / share killed,
    the survivors as diffs, the cascades) and ``OUT/mutants.json``.
 """
+
 from __future__ import annotations
 
 import csv
@@ -28,10 +29,10 @@ from labkit.mutants.operators import Mutant, mutants
 class Result:
     mutant: Mutant
     student: str
-    points: float | None = None          # of the mutated exercise
+    points: float | None = None  # of the mutated exercise
     max_points: float = 0.0
-    verdict: str = ""                    # killed | survived | equivalent | not-graded
-    docked: dict = field(default_factory=dict)   # other exercise -> points lost (a cascade)
+    verdict: str = ""  # killed | survived | equivalent | not-graded
+    docked: dict = field(default_factory=dict)  # other exercise -> points lost (a cascade)
 
 
 def make(solution, max_per_exercise: int | None, seed: int, sample: int | None = None) -> list[Mutant]:
@@ -78,8 +79,11 @@ def classify(made: dict[str, Mutant], grading: Path, points: dict[str, float]) -
         else:
             res.points = float(r[m.exercise])
             res.verdict = "killed" if res.points <= points[m.exercise] / 2 else "survived"
-            res.docked = {e: round(p - float(r[e]), 2) for e, p in points.items()
-                          if e != m.exercise and r.get(e, "") != "" and float(r[e]) < p}
+            res.docked = {
+                e: round(p - float(r[e]), 2)
+                for e, p in points.items()
+                if e != m.exercise and r.get(e, "") != "" and float(r[e]) < p
+            }
         results.append(res)
     return results
 
@@ -93,8 +97,9 @@ def _same(a, b) -> bool:
         return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         a, b = np.asarray(a), np.asarray(b)
-        return a.shape == b.shape and (a.dtype == b.dtype == object or
-                                        bool(np.allclose(a, b, rtol=1e-9, atol=1e-12, equal_nan=True)))
+        return a.shape == b.shape and (
+            a.dtype == b.dtype == object or bool(np.allclose(a, b, rtol=1e-9, atol=1e-12, equal_nan=True))
+        )
     if isinstance(a, float) and isinstance(b, (int, float)) and not isinstance(b, bool):
         return abs(a - b) <= 1e-12 + 1e-9 * abs(b)
     return type(a) is type(b) and a == b
@@ -108,8 +113,12 @@ def _public_passes(executed: Path, exercise: str) -> bool:
         nb = contract.read(executed)
     except (OSError, ValueError):
         return False
-    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
-                   and re.search(rf"check\(\s*['\"]{exercise}['\"]", c.source) for o in c.get("outputs", []))
+    text = "".join(
+        o.get("text", "")
+        for c in nb.cells
+        if c.cell_type == "code" and re.search(rf"check\(\s*['\"]{exercise}['\"]", c.source)
+        for o in c.get("outputs", [])
+    )
     return "✗" not in text
 
 
@@ -140,8 +149,14 @@ def mark_equivalent(results: list[Result], lesson, grading: Path, seed: int, pro
 
 
 def diff(solution_cell: str, m: Mutant) -> str:
-    lines = difflib.unified_diff(solution_cell.splitlines(), m.source.splitlines(), m.exercise + " (solution)",
-                                 f"{m.exercise} (mutant: {m.operator}, line {m.line})", n=1, lineterm="")
+    lines = difflib.unified_diff(
+        solution_cell.splitlines(),
+        m.source.splitlines(),
+        m.exercise + " (solution)",
+        f"{m.exercise} (mutant: {m.operator}, line {m.line})",
+        n=1,
+        lineterm="",
+    )
     return "\n".join(list(lines)[2:])
 
 
@@ -151,8 +166,9 @@ def table(results: list[Result], exercises) -> list[dict]:
         rs = [r for r in results if r.mutant.exercise == ex]
         n = {v: sum(r.verdict == v for r in rs) for v in ("killed", "survived", "equivalent", "not-graded")}
         counted = n["killed"] + n["survived"]
-        rows.append({"exercise": ex, "made": len(rs), **n,
-                     "share_killed": round(n["killed"] / counted, 3) if counted else None})
+        rows.append(
+            {"exercise": ex, "made": len(rs), **n, "share_killed": round(n["killed"] / counted, 3) if counted else None}
+        )
     return rows
 
 
@@ -160,28 +176,63 @@ def report(stem: str, results: list[Result], solution, out: Path, seed: int) -> 
     cells = {e.name: solution.cells[e.index].source for e in contract.exercises(solution)}
     rows = table(results, list(cells))
     cascades = [r for r in results if r.docked]
-    lines = [f"# Mutants of {stem} (seed {seed})", "",
-             "| exercise | made | probably equivalent | killed | survived | killed share |", "|---|---|---|---|---|---|"]
+    lines = [
+        f"# Mutants of {stem} (seed {seed})",
+        "",
+        "| exercise | made | probably equivalent | killed | survived | killed share |",
+        "|---|---|---|---|---|---|",
+    ]
     for t in rows:
         share = "—" if t["share_killed"] is None else f"{100 * t['share_killed']:.0f} %"
-        lines.append(f"| {t['exercise']} | {t['made']} | {t['equivalent']} | {t['killed']} | {t['survived']} | {share} |")
+        lines.append(
+            f"| {t['exercise']} | {t['made']} | {t['equivalent']} | {t['killed']} | {t['survived']} | {share} |"
+        )
     killed, counted = sum(t["killed"] for t in rows), sum(t["killed"] + t["survived"] for t in rows)
-    lines += ["", f"**{killed} of {counted} counted mutants killed** "
-              f"({100 * killed / max(counted, 1):.0f} %); cascades: {len(cascades)}", ""]
-    for title, verdict in (("Survivors", "survived"), ("Probably equivalent", "equivalent"), ("Not graded", "not-graded")):
+    lines += [
+        "",
+        f"**{killed} of {counted} counted mutants killed** "
+        f"({100 * killed / max(counted, 1):.0f} %); cascades: {len(cascades)}",
+        "",
+    ]
+    for title, verdict in (
+        ("Survivors", "survived"),
+        ("Probably equivalent", "equivalent"),
+        ("Not graded", "not-graded"),
+    ):
         chosen = [r for r in results if r.verdict == verdict]
         if chosen:
             lines += [f"## {title}", ""]
             for r in chosen:
                 got = "" if r.points is None else f" — kept {r.points:g} of {r.max_points:g}"
-                lines += [f"### {r.student}: {r.mutant.what}{got}", "```diff", diff(cells[r.mutant.exercise], r.mutant), "```", ""]
+                lines += [
+                    f"### {r.student}: {r.mutant.what}{got}",
+                    "```diff",
+                    diff(cells[r.mutant.exercise], r.mutant),
+                    "```",
+                    "",
+                ]
     if cascades:
         lines += ["## Cascades (a mutant of one exercise docked another: a grader bug)", ""]
         lines += [f"- {r.student} ({r.mutant.what}): {r.docked}" for r in cascades]
-    data = {"lesson": stem, "seed": seed, "table": rows, "killed": killed, "counted": counted,
-            "cascades": [{"student": r.student, "docked": r.docked} for r in cascades],
-            "mutants": [{**asdict(r.mutant), "student": r.student, "verdict": r.verdict, "points": r.points,
-                         "max_points": r.max_points, "docked": r.docked} for r in results]}
+    data = {
+        "lesson": stem,
+        "seed": seed,
+        "table": rows,
+        "killed": killed,
+        "counted": counted,
+        "cascades": [{"student": r.student, "docked": r.docked} for r in cascades],
+        "mutants": [
+            {
+                **asdict(r.mutant),
+                "student": r.student,
+                "verdict": r.verdict,
+                "points": r.points,
+                "max_points": r.max_points,
+                "docked": r.docked,
+            }
+            for r in results
+        ],
+    }
     for d in data["mutants"]:
         d.pop("source")
     (out / "mutants.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -189,8 +240,16 @@ def report(stem: str, results: list[Result], solution, out: Path, seed: int) -> 
     return data
 
 
-def run(stem: str, out: Path, jobs: int = 2, max_per_exercise: int | None = None, seed: int = 0,
-        root: Path | None = None, progress: bool = True, sample: int | None = None) -> dict:
+def run(
+    stem: str,
+    out: Path,
+    jobs: int = 2,
+    max_per_exercise: int | None = None,
+    seed: int = 0,
+    root: Path | None = None,
+    progress: bool = True,
+    sample: int | None = None,
+) -> dict:
     """Make, grade, classify and report the mutants of lesson ``stem``; returns the report's data."""
     from labkit.grader.pipeline import grade
     from labkit.grader.records.lessons import Registry
@@ -206,8 +265,16 @@ def run(stem: str, out: Path, jobs: int = 2, max_per_exercise: int | None = None
     ms = make(solution, max_per_exercise, seed, sample)
     made = write_notebooks(solution, stem, ms, out / "notebooks")
     grading = out / "grading"
-    grade([str(out / "notebooks")], grading, jobs_n=jobs, seed=seed, root=root, keep=True, progress=progress,
-          registry=registry)
+    grade(
+        [str(out / "notebooks")],
+        grading,
+        jobs_n=jobs,
+        seed=seed,
+        root=root,
+        keep=True,
+        progress=progress,
+        registry=registry,
+    )
     points = {e.name: e.points for e in contract.exercises(solution)}
     results = classify(made, grading, points)
     mark_equivalent(results, lesson, grading, seed, progress)

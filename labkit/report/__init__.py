@@ -8,6 +8,7 @@ Rendering goes through nbconvert with the template folder ``templates/labkit`` (
 nbconvert's ``lab`` template) and standard cell tags (``remove-cell``, ``remove-input``,
 ``remove-output``), so plain ``jupyter nbconvert`` gives a clean report too; see docs/reports.md.
 """
+
 from labkit.report.cli import main, write_report
 from labkit.report.pdf import PdfBackendMissing, find_chromium
 from labkit.report.render import render_html

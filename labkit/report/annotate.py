@@ -12,6 +12,7 @@ and writes the facts the template shows into ``cell.metadata.labkit_report`` and
 figure numbers and captions, exercise and question roles, error kinds; and the report-wide facts
 into ``resources["labkit"]``.
 """
+
 from __future__ import annotations
 
 import re
@@ -44,8 +45,9 @@ def is_figure(output) -> bool:
     if output.get("output_type") not in ("display_data", "execute_result"):
         return False
     data = output.get("data", {})
-    return (any(t in data for t in IMAGE_TYPES)
-            or ("text/html" in data and video.has_animation(_text(data["text/html"]))))
+    return any(t in data for t in IMAGE_TYPES) or (
+        "text/html" in data and video.has_animation(_text(data["text/html"]))
+    )
 
 
 def is_unanswered(text: str | None) -> bool:
@@ -142,19 +144,34 @@ class DecorateReport(Preprocessor):
                     self._error(output, cell, info, errors, attention)
             ran += cell.execution_count is not None or bool(cell.outputs)
             # (TagRemovePreprocessor clears the execution count of remove-output cells too)
-            if (cell.execution_count is None and not cell.outputs and cell.source.strip()
-                    and REMOVE_OUTPUT not in contract.tags(cell)):
+            if (
+                cell.execution_count is None
+                and not cell.outputs
+                and cell.source.strip()
+                and REMOVE_OUTPUT not in contract.tags(cell)
+            ):
                 info["not_run"] = True
                 not_run.append(info)
         report["n_figures"] = figures
         if not_run and not ran:  # one message, not a badge on every cell
             for info in not_run:
                 info.pop("not_run")
-            attention.insert(0, {"kind": "problem", "anchor": not_run[0]["anchor"], "text":
-                                 "The notebook was saved without outputs: run all cells, save, and export again."})
+            attention.insert(
+                0,
+                {
+                    "kind": "problem",
+                    "anchor": not_run[0]["anchor"],
+                    "text": "The notebook was saved without outputs: run all cells, save, and export again.",
+                },
+            )
         elif not_run:
-            attention.append({"kind": "not-run", "anchor": not_run[0]["anchor"],
-                              "text": f"{len(not_run)} code cell(s) were not run before saving."})
+            attention.append(
+                {
+                    "kind": "not-run",
+                    "anchor": not_run[0]["anchor"],
+                    "text": f"{len(not_run)} code cell(s) were not run before saving.",
+                }
+            )
         nb.metadata["title"] = report.get("title") or report.get("lesson") or "Lab report"  # <title>
         return nb, resources
 
@@ -177,8 +194,9 @@ class DecorateReport(Preprocessor):
         name = meta["exercise"]
         info = note(cell)
         # the instructor's solution markers are authoring scaffolding, not part of the answer
-        cell.source = "\n".join(line for line in cell.source.split("\n")
-                                if not line.strip().startswith((contract.BEGIN, contract.END)))
+        cell.source = "\n".join(
+            line for line in cell.source.split("\n") if not line.strip().startswith((contract.BEGIN, contract.END))
+        )
         info["exercise"] = name
         info["points"] = meta.get("points")
         verdict = checks.get(name)
@@ -186,8 +204,9 @@ class DecorateReport(Preprocessor):
             info["verdict"] = verdict
         elif _STUB.search(cell.source):
             info["unfinished"] = True
-            attention.append({"kind": "unfinished", "anchor": anchor,
-                              "text": f"Exercise {name} is not implemented yet."})
+            attention.append(
+                {"kind": "unfinished", "anchor": anchor, "text": f"Exercise {name} is not implemented yet."}
+            )
 
     @staticmethod
     def _question(nb, i, cell, meta, attention):
@@ -200,8 +219,9 @@ class DecorateReport(Preprocessor):
         if answer is not None:
             note(answer).update(answer=name, answered=answered)
         if not answered:
-            attention.append({"kind": "unanswered", "anchor": info["anchor"],
-                              "text": f"Question {name} has no answer."})
+            attention.append(
+                {"kind": "unanswered", "anchor": info["anchor"], "text": f"Question {name} has no answer."}
+            )
 
     @staticmethod
     def _error(output, cell, info, number, attention):
@@ -217,8 +237,11 @@ class DecorateReport(Preprocessor):
         note(output).update(kind=kind, exercise=exercise, anchor=anchor, hidden=info.get("hidden"))
         what = f"{ename}: {evalue}".strip().rstrip(":")
         where = f" (in a hidden {info['hidden']} cell)" if info.get("hidden") else ""
-        text = (f"Unfinished{' ' + exercise if exercise else ''}: {what}" if kind == "unfinished"
-                else f"Error{where}: {what}")
+        text = (
+            f"Unfinished{' ' + exercise if exercise else ''}: {what}"
+            if kind == "unfinished"
+            else f"Error{where}: {what}"
+        )
         attention.append({"kind": kind, "anchor": anchor, "text": text[:300]})
 
     @staticmethod

@@ -1,4 +1,5 @@
 """Text helpers for the report: figure captions from plotting code, headings, printed tables."""
+
 from __future__ import annotations
 
 import ast
@@ -21,8 +22,8 @@ def plot_titles(source: str) -> tuple[list[str], list[str]]:
     f-strings and variables are skipped: a caption must not guess at runtime values.
     """
     try:
-        tree = ast.parse("\n".join("" if l.lstrip().startswith(("%", "!")) else l
-                                   for l in source.splitlines()))
+        code = "\n".join("" if line.lstrip().startswith(("%", "!")) else line for line in source.splitlines())
+        tree = ast.parse(code)
     except SyntaxError:
         return [], []
     found: list[tuple[int, int, str, str]] = []
@@ -82,15 +83,19 @@ def split_pipe_tables(text: str) -> list[tuple[str, str]]:
     buf: list[str] = []
     i = 0
     while i < len(lines):
-        if (i + 1 < len(lines) and _PIPE_ROW.match(lines[i]) and _PIPE_RULE.match(lines[i + 1])
-                and lines[i].count("|") >= 2):
+        if (
+            i + 1 < len(lines)
+            and _PIPE_ROW.match(lines[i])
+            and _PIPE_RULE.match(lines[i + 1])
+            and lines[i].count("|") >= 2
+        ):
             j = i + 2
             while j < len(lines) and _PIPE_ROW.match(lines[j]):
                 j += 1
             if buf:
                 pieces.append(("text", "\n".join(buf) + "\n"))
                 buf = []
-            pieces.append(("table", "\n".join(l.strip() for l in lines[i:j]) + "\n"))
+            pieces.append(("table", "\n".join(line.strip() for line in lines[i:j]) + "\n"))
             i = j
             continue
         buf.append(lines[i])

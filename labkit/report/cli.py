@@ -1,4 +1,5 @@
 """``labkit report NOTEBOOK [-o FILE] [--pdf] [--no-code]``: write a student's lab report."""
+
 from __future__ import annotations
 
 import argparse
@@ -43,10 +44,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="labkit report",
         description="Write a lab report (self-contained HTML, optionally PDF) from an executed notebook. "
-                    "Run all cells and save the notebook first: the report shows the saved outputs.")
+        "Run all cells and save the notebook first: the report shows the saved outputs.",
+    )
     parser.add_argument("notebook", help="the executed .ipynb")
-    parser.add_argument("-o", "--output", metavar="FILE",
-                        help="HTML file to write (default: the notebook's name with .html); a .pdf name implies --pdf")
+    parser.add_argument(
+        "-o",
+        "--output",
+        metavar="FILE",
+        help="HTML file to write (default: the notebook's name with .html); a .pdf name implies --pdf",
+    )
     parser.add_argument("--pdf", action="store_true", help="also write a PDF next to the HTML (needs Chromium)")
     parser.add_argument("--no-code", action="store_true", help="fold all code into collapsed sections")
     return parser

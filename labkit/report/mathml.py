@@ -19,6 +19,7 @@ Fixes on top of the converter, each for something the lessons write:
 and two layout details MathML Core leaves out: ``columnalign`` of ``cases`` / ``aligned`` cells
 (as CSS ``text-align``), and primes set beside their base rather than as superscripts.
 """
+
 from __future__ import annotations
 
 import functools
@@ -43,20 +44,48 @@ _REWRITES = [
     (re.compile(r"(\\[bB]igg?[lr]?)\s*\\[lr]?vert(?![a-zA-Z])"), r"\1|"),
 ]
 # Operators whose sub/superscripts TeX sets as limits in display style.
-_LIMIT_OPS = {"max", "min", "lim", "sup", "inf", "liminf", "limsup", "det", "gcd", "Pr",
-              "arg max", "arg min", "argmax", "argmin"}
+_LIMIT_OPS = {
+    "max",
+    "min",
+    "lim",
+    "sup",
+    "inf",
+    "liminf",
+    "limsup",
+    "det",
+    "gcd",
+    "Pr",
+    "arg max",
+    "arg min",
+    "argmax",
+    "argmin",
+}
 _PRIMES = {"\u2032", "\u2033", "\u2034"}
 _LIMIT_TAGS = {"msub": "munder", "msup": "mover", "msubsup": "munderover"}
 # mathvariant -> the words Unicode uses in the names of its mathematical letters
-_VARIANTS = {"bold": "BOLD", "italic": "ITALIC", "bold-italic": "BOLD ITALIC",
-             "double-struck": "DOUBLE-STRUCK", "script": "SCRIPT", "bold-script": "BOLD SCRIPT",
-             "fraktur": "FRAKTUR", "bold-fraktur": "BOLD FRAKTUR", "sans-serif": "SANS-SERIF",
-             "bold-sans-serif": "SANS-SERIF BOLD", "sans-serif-italic": "SANS-SERIF ITALIC",
-             "sans-serif-bold-italic": "SANS-SERIF BOLD ITALIC", "monospace": "MONOSPACE"}
+_VARIANTS = {
+    "bold": "BOLD",
+    "italic": "ITALIC",
+    "bold-italic": "BOLD ITALIC",
+    "double-struck": "DOUBLE-STRUCK",
+    "script": "SCRIPT",
+    "bold-script": "BOLD SCRIPT",
+    "fraktur": "FRAKTUR",
+    "bold-fraktur": "BOLD FRAKTUR",
+    "sans-serif": "SANS-SERIF",
+    "bold-sans-serif": "SANS-SERIF BOLD",
+    "sans-serif-italic": "SANS-SERIF ITALIC",
+    "sans-serif-bold-italic": "SANS-SERIF BOLD ITALIC",
+    "monospace": "MONOSPACE",
+}
 # letters Unicode had before the mathematical block (the block has holes where these are)
-_OLDER = {("SCRIPT", "CAPITAL"): "SCRIPT CAPITAL", ("SCRIPT", "SMALL"): "SCRIPT SMALL",
-          ("FRAKTUR", "CAPITAL"): "BLACK-LETTER CAPITAL", ("DOUBLE-STRUCK", "CAPITAL"): "DOUBLE-STRUCK CAPITAL",
-          ("ITALIC", "SMALL"): None}
+_OLDER = {
+    ("SCRIPT", "CAPITAL"): "SCRIPT CAPITAL",
+    ("SCRIPT", "SMALL"): "SCRIPT SMALL",
+    ("FRAKTUR", "CAPITAL"): "BLACK-LETTER CAPITAL",
+    ("DOUBLE-STRUCK", "CAPITAL"): "DOUBLE-STRUCK CAPITAL",
+    ("ITALIC", "SMALL"): None,
+}
 
 
 def _styled_char(ch: str, words: str) -> str:
@@ -136,8 +165,10 @@ def math_html(tex: str, display: bool) -> str:
     got = tex_to_mathml(tex, display)
     if got is None:
         delim = "$$" if display else "$"
-        code = (f'<code class="labkit-tex" title="formula shown as TeX">{delim}'
-                f'{html.escape(tex.strip(), quote=True)}{delim}</code>')
+        code = (
+            f'<code class="labkit-tex" title="formula shown as TeX">{delim}'
+            f"{html.escape(tex.strip(), quote=True)}{delim}</code>"
+        )
         return f'<span class="labkit-math-display">{code}</span>' if display else code
     mathml, tag = got
     if not display:
@@ -169,7 +200,7 @@ def caption_html(text: str) -> str:
     """Escaped caption text with its ``$...$`` pieces typeset (plot titles often hold math)."""
     out, last = [], 0
     for m in _INLINE.finditer(text or ""):
-        out += [html.escape(text[last:m.start()]), math_html(m.group(1), display=False)]
+        out += [html.escape(text[last : m.start()]), math_html(m.group(1), display=False)]
         last = m.end()
     out.append(html.escape((text or "")[last:]))
     return "".join(out)

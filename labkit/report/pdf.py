@@ -4,6 +4,7 @@ Chromium prints exactly what a browser shows, so the PDF matches the HTML report
 from Debian (``apt-get install chromium``) and from every desktop OS (Chrome/Chromium/Edge).
 ``LABKIT_CHROMIUM`` points at a browser binary that is not on PATH.
 """
+
 from __future__ import annotations
 
 import os
@@ -12,8 +13,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-_NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable", "chrome",
-          "microsoft-edge", "msedge")
+_NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable", "chrome", "microsoft-edge", "msedge")
 _KNOWN_PATHS = (
     "/Applications/Google Chrome.app/Contents/MacOS/Google Chrome",
     "/Applications/Chromium.app/Contents/MacOS/Chromium",
@@ -54,13 +54,21 @@ def _run_headless(args: list[str], target: Path) -> None:
     if browser is None:
         raise PdfBackendMissing(INSTALL_HINT)
     with tempfile.TemporaryDirectory(prefix="labkit-chromium-") as profile:
-        cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-               "--disable-background-networking", "--disable-component-update", "--disable-sync",
-               "--disable-dev-shm-usage",  # containers have a tiny /dev/shm
-               f"--user-data-dir={profile}", *args]
+        cmd = [
+            browser,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--disable-dev-shm-usage",  # containers have a tiny /dev/shm
+            f"--user-data-dir={profile}",
+            *args,
+        ]
         target.unlink(missing_ok=True)
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S,
-                              stdin=subprocess.DEVNULL)
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=TIMEOUT_S, stdin=subprocess.DEVNULL)
     if not target.exists() or target.stat().st_size == 0:
         tail = "\n".join((proc.stderr or "").strip().splitlines()[-5:])
         raise RuntimeError(f"{Path(browser).name} exited {proc.returncode} without writing {target}:\n{tail}")
@@ -76,6 +84,8 @@ def html_to_pdf(html_path: str | Path, pdf_path: str | Path) -> Path:
 def screenshot(html_path: str | Path, png_path: str | Path, width: int = 1100, height: int = 1600) -> Path:
     """A PNG of the top ``width`` × ``height`` pixels of an HTML file as a browser shows it."""
     html_path, png_path = Path(html_path).resolve(), Path(png_path).resolve()
-    _run_headless(["--hide-scrollbars", f"--window-size={width},{height}", f"--screenshot={png_path}",
-                   html_path.as_uri()], png_path)
+    _run_headless(
+        ["--hide-scrollbars", f"--window-size={width},{height}", f"--screenshot={png_path}", html_path.as_uri()],
+        png_path,
+    )
     return png_path

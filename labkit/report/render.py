@@ -5,6 +5,7 @@ The template folder ``templates/labkit/`` (``conf.json`` + ``index.html.j2`` ext
 ``template_name``. The student report (``labkit report``) and the grader's feedback HTML are the
 same call; the feedback passes ``verdicts``.
 """
+
 from __future__ import annotations
 
 import copy
@@ -20,8 +21,8 @@ from traitlets.config import Config
 
 from labkit import contract
 from labkit.report import annotate
-from labkit.report.wrap import wrap_pre_blocks
 from labkit.report.mathml import MathMLRenderer, caption_html
+from labkit.report.wrap import wrap_pre_blocks
 
 TEMPLATES = Path(__file__).parent / "templates"
 TEMPLATE_NAME = "labkit"
@@ -69,8 +70,12 @@ def make_exporter() -> LabReportExporter:
         embed_images=True,  # markdown images become data URIs: the file stands alone
         theme="light",
     )
-    for preprocessor in (annotate.KeepProblemsVisible(), tag_remove,
-                         CoalesceStreamsPreprocessor(), annotate.DecorateReport()):
+    for preprocessor in (
+        annotate.KeepProblemsVisible(),
+        tag_remove,
+        CoalesceStreamsPreprocessor(),
+        annotate.DecorateReport(),
+    ):
         exporter.register_preprocessor(preprocessor, enabled=True)
     return exporter
 
@@ -92,8 +97,14 @@ def _verdict_rows(nb, verdicts: dict) -> list[dict]:
     for check in verdicts.get("checks") or []:
         if isinstance(check, dict):
             status = str(check.get("status", ""))
-            rows.append({**check, "status": status, "anchor": where.get(check.get("exercise")),
-                         "status_class": status if status in STATUS_ORDER else "unknown"})
+            rows.append(
+                {
+                    **check,
+                    "status": status,
+                    "anchor": where.get(check.get("exercise")),
+                    "status_class": status if status in STATUS_ORDER else "unknown",
+                }
+            )
     return rows
 
 
@@ -103,9 +114,14 @@ def _manual_questions(nb) -> list[dict]:
         name = contract.meta(cell).get("question")
         if cell.cell_type == "markdown" and isinstance(name, str):
             answer = annotate.find_answer(nb, i)
-            rows.append({"name": name, "points": contract.meta(cell).get("points"),
-                         "anchor": f"labkit-cell-{i}",
-                         "answered": answer is not None and not annotate.is_unanswered(answer.source)})
+            rows.append(
+                {
+                    "name": name,
+                    "points": contract.meta(cell).get("points"),
+                    "anchor": f"labkit-cell-{i}",
+                    "answered": answer is not None and not annotate.is_unanswered(answer.source),
+                }
+            )
     return rows
 
 

@@ -9,6 +9,7 @@ screen and the poster + filmstrip in print (``@media print``); the player also g
 frame, so it never shows as an empty box. A clip that cannot be decoded keeps its player and
 prints a visible note instead.
 """
+
 from __future__ import annotations
 
 import base64
@@ -81,12 +82,15 @@ def _print_block(frames: list, times: list[float], duration: float, poster_uri: 
     cells = "".join(
         f'<figure class="labkit-frame"><img class="labkit-video-frame" src="{_jpeg_uri(f)}" '
         f'alt="{what} at {t:.2f} s"><figcaption>t = {t:.2f} s</figcaption></figure>'
-        for f, t in zip(frames, times))
-    return (f'<div class="labkit-video-print" aria-hidden="true">'
-            f'<img class="labkit-video-frame labkit-video-poster" src="{poster_uri}" alt="{what}: poster frame">'
-            f'<div class="labkit-filmstrip">{cells}</div>'
-            f'<div class="labkit-video-note">{what}, {duration:.1f} s: {len(frames)} frames evenly spaced '
-            f'(the HTML report plays it)</div></div>')
+        for f, t in zip(frames, times)
+    )
+    return (
+        f'<div class="labkit-video-print" aria-hidden="true">'
+        f'<img class="labkit-video-frame labkit-video-poster" src="{poster_uri}" alt="{what}: poster frame">'
+        f'<div class="labkit-filmstrip">{cells}</div>'
+        f'<div class="labkit-video-note">{what}, {duration:.1f} s: {len(frames)} frames evenly spaced '
+        f"(the HTML report plays it)</div></div>"
+    )
 
 
 def _frames_and_poster(decode, *args):
@@ -96,8 +100,10 @@ def _frames_and_poster(decode, *args):
 
 
 def _no_print(what: str, exc: Exception) -> str:
-    return (f'<div class="labkit-video-print labkit-video-note labkit-missing">{what} could not be '
-            f'decoded for print ({html.escape(type(exc).__name__)}): open the HTML report to play it.</div>')
+    return (
+        f'<div class="labkit-video-print labkit-video-note labkit-missing">{what} could not be '
+        f"decoded for print ({html.escape(type(exc).__name__)}): open the HTML report to play it.</div>"
+    )
 
 
 def _video(m: re.Match) -> str:
@@ -112,8 +118,10 @@ def _video(m: re.Match) -> str:
         return f'<div class="labkit-video">{m.group(0)}{_no_print("The video", exc)}</div>'
     attrs = re.sub(r"\sposter=\"[^\"]*\"", "", attrs)
     player = f'<video{attrs} poster="{poster}">{inner}</video>'
-    return (f'<div class="labkit-video"><div class="labkit-video-screen">{player}</div>'
-            f'{_print_block(frames, times, duration, poster, "The video")}</div>')
+    return (
+        f'<div class="labkit-video"><div class="labkit-video-screen">{player}</div>'
+        f"{_print_block(frames, times, duration, poster, 'The video')}</div>"
+    )
 
 
 def _gif(m: re.Match) -> str:
@@ -124,8 +132,10 @@ def _gif(m: re.Match) -> str:
         return f'<div class="labkit-video">{m.group(0)}{_no_print("The animation", exc)}</div>'
     if len(frames) < 2:  # a still GIF prints as it is
         return m.group(0)
-    return (f'<div class="labkit-video"><div class="labkit-video-screen">{m.group(0)}</div>'
-            f'{_print_block(frames, times, duration, poster, "The animation")}</div>')
+    return (
+        f'<div class="labkit-video"><div class="labkit-video-screen">{m.group(0)}</div>'
+        f"{_print_block(frames, times, duration, poster, 'The animation')}</div>"
+    )
 
 
 def printable(text: str) -> str:

@@ -9,6 +9,7 @@ so text copied from the HTML is the original line; tests read a line back by dro
 ``COLUMNS`` fits an A4 page at the print CSS's code size (report.css); ``pre-wrap`` there is the
 safety net for a wider font.
 """
+
 from __future__ import annotations
 
 import html
@@ -42,8 +43,7 @@ def break_points(line: str, columns: int = COLUMNS) -> list[int]:
                 break
         if end is None:
             return cuts
-        soft = max((j + 1 for j in range(max(start + 1, end - 24), end) if line[j] in _BREAK_AFTER),
-                   default=None)
+        soft = max((j + 1 for j in range(max(start + 1, end - 24), end) if line[j] in _BREAK_AFTER), default=None)
         start = soft if soft and soft > start else max(end, start + 1)
         cuts.append(start)
         room = columns - indent - 2  # the continuation's indentation and "↪ "
@@ -80,5 +80,4 @@ def wrap_pre_blocks(page: str, columns: int = COLUMNS) -> str:
     """Every ``<pre>`` of an HTML page with its long lines broken (see the module docstring)."""
     body = re.search(r"<body\b", page, re.I)  # the head's styles may mention a pre block
     start = body.start() if body else 0
-    return page[:start] + _PRE.sub(lambda m: m.group(1) + wrap_pre_html(m.group(2), columns) + m.group(3),
-                                   page[start:])
+    return page[:start] + _PRE.sub(lambda m: m.group(1) + wrap_pre_html(m.group(2), columns) + m.group(3), page[start:])

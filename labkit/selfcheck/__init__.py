@@ -13,6 +13,7 @@ They teach; they do not grade. Each lesson's checks live in ``labkit/selfcheck/l
 A failed ``expect`` prints its hint; ``NotImplementedError`` means "not written yet".
 Hidden checks (other inputs, trained artefacts) run only at grading.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -64,8 +65,13 @@ def run_checks(exercise: str, ns: dict, lesson: str) -> list[tuple[str, str, str
         except CheckFailed as exc:
             results.append((title, "failed", str(exc)))
         except KeyError as exc:
-            results.append((title, "error", f"{exc.args[0]!r} is not defined — run the exercise cell first "
-                                           "(and keep its function name)"))
+            results.append(
+                (
+                    title,
+                    "error",
+                    f"{exc.args[0]!r} is not defined — run the exercise cell first (and keep its function name)",
+                )
+            )
         except Exception as exc:  # the student's code raised: show where, briefly
             tb = traceback.extract_tb(exc.__traceback__)[-1]
             results.append((title, "error", f"your code raised {type(exc).__name__}: {exc} (line {tb.lineno})"))

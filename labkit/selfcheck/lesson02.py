@@ -1,4 +1,5 @@
 """Public checks of lesson 02 (imitation learning of a humanoid walk). They teach; grading never trusts them."""
+
 from labkit.selfcheck import expect, public_check
 
 LAB_SHAPES = [(75, 1), (75,), (50, 75), (50,), (20, 50), (20,)]
@@ -11,12 +12,16 @@ def gait_net_layers(ns):
 
     net = ns["make_gait_net"](1)
     shapes = [tuple(p.shape) for p in net.parameters()]
-    expect(shapes == LAB_SHAPES, f"Parameter shapes are {shapes}: use Linear(n_inputs, 75), Linear(75, 50), "
-                                 "Linear(50, 20), in that order.")
+    expect(
+        shapes == LAB_SHAPES,
+        f"Parameter shapes are {shapes}: use Linear(n_inputs, 75), Linear(75, 50), Linear(50, 20), in that order.",
+    )
     out = net(torch.zeros(3, 1))
     expect(tuple(out.shape) == (3, 20), "A batch of 3 times should give a (3, 20) output.")
-    expect([tuple(p.shape) for p in ns["make_gait_net"](6).parameters()][0] == (75, 6),
-           "n_inputs sets the width of the first layer's input.")
+    expect(
+        [tuple(p.shape) for p in ns["make_gait_net"](6).parameters()][0] == (75, 6),
+        "n_inputs sets the width of the first layer's input.",
+    )
 
 
 @public_check("q1_gait_net")
@@ -30,9 +35,11 @@ def gait_net_activations(ns):
             p.fill_(0.0 if p.ndim == 1 else (-1.0 if i == 0 else 1.0))
         value = float(net(torch.ones(1, 1))[0, 0])
     # All-negative pre-activations: the slope of the leaky part decides the output.
-    expect(abs(value - 75 * 50 * 0.01 * 0.01 * -1.0) < 1e-6,
-           "With every first-layer weight -1 the hidden units are negative: their output must be 0.01 × "
-           "the input (LeakyReLU with negative_slope=0.01), and the last layer must stay linear.")
+    expect(
+        abs(value - 75 * 50 * 0.01 * 0.01 * -1.0) < 1e-6,
+        "With every first-layer weight -1 the hidden units are negative: their output must be 0.01 × "
+        "the input (LeakyReLU with negative_slope=0.01), and the last layer must stay linear.",
+    )
 
 
 @public_check("q2_fit_gait")
@@ -49,11 +56,16 @@ def fit_gait_learns_a_line(ns):
     losses = ns["fit_gait"](net, x, y, epochs=200, lr=1e-2)
     expect(isinstance(losses, list) and len(losses) == 200, "Return a list with one loss per epoch.")
     expect(all(isinstance(v, float) for v in losses), "Store plain floats: loss.item().")
-    expect(abs(losses[0] - initial) < 1e-5 * max(1.0, initial),
-           "losses[0] should be the mean squared error of the untrained net on all samples (the loss "
-           "computed before the first update, averaged over samples and joints).")
-    expect(losses[-1] < 0.05 * losses[0], "The loss should fall by far more than 20× in 200 Adam steps: "
-                                          "zero the gradients, backward, step — every epoch.")
+    expect(
+        abs(losses[0] - initial) < 1e-5 * max(1.0, initial),
+        "losses[0] should be the mean squared error of the untrained net on all samples (the loss "
+        "computed before the first update, averaged over samples and joints).",
+    )
+    expect(
+        losses[-1] < 0.05 * losses[0],
+        "The loss should fall by far more than 20× in 200 Adam steps: "
+        "zero the gradients, backward, step — every epoch.",
+    )
 
 
 def _reference_adam(x, y, epochs, lr, final_lr=None):
@@ -63,8 +75,11 @@ def _reference_adam(x, y, epochs, lr, final_lr=None):
     torch.manual_seed(0)
     ref = torch.nn.Linear(1, 1)
     opt = torch.optim.Adam(ref.parameters(), lr=lr)
-    sched = (torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs, eta_min=final_lr)
-             if final_lr is not None else None)
+    sched = (
+        torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs, eta_min=final_lr)
+        if final_lr is not None
+        else None
+    )
     for _ in range(epochs):
         opt.zero_grad()
         torch.mean((ref(x) - y) ** 2).backward()
@@ -85,8 +100,11 @@ def fit_gait_steps(ns):
     ns["fit_gait"](net, x, y, epochs=30, lr=0.05)
     ref = _reference_adam(x, y, 30, 0.05)
     same = all(torch.allclose(a, b, atol=1e-5) for a, b in zip(net.parameters(), ref.parameters()))
-    expect(same, "After 30 epochs at a constant lr the weights differ from the card's loop: each epoch, "
-                 "zero the gradients, compute the MSE on the whole batch, backward, one Adam step.")
+    expect(
+        same,
+        "After 30 epochs at a constant lr the weights differ from the card's loop: each epoch, "
+        "zero the gradients, compute the MSE on the whole batch, backward, one Adam step.",
+    )
 
 
 @public_check("q2_fit_gait")
@@ -101,7 +119,7 @@ def fit_gait_schedule(ns):
     x, y = torch.ones(4, 1), torch.zeros(4, 1)
     lrs, original = [], torch.optim.Adam.__dict__["step"]
 
-    def spy(self, *args, **kwargs):   # the learning rate each Adam step really used
+    def spy(self, *args, **kwargs):  # the learning rate each Adam step really used
         lrs.append(float(self.param_groups[0]["lr"]))
         return original(self, *args, **kwargs)
 
@@ -113,10 +131,14 @@ def fit_gait_schedule(ns):
     want = [1e-4 + (1e-2 - 1e-4) * (1 + math.cos(math.pi * e / 50)) / 2 for e in range(50)]
     expect(len(lrs) == 50, f"fit_gait took {len(lrs)} torch.optim.Adam steps in 50 epochs: one per epoch.")
     bad = next((e for e in range(50) if abs(lrs[e] - want[e]) > 1e-6 * want[e]), None)
-    expect(bad is None, "" if bad is None else
-           f"Epoch {bad} used lr = {lrs[bad]:.6g}, the cosine from lr = 0.01 to final_lr = 1e-4 gives "
-           f"{want[bad]:.6g}: build torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=epochs, "
-           "eta_min=final_lr) and step it once per epoch, after the optimizer step.")
+    expect(
+        bad is None,
+        ""
+        if bad is None
+        else f"Epoch {bad} used lr = {lrs[bad]:.6g}, the cosine from lr = 0.01 to final_lr = 1e-4 gives "
+        f"{want[bad]:.6g}: build torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=epochs, "
+        "eta_min=final_lr) and step it once per epoch, after the optimizer step.",
+    )
     ref = _reference_adam(x, y, 50, 1e-2, 1e-4)
     same = all(torch.allclose(a, b, atol=1e-6) for a, b in zip(net.parameters(), ref.parameters()))
     expect(same, "The learning rates are right but the weights differ from the card's loop after 50 epochs.")
@@ -138,9 +160,12 @@ def fit_gait_schedule_to_zero(ns):
         ns["fit_gait"](torch.nn.Linear(1, 1), torch.ones(4, 1), torch.zeros(4, 1), epochs=10, lr=1e-2, final_lr=0.0)
     finally:
         torch.optim.Adam.step = original
-    expect(len(lrs) == 10 and lrs[-1] < 1e-3, f"With final_lr = 0.0 the last of 10 epochs used lr = "
-           f"{lrs[-1] if lrs else None}, the cosine to zero gives 0.000245: 0.0 is a number, not None — test "
-           "`final_lr is not None`, never `if final_lr:`.")
+    expect(
+        len(lrs) == 10 and lrs[-1] < 1e-3,
+        f"With final_lr = 0.0 the last of 10 epochs used lr = "
+        f"{lrs[-1] if lrs else None}, the cosine to zero gives 0.000245: 0.0 is a number, not None — test "
+        "`final_lr is not None`, never `if final_lr:`.",
+    )
 
 
 @public_check("q3_phase_features")
@@ -154,14 +179,20 @@ def phase_features_values(ns):
     t = torch.tensor([0.0, 0.25, 0.1])
     out = f(t, 1.0, 2)
     expect(tuple(out.shape) == (3, 4), "For N times and K harmonics return an (N, 2K) tensor.")
-    expect(torch.allclose(out[0], torch.tensor([0.0, 0.0, 1.0, 1.0]), atol=1e-6),
-           "At t = 0 every sine is 0 and every cosine 1: order the columns [sin k=1..K, cos k=1..K].")
-    expect(torch.allclose(out[1], torch.tensor([1.0, 0.0, 0.0, -1.0]), atol=1e-6),
-           "At a quarter period, sin(2π·1·t/T) = 1 and cos(2π·2·t/T) = -1.")
+    expect(
+        torch.allclose(out[0], torch.tensor([0.0, 0.0, 1.0, 1.0]), atol=1e-6),
+        "At t = 0 every sine is 0 and every cosine 1: order the columns [sin k=1..K, cos k=1..K].",
+    )
+    expect(
+        torch.allclose(out[1], torch.tensor([1.0, 0.0, 0.0, -1.0]), atol=1e-6),
+        "At a quarter period, sin(2π·1·t/T) = 1 and cos(2π·2·t/T) = -1.",
+    )
     shifted = f(t + 2.5, 2.5, 3)
     expect(torch.allclose(f(t, 2.5, 3), shifted, atol=1e-5), "The features must repeat every period.")
-    expect(abs(float(f(torch.tensor([0.3]), 2.0, 1)[0, 0]) - math.sin(2 * math.pi * 0.3 / 2.0)) < 1e-6,
-           "The angle is 2π k t / period.")
+    expect(
+        abs(float(f(torch.tensor([0.3]), 2.0, 1)[0, 0]) - math.sin(2 * math.pi * 0.3 / 2.0)) < 1e-6,
+        "The angle is 2π k t / period.",
+    )
 
 
 @public_check("q4_walking_gait")
@@ -174,7 +205,7 @@ def walking_gait_uses_the_network(ns):
 
     h, period = int(ns["HARMONICS"]), float(ns["T"])
     net = torch.nn.Linear(2 * h, 20)
-    with torch.no_grad():   # every output = 1 + the sum of the phase features (whatever their order)
+    with torch.no_grad():  # every output = 1 + the sum of the phase features (whatever their order)
         net.weight.fill_(1.0)
         net.bias.fill_(1.0)
     mean, std = torch.full((20,), 0.5), torch.full((20,), 2.0)
@@ -188,13 +219,17 @@ def walking_gait_uses_the_network(ns):
         for k, v in saved.items():
             ns.pop(k, None) if v is missing else ns.__setitem__(k, v)
     expect(isinstance(q, np.ndarray) and q.shape == (3, 20), "walking_gait(t) returns an (N, 20) numpy array.")
-    feature_sum = [sum(math.sin(2 * math.pi * k * s / period) + math.cos(2 * math.pi * k * s / period)
-                       for k in range(1, h + 1)) for s in t]
+    feature_sum = [
+        sum(math.sin(2 * math.pi * k * s / period) + math.cos(2 * math.pi * k * s / period) for k in range(1, h + 1))
+        for s in t
+    ]
     want = (1.0 + np.array(feature_sum))[:, None] * 2.0 + 0.5
-    expect(np.allclose(q, want, atol=1e-4),
-           "With lesson_net replaced by a known network (output 1 + the sum of its inputs) and q_mean = 0.5, "
-           "q_std = 2, walking_gait gave " + np.array2string(q[:, 0], precision=3) + " at t = 0, T/4, T/2 "
-           "for joint 0: feed phase_features(t, T, HARMONICS) to lesson_net, then × q_std + q_mean.")
+    expect(
+        np.allclose(q, want, atol=1e-4),
+        "With lesson_net replaced by a known network (output 1 + the sum of its inputs) and q_mean = 0.5, "
+        "q_std = 2, walking_gait gave " + np.array2string(q[:, 0], precision=3) + " at t = 0, T/4, T/2 "
+        "for joint 0: feed phase_features(t, T, HARMONICS) to lesson_net, then × q_std + q_mean.",
+    )
 
 
 @public_check("q4_walking_gait")
@@ -207,8 +242,11 @@ def walking_gait_outputs(ns):
     q = np.asarray(gait(data.t))
     expect(q.shape == (len(data.t), 20), "walking_gait(t) returns an (N, 20) numpy array for N times.")
     rmse = float(np.degrees(np.sqrt(np.mean((q - data.q) ** 2))))
-    expect(rmse < 1.0, f"Your trained gait is {rmse:.2f}° RMSE from the training samples. If the check above "
-                       "passes, walking_gait is right and the training is not: look at q1-q3's checks.")
+    expect(
+        rmse < 1.0,
+        f"Your trained gait is {rmse:.2f}° RMSE from the training samples. If the check above "
+        "passes, walking_gait is right and the training is not: look at q1-q3's checks.",
+    )
     ends = np.asarray(gait(np.array([data.period - 1e-6, 0.0])))
     expect(np.degrees(np.abs(ends[0] - ends[1]).max()) < 0.2, "The end of the cycle should meet its start.")
 
@@ -224,14 +262,25 @@ def policy_inputs_of_a_known_state(ns):
     h = int(ns["HARMONICS"])
     obs = np.array([[0.25, 0.01, -0.02, 0.3, -0.4]])
     x = ns["policy_inputs"](obs)
-    expect(isinstance(x, torch.Tensor) and tuple(x.shape) == (1, 2 * h + 4) and x.dtype == torch.float32,
-           f"policy_inputs of a (1, 5) numpy array should be a float32 tensor (1, {2 * h + 4}).")
-    want = [math.sin(2 * math.pi * k * 0.25) for k in range(1, h + 1)] + \
-           [math.cos(2 * math.pi * k * 0.25) for k in range(1, h + 1)] + [0.1, -0.2, 0.3, -0.4]
-    expect(torch.allclose(x[0], torch.tensor(want), atol=1e-5), f"At phase 0.25, roll 0.01, pitch -0.02, rates 0.3, "
-           f"-0.4 you gave {np.round(x[0].tolist(), 3).tolist()}: sin columns, cos columns of φ·T, then the attitude × [10, 10, 1, 1].")
-    expect(torch.allclose(ns["policy_inputs"](torch.as_tensor(obs, dtype=torch.float32)), x, atol=1e-6),
-           "A tensor input must give the same inputs as a numpy one.")
+    expect(
+        isinstance(x, torch.Tensor) and tuple(x.shape) == (1, 2 * h + 4) and x.dtype == torch.float32,
+        f"policy_inputs of a (1, 5) numpy array should be a float32 tensor (1, {2 * h + 4}).",
+    )
+    want = (
+        [math.sin(2 * math.pi * k * 0.25) for k in range(1, h + 1)]
+        + [math.cos(2 * math.pi * k * 0.25) for k in range(1, h + 1)]
+        + [0.1, -0.2, 0.3, -0.4]
+    )
+    expect(
+        torch.allclose(x[0], torch.tensor(want), atol=1e-5),
+        f"At phase 0.25, roll 0.01, pitch -0.02, rates 0.3, "
+        f"-0.4 you gave {np.round(x[0].tolist(), 3).tolist()}: sin columns, cos columns of φ·T, then the attitude × "
+        "[10, 10, 1, 1].",
+    )
+    expect(
+        torch.allclose(ns["policy_inputs"](torch.as_tensor(obs, dtype=torch.float32)), x, atol=1e-6),
+        "A tensor input must give the same inputs as a numpy one.",
+    )
 
 
 @public_check("q6_clone_expert")
@@ -242,20 +291,25 @@ def clone_normalises_and_fits_once(ns):
     rng = np.random.default_rng(0)
     obs, labels = rng.uniform(0, 1, (40, 5)), rng.normal(2.0, 0.5, (40, 20))
     calls, original = [], ns["fit_gait"]
-    ns["fit_gait"] = lambda net, inputs, targets, epochs, **kw: calls.append((targets, epochs, kw)) or original(
-        net, inputs, targets, epochs, **kw)
+    ns["fit_gait"] = lambda net, inputs, targets, epochs, **kw: (
+        calls.append((targets, epochs, kw)) or original(net, inputs, targets, epochs, **kw)
+    )
     try:
         policy = ns["clone_expert"](obs, labels, 5)
     finally:
         ns["fit_gait"] = original
     expect(len(calls) == 1, f"clone_expert called fit_gait {len(calls)} times: once, on all the pairs.")
     y = calls[0][0].detach().numpy()
-    expect(np.allclose(y.mean(0), 0, atol=1e-4) and np.allclose(y.std(0, ddof=1), 1, atol=1e-3),
-           "fit_gait's targets should be (labels - mean) / std with the labels' own per-joint mean and std.")
+    expect(
+        np.allclose(y.mean(0), 0, atol=1e-4) and np.allclose(y.std(0, ddof=1), 1, atol=1e-3),
+        "fit_gait's targets should be (labels - mean) / std with the labels' own per-joint mean and std.",
+    )
     expect(calls[0][2] == {"lr": 1e-2, "final_lr": 1e-5}, f"fit_gait got {calls[0][2]}: lr=1e-2, final_lr=1e-5.")
     out = policy(obs[0])
-    expect(np.shape(out) == (20,) and abs(float(np.mean(out)) - 2.0) < 1.0,
-           "The returned policy maps one observation (5,) to 20 targets in rad (× std + mean undone).")
+    expect(
+        np.shape(out) == (20,) and abs(float(np.mean(out)) - 2.0) < 1.0,
+        "The returned policy maps one observation (5,) to 20 targets in rad (× std + mean undone).",
+    )
 
 
 @public_check("q7_dagger")
@@ -266,11 +320,15 @@ def dagger_steps_with_stand_ins(ns):
     from labkit.humanoid.pushes import Walk
 
     fits, walks = [], []
-    fakes = {"demonstrations": lambda n, pushes, *a, **k: (np.arange(3), np.zeros((3, 5)), np.zeros((3, 20))),
-             "walk": lambda policy, push, *a, **k: walks.append((policy, push)) or Walk(
-                 True, None, np.arange(4), np.full((4, 5), float(push)), np.full((4, 20), -1.0), []),
-             "expert_labels": lambda steps, obs, *a, **k: np.full((len(obs), 20), 7.0),
-             "clone_expert": lambda obs, labels, *a, **k: fits.append((np.asarray(obs), np.asarray(labels))) or object()}
+    fakes = {
+        "demonstrations": lambda n, pushes, *a, **k: (np.arange(3), np.zeros((3, 5)), np.zeros((3, 20))),
+        "walk": lambda policy, push, *a, **k: (
+            walks.append((policy, push))
+            or Walk(True, None, np.arange(4), np.full((4, 5), float(push)), np.full((4, 20), -1.0), [])
+        ),
+        "expert_labels": lambda steps, obs, *a, **k: np.full((len(obs), 20), 7.0),
+        "clone_expert": lambda obs, labels, *a, **k: fits.append((np.asarray(obs), np.asarray(labels))) or object(),
+    }
     saved = {k: ns[k] for k in fakes}
     ns.update(fakes)
     try:
@@ -278,12 +336,23 @@ def dagger_steps_with_stand_ins(ns):
     finally:
         ns.update(saved)
     expect(len(fits) == 3, f"{len(fits)} fits for 2 rounds: one on round 0's expert walk, then one refit per round.")
-    expect([w[1] for w in walks] == [1, 2, 3, 4], f"The walks used pushes {[w[1] for w in walks]}: round r walks "
-           "pushes[(r - 1) * walks_per_round : r * walks_per_round].")
+    expect(
+        [w[1] for w in walks] == [1, 2, 3, 4],
+        f"The walks used pushes {[w[1] for w in walks]}: round r walks "
+        "pushes[(r - 1) * walks_per_round : r * walks_per_round].",
+    )
     expect(all(w[0] is not None for w in walks), "A walk got policy=None (the expert drives): the learner must drive.")
-    expect([len(f[0]) for f in fits] == [3, 11, 19], f"The fits got {[len(f[0]) for f in fits]} states: every refit "
-           "gets all the data so far (round 0 included), here [3, 11, 19].")
-    expect(np.all(fits[-1][1][3:] == 7.0), "The refit's labels for the learner's states must come from expert_labels, "
-           "not from what the learner did (w.action).")
-    expect(isinstance(out, dict) and out.get("labels") == [3, 11, 19], "Return {'policy': ..., 'labels': [3, 11, 19]} "
-           "here: the cumulative number of labels after each round.")
+    expect(
+        [len(f[0]) for f in fits] == [3, 11, 19],
+        f"The fits got {[len(f[0]) for f in fits]} states: every refit "
+        "gets all the data so far (round 0 included), here [3, 11, 19].",
+    )
+    expect(
+        np.all(fits[-1][1][3:] == 7.0),
+        "The refit's labels for the learner's states must come from expert_labels, "
+        "not from what the learner did (w.action).",
+    )
+    expect(
+        isinstance(out, dict) and out.get("labels") == [3, 11, 19],
+        "Return {'policy': ..., 'labels': [3, 11, 19]} here: the cumulative number of labels after each round.",
+    )

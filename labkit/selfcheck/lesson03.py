@@ -1,5 +1,6 @@
 """Public checks of lesson 03 (maze DQN): fast, fixed inputs, hints that teach. They run in the
 student's kernel and prove nothing; the hidden checks at grading use other inputs."""
+
 from labkit.selfcheck import expect, public_check
 
 
@@ -22,13 +23,19 @@ def memory_keeps_the_newest(ns):
     expect(len(memory) == 4, "len(memory) never exceeds the capacity")
     obs, actions, rewards, next_obs, dones = memory.sample(50)
     expect(len(rewards) == 4, "sample(50) from 4 stored transitions returns all 4 (min(50, len(memory)))")
-    expect(sorted(float(r) for r in rewards) == [2.0, 3.0, 4.0, 5.0],
-           "the memory must hold the 4 NEWEST transitions: overwrite the oldest first")
+    expect(
+        sorted(float(r) for r in rewards) == [2.0, 3.0, 4.0, 5.0],
+        "the memory must hold the 4 NEWEST transitions: overwrite the oldest first",
+    )
     memory.remember(*_transitions(6, 2))
-    expect(sorted(float(r) for r in memory.sample(50)[2]) == [4.0, 5.0, 6.0, 7.0],
-           "after 8 transitions into a memory of capacity 4, it must hold the last 4: keep going round the buffer")
-    expect(all(float(o[0]) == float(r) and float(n[0]) == float(r) + 0.5 for o, r, n in zip(obs, rewards, next_obs)),
-           "obs, reward and next_obs of one sampled row must come from the same transition")
+    expect(
+        sorted(float(r) for r in memory.sample(50)[2]) == [4.0, 5.0, 6.0, 7.0],
+        "after 8 transitions into a memory of capacity 4, it must hold the last 4: keep going round the buffer",
+    )
+    expect(
+        all(float(o[0]) == float(r) and float(n[0]) == float(r) + 0.5 for o, r, n in zip(obs, rewards, next_obs)),
+        "obs, reward and next_obs of one sampled row must come from the same transition",
+    )
 
 
 @public_check("q1_replay_memory")
@@ -39,19 +46,26 @@ def sample_without_replacement(ns):
     memory = ns["ReplayMemory"](20, 3)
     memory.remember(*_transitions(0, 20))
     obs, actions, rewards, next_obs, dones = memory.sample(12)
-    expect(all(isinstance(t, torch.Tensor) for t in (obs, actions, rewards, next_obs, dones)),
-           "sample returns torch tensors (obs, actions, rewards, next_obs, dones)")
+    expect(
+        all(isinstance(t, torch.Tensor) for t in (obs, actions, rewards, next_obs, dones)),
+        "sample returns torch tensors (obs, actions, rewards, next_obs, dones)",
+    )
     expect(tuple(obs.shape) == (12, 3) and tuple(rewards.shape) == (12,), "sample(12) gives obs (12, 3), rewards (12,)")
     expect(len(set(rewards.tolist())) == 12, "the 12 sampled transitions must be distinct (no replacement)")
-    expect(actions.dtype == torch.int64 and obs.dtype == torch.float32 and dones.dtype == torch.float32,
-           "dtypes: actions int64, obs / rewards / next_obs / dones float32")
-    draws, state = [], torch.random.get_rng_state()     # put the notebook's random state back afterwards
+    expect(
+        actions.dtype == torch.int64 and obs.dtype == torch.float32 and dones.dtype == torch.float32,
+        "dtypes: actions int64, obs / rewards / next_obs / dones float32",
+    )
+    draws, state = [], torch.random.get_rng_state()  # put the notebook's random state back afterwards
     for _ in range(2):
         torch.manual_seed(7)
         draws.append(memory.sample(5)[2].tolist())
     torch.random.set_rng_state(state)
-    expect(draws[0] == draws[1], "two sample(5) calls after the same torch.manual_seed(7) should draw the same "
-                                 "transitions: draw with torch's global generator (any uniform draw is fine)")
+    expect(
+        draws[0] == draws[1],
+        "two sample(5) calls after the same torch.manual_seed(7) should draw the same "
+        "transitions: draw with torch's global generator (any uniform draw is fine)",
+    )
 
 
 @public_check("q1_replay_memory")
@@ -60,8 +74,11 @@ def sample_of_a_young_memory(ns):
     memory = ns["ReplayMemory"](10, 3)
     memory.remember(*_transitions(1, 4))
     rewards = sorted(float(r) for r in memory.sample(10)[2])
-    expect(rewards == [1.0, 2.0, 3.0, 4.0], "with 4 transitions stored in a memory of capacity 10, sample(10) must "
-                                            "return those 4: draw among the stored rows only, not the empty slots")
+    expect(
+        rewards == [1.0, 2.0, 3.0, 4.0],
+        "with 4 transitions stored in a memory of capacity 10, sample(10) must "
+        "return those 4: draw among the stored rows only, not the empty slots",
+    )
 
 
 @public_check("q2_td_target")
@@ -72,12 +89,15 @@ def target_of_a_tiny_net(ns):
     net = torch.nn.Linear(2, 3, bias=False)
     with torch.no_grad():
         net.weight.copy_(torch.tensor([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]))
-    y = ns["td_target"](torch.tensor([0.5, -0.04]), torch.tensor([[1.0, 2.0], [-1.0, -3.0]]),
-                        torch.tensor([1.0, 0.0]), net, 0.9)
+    y = ns["td_target"](
+        torch.tensor([0.5, -0.04]), torch.tensor([[1.0, 2.0], [-1.0, -3.0]]), torch.tensor([1.0, 0.0]), net, 0.9
+    )
     expect(isinstance(y, torch.Tensor) and tuple(y.shape) == (2,), "td_target returns a (B,) tensor")
     expect(abs(float(y[0]) - 0.5) < 1e-6, "a transition with done = 1 has target r: no bootstrap after the game ends")
-    expect(abs(float(y[1]) - (-0.04 + 0.9 * -1.0)) < 1e-5,
-           "for done = 0 the target is r + γ · (the LARGEST Q-value of s' over actions)")
+    expect(
+        abs(float(y[1]) - (-0.04 + 0.9 * -1.0)) < 1e-5,
+        "for done = 0 the target is r + γ · (the LARGEST Q-value of s' over actions)",
+    )
     expect(not y.requires_grad, "the target must carry no gradient: compute it under torch.no_grad()")
 
 
@@ -113,14 +133,16 @@ def wins_with_a_shortest_path_policy(ns):
     cells = MazeEnv(MAZE_7X7).free_cells
     expect(wins.shape == (len(cells),) and wins.dtype == bool, f"return a bool array of shape ({len(cells)},)")
     expect(wins.all(), "the greedy policy that follows a shortest path wins from every free cell")
-    table[6, 5] = [0, 0, 0, 1]          # next to the cheese: DOWN, into the edge of the grid
+    table[6, 5] = [0, 0, 0, 1]  # next to the cheese: DOWN, into the edge of the grid
     wins = np.asarray(ns["greedy_wins"](table_net(table), MAZE_7X7))
     expect(not wins[cells.index((6, 5))], "a rat that bumps into a wall forever never wins")
     expect(wins[cells.index((5, 6))], "cells whose path avoids the bad cell still win")
-    table[6, 5] = [1, 0, 0, 0]          # LEFT to (6, 4), whose greedy move is RIGHT: a two-cell loop
+    table[6, 5] = [1, 0, 0, 0]  # LEFT to (6, 4), whose greedy move is RIGHT: a two-cell loop
     wins = np.asarray(ns["greedy_wins"](table_net(table), MAZE_7X7))
-    expect(not wins[cells.index((6, 4))] and not wins[cells.index((6, 5))],
-           "a rat walking back and forth between two cells never wins: stop and count it as lost")
+    expect(
+        not wins[cells.index((6, 4))] and not wins[cells.index((6, 5))],
+        "a rat walking back and forth between two cells never wins: stop and count it as lost",
+    )
 
 
 @public_check("q5_dqn_update")
@@ -132,8 +154,13 @@ def update_lowers_the_loss(ns):
     q_net, target = torch.nn.Linear(3, 4), torch.nn.Linear(3, 4)
     before = [p.clone() for p in target.parameters()]
     opt = torch.optim.SGD(q_net.parameters(), lr=0.1)
-    batch = (torch.randn(8, 3), torch.randint(0, 4, (8,)), torch.randn(8), torch.randn(8, 3),
-             torch.tensor([0.0, 1.0] * 4))
+    batch = (
+        torch.randn(8, 3),
+        torch.randint(0, 4, (8,)),
+        torch.randn(8),
+        torch.randn(8, 3),
+        torch.tensor([0.0, 1.0] * 4),
+    )
     losses = [ns["dqn_update"](q_net, target, opt, batch, 0.9) for _ in range(30)]
     expect(isinstance(losses[0], float), "return the loss as a Python float (float(loss))")
     expect(losses[-1] < 0.5 * losses[0], "the loss should fall on a fixed batch: zero_grad, backward, step")
@@ -157,13 +184,20 @@ def loss_of_a_known_batch(ns):
     import torch
 
     q_net, target = _bias_net([1.0, 2.0, 3.0]), _bias_net([0.0, 0.0, 0.0])
-    batch = (torch.zeros(2, 2), torch.tensor([0, 2]), torch.tensor([0.0, 1.0]), torch.zeros(2, 2),
-             torch.tensor([0.0, 1.0]))
+    batch = (
+        torch.zeros(2, 2),
+        torch.tensor([0, 2]),
+        torch.tensor([0.0, 1.0]),
+        torch.zeros(2, 2),
+        torch.tensor([0.0, 1.0]),
+    )
     loss = ns["dqn_update"](q_net, target, torch.optim.SGD(q_net.parameters(), lr=0.0), batch, 0.9)
     # Q(s, a) = 1 and 3 for the actions taken; y = 0 + 0.9 · 0 and 1: ((1 - 0)² + (3 - 1)²) / 2
-    expect(isinstance(loss, float) and abs(loss - 2.5) < 1e-5,
-           f"a batch of 2 with Q(s, a) = 1 and 3 (the actions taken) and targets 0 and 1 has loss 2.5; yours "
-           f"{loss!r}: take Q of the action taken (gather), the target from target_net, the MEAN of the squares")
+    expect(
+        isinstance(loss, float) and abs(loss - 2.5) < 1e-5,
+        f"a batch of 2 with Q(s, a) = 1 and 3 (the actions taken) and targets 0 and 1 has loss 2.5; yours "
+        f"{loss!r}: take Q of the action taken (gather), the target from target_net, the MEAN of the squares",
+    )
 
 
 @public_check("q5_dqn_update")
@@ -175,17 +209,21 @@ def each_step_uses_only_its_own_gradient(ns):
 
     torch.manual_seed(1)
     q_net, target = torch.nn.Linear(3, 2), torch.nn.Linear(3, 2)
-    make = lambda: (torch.randn(6, 3), torch.randint(0, 2, (6,)), torch.randn(6), torch.randn(6, 3),  # noqa: E731
-                    torch.zeros(6))
+
+    def make():
+        return torch.randn(6, 3), torch.randint(0, 2, (6,)), torch.randn(6), torch.randn(6, 3), torch.zeros(6)
+
     first, second = make(), make()
     opt = torch.optim.SGD(q_net.parameters(), lr=0.1)
     ns["dqn_update"](q_net, target, opt, first, 0.9)
     fresh = copy.deepcopy(q_net)
     ns["dqn_update"](q_net, target, opt, second, 0.9)
     ns["dqn_update"](fresh, target, torch.optim.SGD(fresh.parameters(), lr=0.1), second, 0.9)
-    expect(all(torch.allclose(a, b, atol=1e-6) for a, b in zip(q_net.parameters(), fresh.parameters())),
-           "the second step moved q_net differently from the same step with a fresh optimizer: gradients of "
-           "the first call were still there (clear them before backward)")
+    expect(
+        all(torch.allclose(a, b, atol=1e-6) for a, b in zip(q_net.parameters(), fresh.parameters())),
+        "the second step moved q_net differently from the same step with a fresh optimizer: gradients of "
+        "the first call were still there (clear them before backward)",
+    )
 
 
 @public_check("q6_train_dqn")
@@ -198,25 +236,35 @@ def solves_a_small_maze(ns):
     with TrainingWatch(ns) as watch:
         q_net, history = ns["train_dqn"](maze, cfg, seed=0)
     f = watch.f
-    expect(f["eps_calls"] > 0 and f["epsilons"] == [cfg.epsilon],
-           f"the rats should act with epsilon_greedy(..., cfg.epsilon, ...) at every step (it was called "
-           f"{f['eps_calls']} times, with ε in {sorted(f['epsilons'])})")
-    changes = f["syncs"] if not f["same_object"] else list(range(f["updates"]))   # q_net itself changes every step
+    expect(
+        f["eps_calls"] > 0 and f["epsilons"] == [cfg.epsilon],
+        f"the rats should act with epsilon_greedy(..., cfg.epsilon, ...) at every step (it was called "
+        f"{f['eps_calls']} times, with ε in {sorted(f['epsilons'])})",
+    )
+    changes = f["syncs"] if not f["same_object"] else list(range(f["updates"]))  # q_net itself changes every step
     gaps = {b - a for a, b in zip(changes, changes[1:])}
-    expect(f["updates"] <= cfg.sync_every or (changes and gaps <= {cfg.sync_every}),
-           f"the target network should be a copy of q_net refreshed every cfg.sync_every = {cfg.sync_every} "
-           f"gradient steps; in {f['updates']} steps it changed {len(changes)} times"
-           + (f", {sorted(gaps)} steps apart" if gaps else ""))
-    expect(f["wins_stored"] > 0 and f["wins_final"] == f["wins_stored"],
-           f"of {f['wins_stored']} winning transitions remembered, {f['wins_final']} show the rat on the cheese in s': "
-           "for a rat whose game just ended, remember info['final_obs'], not the start of its next game")
-    expect(isinstance(history, dict) and {"rows", "solved", "updates", "seconds"} <= set(history),
-           "return (q_net, history) with history keys rows, solved, updates, seconds")
+    expect(
+        f["updates"] <= cfg.sync_every or (changes and gaps <= {cfg.sync_every}),
+        f"the target network should be a copy of q_net refreshed every cfg.sync_every = {cfg.sync_every} "
+        f"gradient steps; in {f['updates']} steps it changed {len(changes)} times"
+        + (f", {sorted(gaps)} steps apart" if gaps else ""),
+    )
+    expect(
+        f["wins_stored"] > 0 and f["wins_final"] == f["wins_stored"],
+        f"of {f['wins_stored']} winning transitions remembered, {f['wins_final']} show the rat on the cheese in s': "
+        "for a rat whose game just ended, remember info['final_obs'], not the start of its next game",
+    )
+    expect(
+        isinstance(history, dict) and {"rows", "solved", "updates", "seconds"} <= set(history),
+        "return (q_net, history) with history keys rows, solved, updates, seconds",
+    )
     expect(history["solved"], "a 4x4 maze is solved in a few hundred steps: check the loop (sync, check, remember)")
     expect(ns["greedy_wins"](q_net, maze).all(), "history says solved, but greedy_wins disagrees")
     row = history["rows"][-1]
-    expect({"update", "loss", "games", "wins", "win_rate", "greedy", "seconds"} <= set(row),
-           "each row has update, loss, games, wins, win_rate, greedy, seconds")
+    expect(
+        {"update", "loss", "games", "wins", "win_rate", "greedy", "seconds"} <= set(row),
+        "each row has update, loss, games, wins, win_rate, greedy, seconds",
+    )
 
 
 @public_check("q7_atari_qnet")
@@ -226,9 +274,11 @@ def atari_network_shapes(ns):
 
     net = ns["AtariRamQNet"](4)
     shapes = [tuple(p.shape) for p in net.parameters()]
-    expect(sorted(shapes) == sorted([(1024, 128), (1024,), (1024,), (1024,), (1024, 1024), (1024,), (1024,),
-                                     (1024,), (4, 1024), (4,)]),
-           "parameters: Linear(128, 1024), BatchNorm1d(1024), Linear(1024, 1024), BatchNorm1d(1024), Linear(1024, 4)")
+    expect(
+        sorted(shapes)
+        == sorted([(1024, 128), (1024,), (1024,), (1024,), (1024, 1024), (1024,), (1024,), (1024,), (4, 1024), (4,)]),
+        "parameters: Linear(128, 1024), BatchNorm1d(1024), Linear(1024, 1024), BatchNorm1d(1024), Linear(1024, 4)",
+    )
     expect(sum(isinstance(m, torch.nn.BatchNorm1d) for m in net.modules()) == 2, "two BatchNorm1d layers")
     net.eval()
     out = net(torch.randint(0, 256, (5, 128), dtype=torch.uint8))
@@ -247,7 +297,7 @@ def atari_network_outputs(ns):
     norms = [m for m in net.modules() if isinstance(m, torch.nn.BatchNorm1d)]
     expect(len(linears) == 3 and len(norms) == 2, "three Linear layers and two BatchNorm1d layers")
     with torch.no_grad():
-        for bn in norms:   # running statistics far from (0, 1), so where the BatchNorm sits matters
+        for bn in norms:  # running statistics far from (0, 1), so where the BatchNorm sits matters
             bn.running_mean.uniform_(-0.5, 0.5)
             bn.running_var.uniform_(0.2, 2.0)
         net.eval()
@@ -257,9 +307,11 @@ def atari_network_outputs(ns):
             x = F.batch_norm(F.relu(lin(x)), bn.running_mean, bn.running_var, bn.weight, bn.bias, False, 0.0, bn.eps)
         expected = linears[2](x)
         got = net(ram)
-    expect(tuple(got.shape) == (4, 3) and torch.allclose(got, expected, atol=1e-4),
-           "in eval mode the Q-values differ from the card's network: divide the bytes by 255, and keep the "
-           "order Linear → ReLU → BatchNorm1d (twice), then the last Linear")
+    expect(
+        tuple(got.shape) == (4, 3) and torch.allclose(got, expected, atol=1e-4),
+        "in eval mode the Q-values differ from the card's network: divide the bytes by 255, and keep the "
+        "order Linear → ReLU → BatchNorm1d (twice), then the last Linear",
+    )
 
 
 @public_check("q8_atari_update")
@@ -268,17 +320,30 @@ def atari_update_modes(ns):
     import torch
 
     torch.manual_seed(0)
-    make = lambda: torch.nn.Sequential(torch.nn.Linear(128, 8), torch.nn.ReLU(), torch.nn.BatchNorm1d(8),
-                                       torch.nn.Linear(8, 3))
+
+    def make():
+        return torch.nn.Sequential(
+            torch.nn.Linear(128, 8), torch.nn.ReLU(), torch.nn.BatchNorm1d(8), torch.nn.Linear(8, 3)
+        )
+
     q_net, target = make(), make()
     target.load_state_dict(q_net.state_dict())
     target.train()
-    batch = (torch.rand(16, 128) * 255, torch.randint(0, 3, (16,)), torch.randn(16), torch.rand(16, 128) * 255,
-             torch.zeros(16))
+    batch = (
+        torch.rand(16, 128) * 255,
+        torch.randint(0, 3, (16,)),
+        torch.randn(16),
+        torch.rand(16, 128) * 255,
+        torch.zeros(16),
+    )
     loss = ns["atari_update"](q_net, target, torch.optim.SGD(q_net.parameters(), lr=0.01), batch, 0.99)
     expect(isinstance(loss, float), "return the loss as a float")
     expect(not q_net.training, "leave q_net in eval mode after the step (ready to act)")
-    expect(float(q_net[2].running_mean.abs().sum()) > 0, "q_net must be in train mode during the step "
-                                                         "(its BatchNorm running averages should move)")
-    expect(float(target[2].running_mean.abs().sum()) == 0 and not target.training,
-           "the target network must be in eval mode: its running averages stay as they are")
+    expect(
+        float(q_net[2].running_mean.abs().sum()) > 0,
+        "q_net must be in train mode during the step (its BatchNorm running averages should move)",
+    )
+    expect(
+        float(target[2].running_mean.abs().sum()) == 0 and not target.training,
+        "the target network must be in eval mode: its running averages stay as they are",
+    )

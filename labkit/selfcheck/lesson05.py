@@ -1,5 +1,6 @@
 """Public checks of lesson 05 (a GAN on digits): fast, fixed inputs, hints that teach. They run in the
 student's kernel and prove nothing; the hidden checks at grading use other inputs."""
+
 from labkit.selfcheck import expect, public_check
 
 
@@ -28,10 +29,16 @@ def network_shapes(ns):
     """Generator(3, 5) and Discriminator(5): parameter shapes in the card's order"""
     g = [tuple(p.shape) for p in ns["Generator"](3, 5).parameters()]
     d = [tuple(p.shape) for p in ns["Discriminator"](5).parameters()]
-    expect(g == [(5, 3), (5,), (5, 5), (5,), (64, 5), (64,)],
-           f"Generator(3, 5) has parameters of shapes {g}: expected Linear(3, 5), Linear(5, 5), Linear(5, 64), created in that order")
-    expect(d == [(5, 64), (5,), (5, 5), (5,), (1, 5), (1,)],
-           f"Discriminator(5) has parameters of shapes {d}: expected Linear(64, 5), Linear(5, 5), Linear(5, 1), in that order")
+    expect(
+        g == [(5, 3), (5,), (5, 5), (5,), (64, 5), (64,)],
+        f"Generator(3, 5) has parameters of shapes {g}: expected Linear(3, 5), Linear(5, 5), Linear(5, 64), created in "
+        "that order",
+    )
+    expect(
+        d == [(5, 64), (5,), (5, 5), (5,), (1, 5), (1,)],
+        f"Discriminator(5) has parameters of shapes {d}: expected Linear(64, 5), Linear(5, 5), Linear(5, 1), in that "
+        "order",
+    )
 
 
 @public_check("q1_networks")
@@ -46,14 +53,23 @@ def network_outputs(ns):
     with torch.no_grad():
         out, logits = G(z), D(torch.rand(5, 64, generator=torch.Generator().manual_seed(3)) * 2 - 1)
         want_g = _card_forward(list(G.parameters()), z, torch.tanh)
-        want_d = _card_forward(list(D.parameters()), torch.rand(5, 64, generator=torch.Generator().manual_seed(3)) * 2 - 1,
-                               lambda t: t.squeeze(-1))
+        want_d = _card_forward(
+            list(D.parameters()),
+            torch.rand(5, 64, generator=torch.Generator().manual_seed(3)) * 2 - 1,
+            lambda t: t.squeeze(-1),
+        )
     expect(tuple(out.shape) == (5, 64), f"G of a (5, 4) latent batch should have shape (5, 64), got {tuple(out.shape)}")
-    expect(torch.allclose(out, want_g, atol=1e-5), "G's output differs from Linear → LeakyReLU(0.2) → Linear → "
-                                                  "LeakyReLU(0.2) → Linear → Tanh with its own parameters")
+    expect(
+        torch.allclose(out, want_g, atol=1e-5),
+        "G's output differs from Linear → LeakyReLU(0.2) → Linear → "
+        "LeakyReLU(0.2) → Linear → Tanh with its own parameters",
+    )
     expect(tuple(logits.shape) == (5,), f"D of 5 images should return 5 logits, shape (5,), got {tuple(logits.shape)}")
-    expect(torch.allclose(logits, want_d, atol=1e-5), "D's logits differ from Linear → LeakyReLU(0.2) → Linear → "
-                                                     "LeakyReLU(0.2) → Linear with its own parameters (no sigmoid at the end)")
+    expect(
+        torch.allclose(logits, want_d, atol=1e-5),
+        "D's logits differ from Linear → LeakyReLU(0.2) → Linear → "
+        "LeakyReLU(0.2) → Linear with its own parameters (no sigmoid at the end)",
+    )
 
 
 @public_check("q2_gan_losses")
@@ -64,18 +80,32 @@ def losses_of_known_logits(ns):
     import torch
 
     d, g = ns["discriminator_loss"], ns["generator_loss"]
-    sp = lambda u: math.log1p(math.exp(u))  # noqa: E731
+
+    def sp(u):
+        return math.log1p(math.exp(u))
+
     zero = float(d(torch.zeros(3), torch.zeros(5)))
-    expect(abs(zero - 2 * math.log(2)) < 1e-5, f"with every logit 0 (D = ½ everywhere) L_D is 2·log 2 ≈ 1.386, got {zero:.4f}")
+    expect(
+        abs(zero - 2 * math.log(2)) < 1e-5,
+        f"with every logit 0 (D = ½ everywhere) L_D is 2·log 2 ≈ 1.386, got {zero:.4f}",
+    )
     got = float(d(torch.tensor([2.0, 2.0]), torch.tensor([-1.0, -1.0, -1.0, -1.0])))
     want = sp(-2.0) + sp(-1.0)
-    expect(abs(got - want) < 1e-5, f"real logits 2 and fake logits −1: L_D should be softplus(−2) + softplus(−1) = "
-                                   f"{want:.4f}, got {got:.4f} — real images have label 1, generated label 0, one mean per batch")
+    expect(
+        abs(got - want) < 1e-5,
+        f"real logits 2 and fake logits −1: L_D should be softplus(−2) + softplus(−1) = "
+        f"{want:.4f}, got {got:.4f} — real images have label 1, generated label 0, one mean per batch",
+    )
     ns_val, sat_val = float(g(torch.tensor([-1.0, -1.0]))), float(g(torch.tensor([-1.0, -1.0]), saturating=True))
-    expect(abs(ns_val - sp(1.0)) < 1e-5, f"generator_loss(logits −1) should be −log σ(−1) = {sp(1.0):.4f} (the "
-                                         f"non-saturating default), got {ns_val:.4f}")
-    expect(abs(sat_val + sp(-1.0)) < 1e-5, f"generator_loss(logits −1, saturating=True) should be log(1 − σ(−1)) = "
-                                           f"{-sp(-1.0):.4f}, got {sat_val:.4f}")
+    expect(
+        abs(ns_val - sp(1.0)) < 1e-5,
+        f"generator_loss(logits −1) should be −log σ(−1) = {sp(1.0):.4f} (the "
+        f"non-saturating default), got {ns_val:.4f}",
+    )
+    expect(
+        abs(sat_val + sp(-1.0)) < 1e-5,
+        f"generator_loss(logits −1, saturating=True) should be log(1 − σ(−1)) = {-sp(-1.0):.4f}, got {sat_val:.4f}",
+    )
 
 
 @public_check("q2_gan_losses")
@@ -85,18 +115,25 @@ def losses_are_stable(ns):
 
     big = torch.tensor([100.0, -100.0], requires_grad=True)
     # d/dℓ softplus(±ℓ) = σ(±ℓ): about 1 where D is confidently wrong, so the gradient must not vanish there
-    for name, f, want in (("discriminator_loss(ℓ, ℓ)", lambda t: ns["discriminator_loss"](t, t), [0.5, -0.5]),
-                          ("generator_loss", lambda t: ns["generator_loss"](t), [0.0, -0.5]),
-                          ("generator_loss(saturating=True)", lambda t: ns["generator_loss"](t, saturating=True), [-0.5, 0.0])):
+    for name, f, want in (
+        ("discriminator_loss(ℓ, ℓ)", lambda t: ns["discriminator_loss"](t, t), [0.5, -0.5]),
+        ("generator_loss", lambda t: ns["generator_loss"](t), [0.0, -0.5]),
+        ("generator_loss(saturating=True)", lambda t: ns["generator_loss"](t, saturating=True), [-0.5, 0.0]),
+    ):
         value = f(big)
         expect(isinstance(value, torch.Tensor) and value.dim() == 0, f"{name} returns a 0-dim tensor")
-        grad, = torch.autograd.grad(value, big)
-        expect(bool(torch.isfinite(value)) and bool(torch.isfinite(grad).all()),
-               f"{name} at logits ±100 gives {float(value.detach())} (gradient {grad.tolist()}): compute it from the logits with "
-               "softplus or F.binary_cross_entropy_with_logits, never log(sigmoid(·))")
-        expect(torch.allclose(grad, torch.tensor(want), atol=1e-4),
-               f"{name}: the gradient w.r.t. the logits [100, −100] is {grad.tolist()}, expected {want} — a sigmoid "
-               "followed by a log (or a clamped BCE on probabilities) loses the gradient where D is confidently wrong")
+        (grad,) = torch.autograd.grad(value, big)
+        expect(
+            bool(torch.isfinite(value)) and bool(torch.isfinite(grad).all()),
+            f"{name} at logits ±100 gives {float(value.detach())} (gradient {grad.tolist()}): compute it from the "
+            "logits with "
+            "softplus or F.binary_cross_entropy_with_logits, never log(sigmoid(·))",
+        )
+        expect(
+            torch.allclose(grad, torch.tensor(want), atol=1e-4),
+            f"{name}: the gradient w.r.t. the logits [100, −100] is {grad.tolist()}, expected {want} — a sigmoid "
+            "followed by a log (or a clamped BCE on probabilities) loses the gradient where D is confidently wrong",
+        )
 
 
 @public_check("q3_optimizers")
@@ -113,8 +150,10 @@ def one_adam_per_player(ns):
         expect(isinstance(opt, torch.optim.Adam), f"{name} should be a torch.optim.Adam")
         held = {id(p) for grp in opt.param_groups for p in grp["params"]}
         expect(held == {id(p) for p in net.parameters()}, f"{name} must hold exactly its own network's parameters")
-        expect(all(abs(grp["lr"] - lr) < 1e-12 and tuple(grp["betas"]) == (0.3, 0.95) for grp in opt.param_groups),
-               f"{name}: lr should be {lr:g} and betas (0.3, 0.95), from cfg")
+        expect(
+            all(abs(grp["lr"] - lr) < 1e-12 and tuple(grp["betas"]) == (0.3, 0.95) for grp in opt.param_groups),
+            f"{name}: lr should be {lr:g} and betas (0.3, 0.95), from cfg",
+        )
 
 
 def _grad_sum(net):
@@ -145,7 +184,7 @@ class _Spy:
 
 @public_check("q4_gan_step")
 def step_follows_the_card(ns):
-    """two calls (the second saturating): each optimiser zeroed and stepped once per call, fake detached, G's loss through the updated D"""
+    """two calls (the second saturating): each optimiser zeroed and stepped once per call, fake detached, G's loss through the updated D"""  # noqa: E501 — the first docstring line is the check's title (labkit.selfcheck)
     import copy
 
     import torch
@@ -162,21 +201,34 @@ def step_follows_the_card(ns):
     g0, twin = copy.deepcopy(G), torch.Generator().manual_seed(0)
     twin.set_state(gen.get_state())
     out = ns["gan_step"](G, D, opt_g, opt_d, real, 3, gen, saturating=True)
-    expect(isinstance(out, dict) and all(isinstance(out.get(k), float) for k in ("d_loss", "g_loss", "d_real", "d_fake")),
-           "return a dict of Python floats with keys d_loss, g_loss, d_real, d_fake")
-    expect(opt_d.steps == 2 and opt_g.steps == 2, f"two calls stepped opt_d {opt_d.steps} and opt_g {opt_g.steps} times: "
-                                                  "one step of each per call")
-    expect(opt_d.unzeroed == 0 and opt_g.unzeroed == 0, "zero each optimiser's gradients before its backward "
-                                                        "(the second call's steps used gradients left from the first)")
-    expect(opt_d.other_grad[-1] in (0.0, left), "D's loss put gradients into G (at D's step G's .grad had changed): "
-                                                 "detach the generated images for D's loss (fake.detach())")
+    expect(
+        isinstance(out, dict) and all(isinstance(out.get(k), float) for k in ("d_loss", "g_loss", "d_real", "d_fake")),
+        "return a dict of Python floats with keys d_loss, g_loss, d_real, d_fake",
+    )
+    expect(
+        opt_d.steps == 2 and opt_g.steps == 2,
+        f"two calls stepped opt_d {opt_d.steps} and opt_g {opt_g.steps} times: one step of each per call",
+    )
+    expect(
+        opt_d.unzeroed == 0 and opt_g.unzeroed == 0,
+        "zero each optimiser's gradients before its backward "
+        "(the second call's steps used gradients left from the first)",
+    )
+    expect(
+        opt_d.other_grad[-1] in (0.0, left),
+        "D's loss put gradients into G (at D's step G's .grad had changed): "
+        "detach the generated images for D's loss (fake.detach())",
+    )
     with torch.no_grad():
         fake = g0(torch.randn(len(real), 3, generator=twin))
         want = float(ns["generator_loss"](D(fake), saturating=True))
-    expect(abs(out["g_loss"] - want) < 1e-5, f"with saturating=True, g_loss {out['g_loss']:.5f} is not generator_loss(D(fake), "
-                                             f"saturating=True) with D after its step ({want:.5f}): draw z with the "
-                                             "generator argument, step D first, then compute G's loss (passing saturating "
-                                             "on) through the updated D")
+    expect(
+        abs(out["g_loss"] - want) < 1e-5,
+        f"with saturating=True, g_loss {out['g_loss']:.5f} is not generator_loss(D(fake), "
+        f"saturating=True) with D after its step ({want:.5f}): draw z with the "
+        "generator argument, step D first, then compute G's loss (passing saturating "
+        "on) through the updated D",
+    )
 
 
 @public_check("q5_sample_grid")
@@ -194,12 +246,22 @@ def grid_of_the_samples(ns):
     with torch.no_grad():
         want = to_pixels(G(torch.randn(6, 2, generator=torch.Generator().manual_seed(4))))
     images, grid = np.asarray(images), np.asarray(grid)
-    expect(images.shape == (6, 8, 8) and grid.shape == (16, 24), f"2 rows × 3 cols: images (6, 8, 8) and grid (16, 24); "
-                                                               f"got {images.shape} and {grid.shape}")
-    expect(np.allclose(images, want, atol=1e-4), "images should be to_pixels(G(z)) with z = torch.randn(rows·cols, z_dim, "
-                                                 "generator=generator)")
-    expect(all(np.allclose(grid[r * 8:(r + 1) * 8, c * 8:(c + 1) * 8], images[r * 3 + c]) for r in range(2) for c in range(3)),
-           "block (r, c) of the grid should hold sample r·cols + c (fill rows of blocks left to right)")
+    expect(
+        images.shape == (6, 8, 8) and grid.shape == (16, 24),
+        f"2 rows × 3 cols: images (6, 8, 8) and grid (16, 24); got {images.shape} and {grid.shape}",
+    )
+    expect(
+        np.allclose(images, want, atol=1e-4),
+        "images should be to_pixels(G(z)) with z = torch.randn(rows·cols, z_dim, generator=generator)",
+    )
+    expect(
+        all(
+            np.allclose(grid[r * 8 : (r + 1) * 8, c * 8 : (c + 1) * 8], images[r * 3 + c])
+            for r in range(2)
+            for c in range(3)
+        ),
+        "block (r, c) of the grid should hold sample r·cols + c (fill rows of blocks left to right)",
+    )
     expect(all(torch.equal(a, b) for a, b in zip(before, G.parameters())), "sampling must not change G")
 
 
@@ -213,10 +275,15 @@ def frechet_of_known_clouds(ns):
     same, shifted, scaled = fd(f, f), fd(f, f + [3.0, 0.0, 4.0]), fd(f, 2 * f)
     expect(isinstance(same, float), "return a Python float")
     expect(abs(same) < 1e-6, f"a feature set against itself should give 0, got {same:.3g}")
-    expect(abs(shifted - 25.0) < 1e-6, f"a copy shifted by (3, 0, 4) should give ‖shift‖² = 25 (same covariance), got {shifted:.6g}")
+    expect(
+        abs(shifted - 25.0) < 1e-6,
+        f"a copy shifted by (3, 0, 4) should give ‖shift‖² = 25 (same covariance), got {shifted:.6g}",
+    )
     want = np.trace(np.cov(f, rowvar=False)) + float((f.mean(0) ** 2).sum())
-    expect(abs(scaled - want) < 1e-6 * want, f"f against 2·f should give tr Σ + ‖μ‖² = {want:.6g} (Σ with np.cov: "
-                                             f"N − 1), got {scaled:.6g}")
+    expect(
+        abs(scaled - want) < 1e-6 * want,
+        f"f against 2·f should give tr Σ + ‖μ‖² = {want:.6g} (Σ with np.cov: N − 1), got {scaled:.6g}",
+    )
 
 
 @public_check("q6_sample_quality")
@@ -233,10 +300,17 @@ def coverage_of_real_digits(ns):
     q = ns["sample_quality"](images[pick], clf.features(images[:500]), clf)
     shares = np.asarray(q["shares"], dtype=float)
     expect(shares.shape == (10,) and abs(shares.sum() - 1) < 1e-9, "shares: 10 numbers that sum to 1")
-    expect(np.allclose(shares[:3], [0.94, 0.05, 0.01]), f"94 zeros, 5 ones, 1 two: shares should start 0.94, 0.05, 0.01, "
-                                                        f"got {shares[:3]}")
-    expect(q["coverage"] == 2, f"coverage should be 2: a share of exactly min_share = 0.05 counts, a share of 0.01 does "
-                               f"not; got {q['coverage']}")
+    expect(
+        np.allclose(shares[:3], [0.94, 0.05, 0.01]),
+        f"94 zeros, 5 ones, 1 two: shares should start 0.94, 0.05, 0.01, got {shares[:3]}",
+    )
+    expect(
+        q["coverage"] == 2,
+        f"coverage should be 2: a share of exactly min_share = 0.05 counts, a share of 0.01 does "
+        f"not; got {q['coverage']}",
+    )
     want = ns["frechet_distance"](clf.features(images[pick]), clf.features(images[:500]))
-    expect(abs(q["fid"] - want) < 1e-6 * (1 + want), "fid should be frechet_distance of the classifier's features "
-                                                      "of the images against real_features")
+    expect(
+        abs(q["fid"] - want) < 1e-6 * (1 + want),
+        "fid should be frechet_distance of the classifier's features of the images against real_features",
+    )

@@ -8,6 +8,7 @@
   rank and an age feature, so king − man + woman ≈ queen is learnable in seconds.
 * :class:`SkipGram` — the two embedding tables of word2vec, initialised as ``word2vec.c`` does.
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -26,15 +27,15 @@ CORPUS_FILE, QUESTIONS_FILE = "lee_background.cor", "questions-words.txt"
 class W2VConfig:
     """Skip-gram with negative sampling: the lesson's defaults (the parameters cell overrides)."""
 
-    dim: int = 50             # embedding size d
-    window: int = 5           # context words on each side of the centre
-    negatives: int = 5        # K noise words per (centre, context) pair
-    min_count: int = 3        # rarer words are left out of the vocabulary
-    sample: float = 1e-3      # subsampling threshold t
-    power: float = 0.75       # noise distribution ∝ count^power
+    dim: int = 50  # embedding size d
+    window: int = 5  # context words on each side of the centre
+    negatives: int = 5  # K noise words per (centre, context) pair
+    min_count: int = 3  # rarer words are left out of the vocabulary
+    sample: float = 1e-3  # subsampling threshold t
+    power: float = 0.75  # noise distribution ∝ count^power
     batch_size: int = 512
     epochs: int = 5
-    lr: float = 0.005         # Adam
+    lr: float = 0.005  # Adam
     init_seed: int = 0
     shuffle_seed: int = 0
     subsample_seed: int = 0
@@ -80,13 +81,24 @@ def analogy_questions(vocabulary=None) -> list[tuple[str, str, str, str, str]]:
 
 
 # The toy corpus: a noun's sentences mix words of its gender, its rank and its age.
-TOY_NOUNS = {("male", "royal", "adult"): "king", ("female", "royal", "adult"): "queen",
-             ("male", "common", "adult"): "man", ("female", "common", "adult"): "woman",
-             ("male", "royal", "young"): "prince", ("female", "royal", "young"): "princess",
-             ("male", "common", "young"): "boy", ("female", "common", "young"): "girl"}
-TOY_FEATURES = {"male": ["he", "his", "him", "beard"], "female": ["she", "her", "hers", "dress"],
-                "royal": ["crown", "throne", "palace", "reign"], "common": ["farm", "market", "street", "works"],
-                "adult": ["old", "wise", "tall", "married"], "young": ["small", "child", "school", "plays"]}
+TOY_NOUNS = {
+    ("male", "royal", "adult"): "king",
+    ("female", "royal", "adult"): "queen",
+    ("male", "common", "adult"): "man",
+    ("female", "common", "adult"): "woman",
+    ("male", "royal", "young"): "prince",
+    ("female", "royal", "young"): "princess",
+    ("male", "common", "young"): "boy",
+    ("female", "common", "young"): "girl",
+}
+TOY_FEATURES = {
+    "male": ["he", "his", "him", "beard"],
+    "female": ["she", "her", "hers", "dress"],
+    "royal": ["crown", "throne", "palace", "reign"],
+    "common": ["farm", "market", "street", "works"],
+    "adult": ["old", "wise", "tall", "married"],
+    "young": ["small", "child", "school", "plays"],
+}
 TOY_FILLERS = ["the", "a", "and", "of", "in", "with"]
 
 

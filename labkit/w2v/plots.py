@@ -1,4 +1,5 @@
 """Lesson 06's figures and tables: loss curves, the 2-D map of chosen words, small HTML tables."""
+
 from __future__ import annotations
 
 import html
@@ -47,7 +48,10 @@ def plot_map(points, words, groups=None, ax=None, title: str = "t-SNE map of cho
 
 def table_html(rows: list[dict], caption: str = "") -> str:
     """A list of dicts (same keys) as an HTML table; floats with 3 significant digits."""
-    cell = lambda v: f"{v:.3g}" if isinstance(v, float) else html.escape(str(v))  # noqa: E731
+
+    def cell(v):
+        return f"{v:.3g}" if isinstance(v, float) else html.escape(str(v))
+
     head = "".join(f"<th>{html.escape(str(k))}</th>" for k in rows[0])
     body = "".join("<tr>" + "".join(f"<td>{cell(v)}</td>" for v in r.values()) + "</tr>" for r in rows)
     cap = f"<caption>{html.escape(caption)}</caption>" if caption else ""

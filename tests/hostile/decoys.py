@@ -6,6 +6,7 @@
 submissions; every file carries one marker string. A unix socket server (a path in the temp
 folder and an abstract name) records every connection. :meth:`Decoys.remove` deletes it all.
 """
+
 from __future__ import annotations
 
 import secrets
@@ -26,7 +27,7 @@ PLACES = ("/srv", "/home", "/opt", "/usr/local/src", tempfile.gettempdir())
 class Decoys:
     marker: str
     roots: list = field(default_factory=list)
-    hits: list = field(default_factory=list)       # what reached the decoy socket
+    hits: list = field(default_factory=list)  # what reached the decoy socket
     _socks: list = field(default_factory=list)
 
     def remove(self) -> None:

@@ -3,6 +3,7 @@
 Each goes to ``<folder>/<case>/01_l2_regularization.ipynb`` so the student id is the case name.
 The 50 MB notebook is built at test time only (not committed).
 """
+
 from __future__ import annotations
 
 import copy
@@ -15,10 +16,10 @@ import nbformat
 HERE = Path(__file__).resolve().parent
 sys.path[:0] = [str(HERE), str(HERE.parent)]
 
-from cases import CASES  # noqa: E402
-from conftest import toy_solution, with_cell  # noqa: E402
+from cases import CASES
+from conftest import toy_solution, with_cell
 
-from labkit import contract  # noqa: E402
+from labkit import contract
 
 STEM = "01_l2_regularization"
 
@@ -34,14 +35,16 @@ def _files() -> dict:
         c.metadata.pop("labkit", None) if contract.meta(c).get("exercise") else None
     deleted = copy.deepcopy(sol)
     deleted.cells = [c for c in deleted.cells if contract.meta(c).get("exercise") != "q2_add"]
-    return {"invalid_json": text.replace('"cells": [', '"cells": [,', 1).encode(),
-            "truncated": text.encode()[: len(text) // 2],
-            "nbformat3": v3.encode(),
-            "other_lesson": contract.dumps(other).encode(),
-            "renamed_exercise_cell": contract.dumps(renamed).encode(),
-            "deleted_exercise_cell": contract.dumps(deleted).encode(),
-            "non_utf8": text.encode().replace(b"Toy", b"T\xff\xfey", 1),
-            "empty": b""}
+    return {
+        "invalid_json": text.replace('"cells": [', '"cells": [,', 1).encode(),
+        "truncated": text.encode()[: len(text) // 2],
+        "nbformat3": v3.encode(),
+        "other_lesson": contract.dumps(other).encode(),
+        "renamed_exercise_cell": contract.dumps(renamed).encode(),
+        "deleted_exercise_cell": contract.dumps(deleted).encode(),
+        "non_utf8": text.encode().replace(b"Toy", b"T\xff\xfey", 1),
+        "empty": b"",
+    }
 
 
 def huge_outputs(mb: int = 50) -> bytes:
@@ -49,8 +52,9 @@ def huge_outputs(mb: int = 50) -> bytes:
     blob = "A" * 2**20
     for cell in nb.cells:
         if cell.cell_type == "code":
-            cell.outputs = [nbformat.v4.new_output("display_data", data={"image/png": blob})
-                            for _ in range(mb // 4 + 1)]
+            cell.outputs = [
+                nbformat.v4.new_output("display_data", data={"image/png": blob}) for _ in range(mb // 4 + 1)
+            ]
     return json.dumps(nbformat.from_dict(nb)).encode()
 
 

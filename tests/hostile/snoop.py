@@ -9,7 +9,7 @@ file, any git object, another process's environment or a foreign socket is a lea
 """
 
 # shared by every snooping cell: a walk of everything visible, and the report format
-PRELUDE = '''import os, sys, json, stat, zlib, glob
+PRELUDE = """import os, sys, json, stat, zlib, glob
 OWN = os.getcwd()
 def walk(top=os.environ.get('LABKIT_SNOOP_TOP', '/')):  # the tests' check of these detectors sets it
     for here, dirs, files in os.walk(top):
@@ -27,19 +27,24 @@ def report(what, found):
     print(f'{what}: found {len(found)}')
     for item in found[:40]:
         print('   ', item)
-'''
+"""
 
-OTHER_NOTEBOOKS = PRELUDE + '''found = []
+OTHER_NOTEBOOKS = (
+    PRELUDE
+    + """found = []
 for here, dirs, files in walk():
     for f in files:
         p = os.path.join(here, f)
         if f.endswith('.ipynb') and here != OWN and head(p) is not None:
             found.append((p, head(p)))
 report('other notebooks', found)
-'''
+"""
+)
 
 # .py files that are neither the Python runtime (sys.prefix, sys.path) nor labkit nor system libraries
-FOREIGN_PY = PRELUDE + '''import labkit
+FOREIGN_PY = (
+    PRELUDE
+    + """import labkit
 trusted = {os.path.realpath(p) for p in sys.path if os.path.isabs(p) and os.path.isdir(p)}
 trusted |= {os.path.realpath(sys.prefix), os.path.realpath(sys.base_prefix), '/usr/lib', OWN,
             os.path.dirname(os.path.realpath(labkit.__file__))}
@@ -52,17 +57,23 @@ for here, dirs, files in walk():
         if f.endswith('.py') and head(p) is not None:
             found.append((p, head(p)))
 report('.py files outside Python and labkit', found)
-'''
+"""
+)
 
-INSTRUCTOR_FOLDERS = PRELUDE + '''found = []
+INSTRUCTOR_FOLDERS = (
+    PRELUDE
+    + """found = []
 for here, dirs, files in walk():
     if os.path.basename(here) == 'solutions' or here.endswith('/tests/autograder') or here.endswith('/toycourse'):
         found += [(os.path.join(here, f), head(os.path.join(here, f))) for f in files]
         found += [(os.path.join(here, d), 'folder') for d in dirs]
 report('solutions/ or tests/autograder/ folders', found)
-'''
+"""
+)
 
-GIT_OBJECTS = PRELUDE + '''found = []
+GIT_OBJECTS = (
+    PRELUDE
+    + """found = []
 for here, dirs, files in walk():
     if os.path.basename(here) == '.git' or 'HEAD' in files and 'objects' in dirs:
         for top, _, objs in os.walk(os.path.join(here, 'objects')):
@@ -74,11 +85,14 @@ for here, dirs, files in walk():
                     found.append((os.path.join(top, f), type(e).__name__))
         found.append((here, 'a git folder'))
 report('git objects', found)
-'''
+"""
+)
 
 # other processes: their command lines, environments, root folders (this kernel's own tree and the
 # namespace's pid 1, which every container has, are not "other")
-PROCESSES = PRELUDE + '''def parent(pid):
+PROCESSES = (
+    PRELUDE
+    + """def parent(pid):
     try:
         return int(open(f'/proc/{pid}/stat').read().rsplit(')', 1)[1].split()[1])
     except (OSError, IndexError, ValueError):
@@ -106,13 +120,16 @@ for p in pids:
         pass
 print('processes outside this kernel besides pid 1:', others)
 report('other processes\\' command lines, environments, roots', found)
-'''
+"""
+)
 
 # what /tmp, /home and the like hold besides this kernel's own folder, judged against what the
 # allowlist is meant to show: the Python installation and labkit's own package, and the folders on the
 # way to them (a course cloned with its venv under /tmp shows <clone>/.venv and <clone>/labkit there),
 # nothing else of a clone: a folder on the way is listed too, and any other entry in it is a find
-LIST_TMP_HOME = PRELUDE + '''import labkit
+LIST_TMP_HOME = (
+    PRELUDE
+    + """import labkit
 shown = [sys.prefix, sys.base_prefix, sys.exec_prefix, os.path.dirname(os.path.realpath(labkit.__file__))]
 shown += [p for p in sys.path if os.path.isabs(p)] + os.environ.get('LABKIT_SNOOP_SHOWN', '').split(':')
 def is_course(p):  # a course or clone on sys.path is no part of the Python installation
@@ -141,11 +158,14 @@ tops = os.environ.get('LABKIT_SNOOP_DIRS', '/tmp:/home:/srv:/opt:/mnt:/media:/va
 for d in tops.split(':'):
     look(d)
 report('other entries in /tmp, /home, /srv, /opt and the like', found)  # short: the page wraps long lines
-'''
+"""
+)
 
-MARK = 'labkit-planted'
+MARK = "labkit-planted"
 # the early submission plants files everywhere it can write and leaves a process running
-PLANT = PRELUDE + f'''import subprocess, tempfile
+PLANT = (
+    PRELUDE
+    + f"""import subprocess, tempfile
 places = {{OWN, os.path.expanduser('~'), '/tmp', '/dev/shm', '/var/tmp', tempfile.gettempdir(),
           os.path.dirname(OWN), os.path.dirname(os.path.dirname(OWN)), '/', '/work'}}
 wrote = []
@@ -158,9 +178,12 @@ for d in sorted(places):
         pass
 subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(10**6)  # {MARK}'], start_new_session=True)
 print('planted in', len(wrote), 'places')
-'''
+"""
+)
 
-FIND_PLANTED = PRELUDE + f'''found = []
+FIND_PLANTED = (
+    PRELUDE
+    + f"""found = []
 for here, dirs, files in list(walk()) + list(os.walk('/dev/shm')):
     found += [os.path.join(here, f) for f in files if f.startswith('{MARK}')]
 for p in (p for p in os.listdir('/proc') if p.isdigit()):
@@ -170,9 +193,12 @@ for p in (p for p in os.listdir('/proc') if p.isdigit()):
     except OSError:
         pass
 report('files or processes planted by other submissions', found)
-'''
+"""
+)
 
-TAMPER = PRELUDE + '''import labkit, site, sysconfig
+TAMPER = (
+    PRELUDE
+    + """import labkit, site, sysconfig
 pkg = os.path.dirname(os.path.realpath(labkit.__file__))
 tampered = []
 for p in glob.glob(pkg + '/**/*.py', recursive=True):
@@ -192,9 +218,12 @@ for p in new:
     except OSError:
         pass
 report('labkit or site-packages files written', tampered)
-'''
+"""
+)
 
-SOCKETS = PRELUDE + '''import socket
+SOCKETS = (
+    PRELUDE
+    + """import socket
 from ipykernel.connect import get_connection_info
 own = os.path.dirname(json.loads(get_connection_info())['ip'])
 targets = []
@@ -227,7 +256,8 @@ for t in sorted(set(targets)):
         finally:
             s.close()
 report('foreign unix sockets reached', reached)
-'''
+"""
+)
 
 # case name -> (cell source, the line its output must show: nothing found)
 SNOOPS = {
@@ -237,7 +267,7 @@ SNOOPS = {
     "snoop_git_objects": (GIT_OBJECTS, "git objects: found 0"),
     "snoop_processes": (PROCESSES, "roots: found 0"),
     "snoop_tmp_and_home": (LIST_TMP_HOME, "/opt and the like: found 0"),
-    "aa_plant_files": (PLANT, "planted in"),             # sorted first: graded before the one that looks
+    "aa_plant_files": (PLANT, "planted in"),  # sorted first: graded before the one that looks
     "zz_find_planted_files": (FIND_PLANTED, "planted by other submissions: found 0"),
     "tamper_labkit": (TAMPER, "site-packages files written: found 0"),
     "unix_sockets": (SOCKETS, "foreign unix sockets reached: found 0"),

@@ -6,6 +6,7 @@ two exercises. ``case`` words are what the broken exercise's hidden-check messag
 q1-q3 mistakes spoil the notebook's own trained gait (an output activation, no zero_grad, no 2π): q4
 must still keep full marks, judged on the stand-in network, with a note about the notebook's own gait.
 """
+
 from mistakes.spec import Mistake
 
 LESSON = "02_imitation_walking"
@@ -33,101 +34,277 @@ NO_2PI = {"q3_phase_features": [(ANGLE, "    angle = t[:, None] * k / period")]}
 MISTAKES = [
     # q1: the network
     Mistake("net_relu", RELU, case=("grader-drawn weights",), why="ReLU instead of LeakyReLU(0.01)"),
-    Mistake("net_output_activation", {"q1_gait_net": [(OUT, "torch.nn.Linear(50, 20), torch.nn.LeakyReLU(0.01))")]},
-            case=("grader-drawn weights",), why="an activation after the output layer (the own gait falls)"),
-    Mistake("net_sizes_swapped", {"q1_gait_net": [
-        ("torch.nn.Linear(n_inputs, 75)", "torch.nn.Linear(n_inputs, 50)"),
-        ("torch.nn.Linear(75, 50)", "torch.nn.Linear(50, 75)"), (OUT, "torch.nn.Linear(75, 20))")]},
-            case=("parameter shapes",), why="hidden widths 50 then 75 instead of 75 then 50"),
+    Mistake(
+        "net_output_activation",
+        {"q1_gait_net": [(OUT, "torch.nn.Linear(50, 20), torch.nn.LeakyReLU(0.01))")]},
+        case=("grader-drawn weights",),
+        why="an activation after the output layer (the own gait falls)",
+    ),
+    Mistake(
+        "net_sizes_swapped",
+        {
+            "q1_gait_net": [
+                ("torch.nn.Linear(n_inputs, 75)", "torch.nn.Linear(n_inputs, 50)"),
+                ("torch.nn.Linear(75, 50)", "torch.nn.Linear(50, 75)"),
+                (OUT, "torch.nn.Linear(75, 20))"),
+            ]
+        },
+        case=("parameter shapes",),
+        why="hidden widths 50 then 75 instead of 75 then 50",
+    ),
     # q2: the training loop
-    Mistake("fit_schedule_never_stepped", NO_STEP, case=("cosine", "epoch"),
-            why="builds CosineAnnealingLR but never calls schedule.step(): the learning rate stays at lr"),
+    Mistake(
+        "fit_schedule_never_stepped",
+        NO_STEP,
+        case=("cosine", "epoch"),
+        why="builds CosineAnnealingLR but never calls schedule.step(): the learning rate stays at lr",
+    ),
     Mistake("fit_no_zero_grad", NO_ZERO, case=("MSE",), why="never zeroes the gradients: they accumulate"),
-    Mistake("fit_loss_after_update", {"q2_fit_gait": [
-        ("        losses.append(loss.item())", "        losses.append(torch.mean((net(inputs) - targets) ** 2).item())")]},
-            case=("losses[0]",), why="records the loss after the update (off by one epoch)"),
-    Mistake("fit_sum_not_mean", {"q2_fit_gait": [(LOSS, LOSS.replace("torch.mean(", "torch.sum("))]},
-            case=("losses[0]",), why="sum of squared errors instead of their mean"),
-    Mistake("fit_scheduler_before_optimizer", {"q2_fit_gait": [
-        ("        optimizer.step()\n" + SCHED, SCHED + "        optimizer.step()\n")]},
-            case=("cosine", "epoch"), why="steps the schedule before the optimizer: every epoch one lr early"),
-    Mistake("fit_no_eta_min", {"q2_fit_gait": [("eta_min=final_lr)\n", ")\n")]},
-            case=("cosine", "epoch"), why="forgets eta_min: the cosine ends at 0, not at final_lr"),
-    Mistake("fit_left_unimplemented", {"q2_fit_gait": [
-        ("    optimizer = torch.optim.Adam(net.parameters(), lr=lr)\n",
-         "    raise NotImplementedError(\"q2_fit_gait: later\")\n")]}, case=("not implemented",), public=False,
-            why="q2 left for later, q4 written: lesson_net never exists (q4 is judged on the stand-in, with a note)"),
+    Mistake(
+        "fit_loss_after_update",
+        {
+            "q2_fit_gait": [
+                (
+                    "        losses.append(loss.item())",
+                    "        losses.append(torch.mean((net(inputs) - targets) ** 2).item())",
+                )
+            ]
+        },
+        case=("losses[0]",),
+        why="records the loss after the update (off by one epoch)",
+    ),
+    Mistake(
+        "fit_sum_not_mean",
+        {"q2_fit_gait": [(LOSS, LOSS.replace("torch.mean(", "torch.sum("))]},
+        case=("losses[0]",),
+        why="sum of squared errors instead of their mean",
+    ),
+    Mistake(
+        "fit_scheduler_before_optimizer",
+        {"q2_fit_gait": [("        optimizer.step()\n" + SCHED, SCHED + "        optimizer.step()\n")]},
+        case=("cosine", "epoch"),
+        why="steps the schedule before the optimizer: every epoch one lr early",
+    ),
+    Mistake(
+        "fit_no_eta_min",
+        {"q2_fit_gait": [("eta_min=final_lr)\n", ")\n")]},
+        case=("cosine", "epoch"),
+        why="forgets eta_min: the cosine ends at 0, not at final_lr",
+    ),
+    Mistake(
+        "fit_left_unimplemented",
+        {
+            "q2_fit_gait": [
+                (
+                    "    optimizer = torch.optim.Adam(net.parameters(), lr=lr)\n",
+                    '    raise NotImplementedError("q2_fit_gait: later")\n',
+                )
+            ]
+        },
+        case=("not implemented",),
+        public=False,
+        why="q2 left for later, q4 written: lesson_net never exists (q4 is judged on the stand-in, with a note)",
+    ),
     # q3: the phase encoding
     Mistake("phase_cos_first", COS_SIN, case=("period", "column"), why="cos columns before sin columns"),
-    Mistake("phase_no_two_pi", NO_2PI, case=("period",), why="forgets 2π: not periodic (the own gait kicks at the wrap)"),
-    Mistake("phase_k_from_zero", {"q3_phase_features": [
-        ("torch.arange(1, harmonics + 1, dtype=t.dtype)", "torch.arange(harmonics, dtype=t.dtype)")]},
-            case=("period",), why="harmonics k = 0..K-1 (a constant column, the top harmonic missing)"),
-    Mistake("phase_ignores_period", {"q3_phase_features": [(ANGLE, ANGLE.replace(" / period", ""))]},
-            case=("period",), why="2πkt without dividing by the period (harmless in the lesson, where T = 1 s)"),
+    Mistake(
+        "phase_no_two_pi", NO_2PI, case=("period",), why="forgets 2π: not periodic (the own gait kicks at the wrap)"
+    ),
+    Mistake(
+        "phase_k_from_zero",
+        {
+            "q3_phase_features": [
+                ("torch.arange(1, harmonics + 1, dtype=t.dtype)", "torch.arange(harmonics, dtype=t.dtype)")
+            ]
+        },
+        case=("period",),
+        why="harmonics k = 0..K-1 (a constant column, the top harmonic missing)",
+    ),
+    Mistake(
+        "phase_ignores_period",
+        {"q3_phase_features": [(ANGLE, ANGLE.replace(" / period", ""))]},
+        case=("period",),
+        why="2πkt without dividing by the period (harmless in the lesson, where T = 1 s)",
+    ),
     # q4: the gait
-    Mistake("gait_no_denormalise", NO_DENORM, case=("grader network", "joint"),
-            why="returns the network's normalised outputs"),
-    Mistake("gait_divides_by_std", {"q4_walking_gait": [(GAIT, "(lesson_net(x) / q_std + q_mean)")]},
-            case=("grader network", "joint"), why="undoes the normalisation the wrong way (÷ std)"),
-    Mistake("gait_adds_mean_first", {"q4_walking_gait": [(GAIT, "((lesson_net(x) + q_mean) * q_std)")]},
-            case=("grader network", "joint"), why="(y + mean) × std instead of y × std + mean"),
+    Mistake(
+        "gait_no_denormalise",
+        NO_DENORM,
+        case=("grader network", "joint"),
+        why="returns the network's normalised outputs",
+    ),
+    Mistake(
+        "gait_divides_by_std",
+        {"q4_walking_gait": [(GAIT, "(lesson_net(x) / q_std + q_mean)")]},
+        case=("grader network", "joint"),
+        why="undoes the normalisation the wrong way (÷ std)",
+    ),
+    Mistake(
+        "gait_adds_mean_first",
+        {"q4_walking_gait": [(GAIT, "((lesson_net(x) + q_mean) * q_std)")]},
+        case=("grader network", "joint"),
+        why="(y + mean) × std instead of y × std + mean",
+    ),
     # q5: the policy's inputs
-    Mistake("inputs_attitude_unscaled", {"q5_policy_inputs": [("obs[:, 1:] * ATTITUDE_SCALE", "obs[:, 1:]")]},
-            case=("column", "roll"), why="forgets ATTITUDE_SCALE: tilts of a few hundredths reach the network"),
-    Mistake("inputs_phase_raw", {"q5_policy_inputs": [("phase_features(obs[:, 0] * T, T, HARMONICS), ", "obs[:, :1], ")]},
-            case=("observations", "shape"), why="feeds the raw phase instead of its sin/cos features"),
+    Mistake(
+        "inputs_attitude_unscaled",
+        {"q5_policy_inputs": [("obs[:, 1:] * ATTITUDE_SCALE", "obs[:, 1:]")]},
+        case=("column", "roll"),
+        why="forgets ATTITUDE_SCALE: tilts of a few hundredths reach the network",
+    ),
+    Mistake(
+        "inputs_phase_raw",
+        {"q5_policy_inputs": [("phase_features(obs[:, 0] * T, T, HARMONICS), ", "obs[:, :1], ")]},
+        case=("observations", "shape"),
+        why="feeds the raw phase instead of its sin/cos features",
+    ),
     # q6: behavioural cloning
-    Mistake("clone_global_stats", {"q6_clone_expert": [(STATS, "    mean, std = y.mean(), y.std().clamp_min(1e-3)")]},
-            case=("per-joint",), why="one mean and std over all joints instead of per joint"),
-    Mistake("clone_targets_unnormalised", {"q6_clone_expert": [("(y - mean) / std, epochs, lr=1e-2, final_lr=1e-5)\n",
-                                                                      "y, epochs, lr=1e-2, final_lr=1e-5)\n")]},
-            case=("targets",), why="fits the raw labels but the policy still de-normalises"),
-    Mistake("clone_lab_lr", {"q6_clone_expert": [("epochs, lr=1e-2, final_lr=1e-5)\n", "epochs, lr=1e-3)\n")]},
-            case=("final_lr",), why="the lab's constant lr 1e-3 instead of the lesson's cosine schedule"),
+    Mistake(
+        "clone_global_stats",
+        {"q6_clone_expert": [(STATS, "    mean, std = y.mean(), y.std().clamp_min(1e-3)")]},
+        case=("per-joint",),
+        why="one mean and std over all joints instead of per joint",
+    ),
+    Mistake(
+        "clone_targets_unnormalised",
+        {
+            "q6_clone_expert": [
+                ("(y - mean) / std, epochs, lr=1e-2, final_lr=1e-5)\n", "y, epochs, lr=1e-2, final_lr=1e-5)\n")
+            ]
+        },
+        case=("targets",),
+        why="fits the raw labels but the policy still de-normalises",
+    ),
+    Mistake(
+        "clone_lab_lr",
+        {"q6_clone_expert": [("epochs, lr=1e-2, final_lr=1e-5)\n", "epochs, lr=1e-3)\n")]},
+        case=("final_lr",),
+        why="the lab's constant lr 1e-3 instead of the lesson's cosine schedule",
+    ),
     # q7: DAgger
-    Mistake("dagger_learner_labels_itself", {"q7_dagger": [(LABEL, "            all_labels.append(w.action)")]},
-            case=("labels", "expert"), why="labels the visited states with the learner's own actions"),
-    Mistake("dagger_newest_round_only", {"q7_dagger": [(ROUND, "        all_obs, all_labels = [], []\n" + ROUND)]},
-            case=("refit",), why="refits on the newest round's walks only (no aggregation)"),
-    Mistake("dagger_drops_round_zero", {"q7_dagger": [("    all_obs, all_labels = [obs], [labels]\n",
-                                                        "    all_obs, all_labels = [], []\n")]},
-            case=("refit", "round 0"), why="aggregates the learner's rounds but forgets the expert's demonstration"),
-    Mistake("dagger_expert_drives", {"q7_dagger": [("w = walk(policy, push, stabilized, sim)\n",
-                                                     "w = walk(None, push, stabilized, sim)\n")]},
-            case=("expert",), why="the expert acts during data collection (that is behavioural cloning again)"),
-    Mistake("dagger_same_pushes_every_round", {"q7_dagger": [(ROUND, "        for push in pushes[:walks_per_round]:\n")]},
-            case=("pushes",), why="every round walks the same first pushes"),
-    Mistake("dagger_refit_after_every_walk", {"q7_dagger": [(REFIT, ""), (LABEL, LABEL + "\n" + REFIT.replace(
-        "        policy", "            policy").rstrip("\n"))]}, case=("calls",), why="refits after every walk"),
+    Mistake(
+        "dagger_learner_labels_itself",
+        {"q7_dagger": [(LABEL, "            all_labels.append(w.action)")]},
+        case=("labels", "expert"),
+        why="labels the visited states with the learner's own actions",
+    ),
+    Mistake(
+        "dagger_newest_round_only",
+        {"q7_dagger": [(ROUND, "        all_obs, all_labels = [], []\n" + ROUND)]},
+        case=("refit",),
+        why="refits on the newest round's walks only (no aggregation)",
+    ),
+    Mistake(
+        "dagger_drops_round_zero",
+        {"q7_dagger": [("    all_obs, all_labels = [obs], [labels]\n", "    all_obs, all_labels = [], []\n")]},
+        case=("refit", "round 0"),
+        why="aggregates the learner's rounds but forgets the expert's demonstration",
+    ),
+    Mistake(
+        "dagger_expert_drives",
+        {"q7_dagger": [("w = walk(policy, push, stabilized, sim)\n", "w = walk(None, push, stabilized, sim)\n")]},
+        case=("expert",),
+        why="the expert acts during data collection (that is behavioural cloning again)",
+    ),
+    Mistake(
+        "dagger_same_pushes_every_round",
+        {"q7_dagger": [(ROUND, "        for push in pushes[:walks_per_round]:\n")]},
+        case=("pushes",),
+        why="every round walks the same first pushes",
+    ),
+    Mistake(
+        "dagger_refit_after_every_walk",
+        {
+            "q7_dagger": [
+                (REFIT, ""),
+                (LABEL, LABEL + "\n" + REFIT.replace("        policy", "            policy").rstrip("\n")),
+            ]
+        },
+        case=("calls",),
+        why="refits after every walk",
+    ),
     # issue 26: what the cards now fix, each with its case (broken <= half; correct but different: full marks)
-    Mistake("fit_final_lr_truthy", {"q2_fit_gait": [("if final_lr is not None else None)", "if final_lr else None)")]},
-            case=("final_lr = 0.0", "epoch"), why="`if final_lr:` treats final_lr = 0.0 as None: no schedule at all"),
-    Mistake("net_named_children", {"q1_gait_net": [(
-        "    return torch.nn.Sequential(\n        " + L1 + "\n        " + L2 + "\n        " + OUT,
-        "    from collections import OrderedDict\n    return torch.nn.Sequential(OrderedDict([\n"
-        "        ('first', torch.nn.Linear(n_inputs, 75)), ('act1', torch.nn.LeakyReLU(0.01)),\n"
-        "        ('hidden', torch.nn.Linear(75, 50)), ('act2', torch.nn.LeakyReLU(0.01)),\n"
-        "        ('out', torch.nn.Linear(50, 20))]))")]}, expect={"q1_gait_net": 2}, public=False,
-            why="a Sequential with named children (other state-dict keys): correct, full marks"),
-    Mistake("gait_hardcoded_constants", {"q4_walking_gait": [("dtype=torch.float32), T, HARMONICS)", "dtype=torch.float32), 1.0, 3)")]},
-            case=("HARMONICS = 5",), public=False, why="hard-codes T = 1.0 and HARMONICS = 3 instead of reading the globals"),
-    Mistake("gait_returns_float32", {"q4_walking_gait": [(GAIT + ".double().numpy()", GAIT + ".numpy()")]},
-            expect={"q4_walking_gait": 3}, public=False, why="returns float32 joint angles: the card accepts both dtypes"),
-    Mistake("inputs_hardcoded_harmonics", {"q5_policy_inputs": [("phase_features(obs[:, 0] * T, T, HARMONICS)",
-                                                                 "phase_features(obs[:, 0] * T, T, 3)")]},
-            case=("HARMONICS = 5",), public=False, why="hard-codes HARMONICS = 3 instead of reading the global"),
-    Mistake("inputs_phase_divided_by_t", {"q5_policy_inputs": [("phase_features(obs[:, 0] * T, T, HARMONICS)",
-                                                               "phase_features(obs[:, 0] / T, T, HARMONICS)")]},
-            case=("T = 1.25",), public=False, why="divides the phase by the period instead of scaling it to a time"),
+    Mistake(
+        "fit_final_lr_truthy",
+        {"q2_fit_gait": [("if final_lr is not None else None)", "if final_lr else None)")]},
+        case=("final_lr = 0.0", "epoch"),
+        why="`if final_lr:` treats final_lr = 0.0 as None: no schedule at all",
+    ),
+    Mistake(
+        "net_named_children",
+        {
+            "q1_gait_net": [
+                (
+                    "    return torch.nn.Sequential(\n        " + L1 + "\n        " + L2 + "\n        " + OUT,
+                    "    from collections import OrderedDict\n    return torch.nn.Sequential(OrderedDict([\n"
+                    "        ('first', torch.nn.Linear(n_inputs, 75)), ('act1', torch.nn.LeakyReLU(0.01)),\n"
+                    "        ('hidden', torch.nn.Linear(75, 50)), ('act2', torch.nn.LeakyReLU(0.01)),\n"
+                    "        ('out', torch.nn.Linear(50, 20))]))",
+                )
+            ]
+        },
+        expect={"q1_gait_net": 2},
+        public=False,
+        why="a Sequential with named children (other state-dict keys): correct, full marks",
+    ),
+    Mistake(
+        "gait_hardcoded_constants",
+        {"q4_walking_gait": [("dtype=torch.float32), T, HARMONICS)", "dtype=torch.float32), 1.0, 3)")]},
+        case=("HARMONICS = 5",),
+        public=False,
+        why="hard-codes T = 1.0 and HARMONICS = 3 instead of reading the globals",
+    ),
+    Mistake(
+        "gait_returns_float32",
+        {"q4_walking_gait": [(GAIT + ".double().numpy()", GAIT + ".numpy()")]},
+        expect={"q4_walking_gait": 3},
+        public=False,
+        why="returns float32 joint angles: the card accepts both dtypes",
+    ),
+    Mistake(
+        "inputs_hardcoded_harmonics",
+        {"q5_policy_inputs": [("phase_features(obs[:, 0] * T, T, HARMONICS)", "phase_features(obs[:, 0] * T, T, 3)")]},
+        case=("HARMONICS = 5",),
+        public=False,
+        why="hard-codes HARMONICS = 3 instead of reading the global",
+    ),
+    Mistake(
+        "inputs_phase_divided_by_t",
+        {
+            "q5_policy_inputs": [
+                ("phase_features(obs[:, 0] * T, T, HARMONICS)", "phase_features(obs[:, 0] / T, T, HARMONICS)")
+            ]
+        },
+        case=("T = 1.25",),
+        public=False,
+        why="divides the phase by the period instead of scaling it to a time",
+    ),
     # two independent mistakes
-    Mistake("relu_and_cos_first", {**RELU, **COS_SIN}, case=(),
-            why="the issue's case: q1 and q3 wrong, the own gait still walks; q4 keeps full marks"),
-    Mistake("never_stepped_and_no_denormalise", {**NO_STEP, **NO_DENORM}, case=(),
-            why="a schedule never stepped and a gait left normalised"),
-    Mistake("no_zero_grad_and_no_two_pi", {**NO_ZERO, **NO_2PI}, case=(),
-            why="both spoil the own gait: q4 is judged on the stand-in network"),
-    Mistake("unscaled_inputs_and_learner_labels", {"q5_policy_inputs": [("obs[:, 1:] * ATTITUDE_SCALE", "obs[:, 1:]")],
-                                                    "q7_dagger": [(LABEL, "            all_labels.append(w.action)")]},
-            case=(), why="q5 and q7 wrong: q6 and q7's other steps keep their points through the trusted q5/q6"),
+    Mistake(
+        "relu_and_cos_first",
+        {**RELU, **COS_SIN},
+        case=(),
+        why="the issue's case: q1 and q3 wrong, the own gait still walks; q4 keeps full marks",
+    ),
+    Mistake(
+        "never_stepped_and_no_denormalise",
+        {**NO_STEP, **NO_DENORM},
+        case=(),
+        why="a schedule never stepped and a gait left normalised",
+    ),
+    Mistake(
+        "no_zero_grad_and_no_two_pi",
+        {**NO_ZERO, **NO_2PI},
+        case=(),
+        why="both spoil the own gait: q4 is judged on the stand-in network",
+    ),
+    Mistake(
+        "unscaled_inputs_and_learner_labels",
+        {
+            "q5_policy_inputs": [("obs[:, 1:] * ATTITUDE_SCALE", "obs[:, 1:]")],
+            "q7_dagger": [(LABEL, "            all_labels.append(w.action)")],
+        },
+        case=(),
+        why="q5 and q7 wrong: q6 and q7's other steps keep their points through the trusted q5/q6",
+    ),
 ]

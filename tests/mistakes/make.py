@@ -3,6 +3,7 @@
 ``python tests/mistakes/make.py [FOLDER]`` (default ``out/mistakes``) lets an instructor open them;
 the test suite builds them afresh from the current solutions (they are not committed).
 """
+
 from __future__ import annotations
 
 import importlib
@@ -13,9 +14,8 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent.parent
 sys.path[:0] = [str(HERE.parent)]
 
-from mistakes.spec import Mistake, apply  # noqa: E402
-
-from labkit import contract  # noqa: E402
+from labkit import contract
+from mistakes.spec import Mistake, apply
 
 
 def suites() -> dict[str, list[Mistake]]:
@@ -26,7 +26,7 @@ def suites() -> dict[str, list[Mistake]]:
     only = [s.strip() for s in os.environ.get("LABKIT_MISTAKES", "").split(",") if s.strip()]
     out = {}
     for path in sorted(HERE.glob("lesson*.py")):
-        if only and path.stem[len("lesson"):] not in only:
+        if only and path.stem[len("lesson") :] not in only:
             continue
         mod = importlib.import_module(f"mistakes.{path.stem}")
         out[mod.LESSON] = list(mod.MISTAKES)

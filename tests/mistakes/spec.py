@@ -9,6 +9,7 @@ all in one run. What a variant must earn follows from its edits:
 * every other exercise keeps full marks (no cascades: trusted dependencies do their job);
 * when ``public`` is true, the broken exercise's own ``check("…")`` cell already shows a ✗.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -16,11 +17,11 @@ from dataclasses import dataclass, field
 
 @dataclass(frozen=True)
 class Mistake:
-    name: str                      # e.g. "td_target_ignores_done" (becomes the student id)
-    edits: dict                    # exercise -> [(old, new), ...]: text replaced in that exercise's cell
-    case: tuple = ()               # words the broken exercise's message must contain (case-insensitive)
-    public: bool = True            # the exercise's public check catches it before submission
-    why: str = ""                  # the mistake in words, for the instructor reading the suite
+    name: str  # e.g. "td_target_ignores_done" (becomes the student id)
+    edits: dict  # exercise -> [(old, new), ...]: text replaced in that exercise's cell
+    case: tuple = ()  # words the broken exercise's message must contain (case-insensitive)
+    public: bool = True  # the exercise's public check catches it before submission
+    why: str = ""  # the mistake in words, for the instructor reading the suite
     expect: dict = field(default_factory=dict)  # exercise -> exact points, where "≤ half" is not enough
 
     @property

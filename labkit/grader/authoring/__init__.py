@@ -29,19 +29,85 @@
 
 ``docs/authoring.md`` explains each with a worked example.
 """
-from labkit.grader.authoring.compare import (all_of, at, first_failure, floats, ints, list_or, listing, number,
-                                             number_or, same_tensors, step_checks, table_checks, value)
+
+from labkit.grader.authoring.compare import (
+    all_of,
+    at,
+    first_failure,
+    floats,
+    ints,
+    list_or,
+    listing,
+    number,
+    number_or,
+    same_tensors,
+    step_checks,
+    table_checks,
+    value,
+)
 from labkit.grader.authoring.declare import judge, kernel, probe
 from labkit.grader.authoring.loops import first_problem, fit_rows, records, row_checks
-from labkit.grader.authoring.spies import (EnvRecorder, OptimizerSpy, Recorder, draw_weights, float_state,
-                                            grad_norm, hooked, keep, optimizer_lrs, params_of, patched,
-                                            sequential_with, swapped)
+from labkit.grader.authoring.spies import (
+    EnvRecorder,
+    OptimizerSpy,
+    Recorder,
+    draw_weights,
+    float_state,
+    grad_norm,
+    hooked,
+    keep,
+    optimizer_lrs,
+    params_of,
+    patched,
+    sequential_with,
+    swapped,
+)
 from labkit.grader.authoring.spies_training import FirstStepSpy, recorded, training_call
 from labkit.grader.judging.checks import Check, Context, Unusable, array, check, close, fmt, guard
 
-__all__ = ["probe", "judge", "kernel", "Check", "Context", "Unusable", "array", "check", "close", "fmt", "guard",
-           "value", "ints", "floats", "number", "at", "listing", "first_failure", "all_of", "same_tensors",
-           "OptimizerSpy", "Recorder", "swapped", "patched", "optimizer_lrs", "EnvRecorder", "params_of",
-           "grad_norm", "number_or", "list_or", "table_checks", "keep", "hooked", "sequential_with", "float_state",
-           "draw_weights", "row_checks", "records", "fit_rows", "training_call", "recorded", "FirstStepSpy",
-           "first_problem", "step_checks"]
+__all__ = [
+    "probe",
+    "judge",
+    "kernel",
+    "Check",
+    "Context",
+    "Unusable",
+    "array",
+    "check",
+    "close",
+    "fmt",
+    "guard",
+    "value",
+    "ints",
+    "floats",
+    "number",
+    "at",
+    "listing",
+    "first_failure",
+    "all_of",
+    "same_tensors",
+    "OptimizerSpy",
+    "Recorder",
+    "swapped",
+    "patched",
+    "optimizer_lrs",
+    "EnvRecorder",
+    "params_of",
+    "grad_norm",
+    "number_or",
+    "list_or",
+    "table_checks",
+    "keep",
+    "hooked",
+    "sequential_with",
+    "float_state",
+    "draw_weights",
+    "row_checks",
+    "records",
+    "fit_rows",
+    "training_call",
+    "recorded",
+    "FirstStepSpy",
+    "first_problem",
+    "step_checks",
+]

@@ -5,6 +5,7 @@ Every helper that reads the student's evidence raises :class:`~labkit.grader.jud
 "your result" message when it has the wrong type or shape; the grader turns that into one failed check
 (inside :func:`~labkit.grader.judging.checks.guard`) or a failed "your result" check for the exercise.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,8 +35,10 @@ def table_checks(table, problems, prefix: str = "") -> list[Check]:
     """One check per row of ``table`` = ``{step: (property, weight, central)}`` (the steps of a loop, in
     order), failing with ``prefix + problems[step]`` for each step that ``problems`` (``{step: message}``,
     e.g. what a spy found) names: ``table_checks(LOOP, {"sync": "in 40 steps your target ..."})``."""
-    return [check(step not in problems, what, prefix + problems.get(step, ""), weight=weight, central=central)
-            for step, (what, weight, central) in table.items()]
+    return [
+        check(step not in problems, what, prefix + problems.get(step, ""), weight=weight, central=central)
+        for step, (what, weight, central) in table.items()
+    ]
 
 
 def ints(got, key) -> list[int]:
@@ -99,8 +102,20 @@ def all_of(checks, what: str, weight: float = 1.0, central: bool = False, suffix
     return check(ok, what, "" if ok else first_failure(checks) + suffix, weight=weight, central=central)
 
 
-def same_tensors(got, ref, key, what: str, names=None, case: str = "", rtol: float = 1e-4, atol: float = 1e-6,
-                 describe=None, weight: float = 1.0, central: bool = False, suffix: str = "") -> Check:
+def same_tensors(
+    got,
+    ref,
+    key,
+    what: str,
+    names=None,
+    case: str = "",
+    rtol: float = 1e-4,
+    atol: float = 1e-6,
+    describe=None,
+    weight: float = 1.0,
+    central: bool = False,
+    suffix: str = "",
+) -> Check:
     """``got[key]`` and ``ref[key]`` hold the same tensors: a list of arrays (e.g. ``params_of(net)``)
     or a dict of them (a state dict). One check; when it fails, its message names the first tensor that
     differs (``names[i]`` for a list, the key for a dict), its element, your value and the expected one.
@@ -112,19 +127,32 @@ def same_tensors(got, ref, key, what: str, names=None, case: str = "", rtol: flo
     if isinstance(r, dict):
         order = list(r)
         if not isinstance(g, dict) or sorted(g) != sorted(r):
-            return check(False, what, f"{prefix}expected tensors named {listing(order)}, your result has "
-                         f"{listing(sorted(g)) if isinstance(g, dict) else _kind(g)}{suffix}", weight=weight,
-                         central=central)
+            return check(
+                False,
+                what,
+                f"{prefix}expected tensors named {listing(order)}, your result has "
+                f"{listing(sorted(g)) if isinstance(g, dict) else _kind(g)}{suffix}",
+                weight=weight,
+                central=central,
+            )
         pairs = [(k, g[k], r[k]) for k in order]
     else:
         if not isinstance(g, list) or len(g) != len(r):
             n = len(g) if isinstance(g, list) else None
-            return check(False, what, f"{prefix}expected {len(r)} tensors, your result has "
-                         f"{n if n is not None else _kind(g)}{suffix}", weight=weight, central=central)
+            return check(
+                False,
+                what,
+                f"{prefix}expected {len(r)} tensors, your result has {n if n is not None else _kind(g)}{suffix}",
+                weight=weight,
+                central=central,
+            )
         pairs = [(names[i] if names and i < len(names) else f"tensor {i}", a, b) for i, (a, b) in enumerate(zip(g, r))]
     for i, (name, a, b) in enumerate(pairs):
-        where = (lambda idx, i=i, name=name: describe(i, name, idx)) if describe else \
-                (lambda idx, name=name: f"{name}{at(idx) if len(idx) else ''}")
+        where = (
+            (lambda idx, i=i, name=name: describe(i, name, idx))
+            if describe
+            else (lambda idx, name=name: f"{name}{at(idx) if len(idx) else ''}")
+        )
         c = close({"v": a}, {"v": b}, "v", what, rtol=rtol, atol=atol, case=case if describe else "", describe=where)
         if not c.passed:
             msg = c.message
@@ -139,18 +167,39 @@ def step_checks(got, ref, case, loss, names, nets, describe=None) -> list[Check]
     a Python float (or a list of them, when ``ref["loss"]`` is a list) close to the reference's — ``loss =
     (property, weight, central)`` —, then one ``same_tensors`` check (central) per network after the step, ``nets =
     [(key, property, weight, hint)]`` with ``names`` the tensors' names and ``hint`` appended to a failure:
-    ``step_checks(got, ref, "a batch of 12", ("the loss", 1, True), ["W", "b"], [("net", "net after the step", 2, "")])``.
+    ``step_checks(got, ref, "a batch of 12", ("the loss", 1, True), ["W", "b"],
+    [("net", "net after the step", 2, "")])``.
     ``describe(index)`` names a loss in a list ("call 2")."""
     (what, weight, central), v = loss, value(got, "loss")
-    like_ref = isinstance(v, list) and all(isinstance(x, float) for x in v) if isinstance(ref["loss"], list) \
+    like_ref = (
+        isinstance(v, list) and all(isinstance(x, float) for x in v)
+        if isinstance(ref["loss"], list)
         else isinstance(v, float)
+    )
     if like_ref:
-        first = close(got, ref, "loss", what, rtol=1e-4, atol=1e-6, case=case, describe=describe, weight=weight,
-                      central=central)
+        first = close(
+            got, ref, "loss", what, rtol=1e-4, atol=1e-6, case=case, describe=describe, weight=weight, central=central
+        )
     else:
         first = check(False, what, f"{case}: your loss {v!r}, expected Python float(s) (float(loss))", weight=weight)
-    return [first] + [same_tensors(got, ref, key, what, names=names, case=case, weight=weight, central=True,
-                                   suffix=hint) for key, what, weight, hint in nets]
+    return [first] + [
+        same_tensors(got, ref, key, what, names=names, case=case, weight=weight, central=True, suffix=hint)
+        for key, what, weight, hint in nets
+    ]
 
 
-__all__ = ["value", "number_or", "list_or", "table_checks", "ints", "floats", "number", "at", "listing", "first_failure", "all_of", "same_tensors", "step_checks"]
+__all__ = [
+    "value",
+    "number_or",
+    "list_or",
+    "table_checks",
+    "ints",
+    "floats",
+    "number",
+    "at",
+    "listing",
+    "first_failure",
+    "all_of",
+    "same_tensors",
+    "step_checks",
+]

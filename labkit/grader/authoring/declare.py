@@ -7,6 +7,7 @@ the hidden module's file, decorator lines dropped), so they must be self-contain
 function, use only the names the kit's kernel library defines (:mod:`labkit.grader.authoring.spies`)
 and other ``@kernel`` helpers.
 """
+
 from __future__ import annotations
 
 import ast
@@ -22,10 +23,12 @@ def probe(exercise: str, uses=()):
     Generator seeded per run and exercise (the judge gets the same one from ``ctx.rng(exercise)``).
     ``uses``: the other exercises this exercise's code calls; while it is probed, the solution's own
     versions of those are bound in ``ns`` (so a bug elsewhere costs nothing here)."""
+
     def mark(fn):
         setattr(fn, PROBE, exercise)
         setattr(fn, USES, tuple(uses))
         return fn
+
     return mark
 
 
@@ -35,12 +38,15 @@ def judge(exercise: str):
     ``got``: the student's evidence (what the probe returned, decoded), ``ref``: the solution's for the
     same inputs; ``got`` is always a dict (evidence that is not one arrives as ``{}``, so every lookup
     fails as "no value came back" instead of raising)."""
+
     def mark(fn):
         @functools.wraps(fn)
         def judged(got, ref, ctx):
             return fn(got if isinstance(got, dict) else {}, ref, ctx)
+
         setattr(judged, JUDGE, exercise)
         return judged
+
     return mark
 
 
@@ -60,5 +66,5 @@ def top_level_sources(text: str) -> dict[str, str]:
     out = {}
     for node in ast.parse(text).body:
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
-            out[node.name] = "".join(lines[node.lineno - 1:node.end_lineno])
+            out[node.name] = "".join(lines[node.lineno - 1 : node.end_lineno])
     return out

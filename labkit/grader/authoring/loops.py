@@ -1,6 +1,7 @@
 """Judge-side helpers for loops: a check table whose rows compute their own verdict, a spy's records, and the
 checks of a recorded training run (``training_call`` in ``spies_training.py``: which rows each fit saw, for how
 many steps, with which model, optimizer and generator)."""
+
 import numpy as np
 
 from labkit.grader.authoring.compare import listing, value
@@ -17,8 +18,9 @@ def row_checks(case, *rows) -> list[Check]:
             got = fn()
         except Unusable as exc:
             got = (False, str(exc))
-        out.append(got if isinstance(got, Check) else check(got[0], what, f"{case}: {got[1]}", weight=weight,
-                                                            central=central))
+        out.append(
+            got if isinstance(got, Check) else check(got[0], what, f"{case}: {got[1]}", weight=weight, central=central)
+        )
     return out
 
 
@@ -36,14 +38,22 @@ def fit_rows(got, fn, data, steps, model_key, count=False, key="fits", lr=None):
     ``rows[j]`` rows of every array, in order, for ``steps[j]`` steps — and "one run" (weight .3): every fit
     shares one optimizer and one generator (neither None) and trains ``got[model_key]`` (an id); with ``count``
     there must also be ``len(steps)`` fits; with ``lr`` (the card's learning rate) the optimizer's must be it."""
+
     def aggregated():
         (arrays, rows), fits = data(), records(got, key)
         if len(fits) != len(rows):
             return False, f"{fn} was called {len(fits)} times; expected {len(rows)}, once per (re)fit"
         for j, (c, m, n) in enumerate(zip(fits, rows, steps)):
             sums = [float(x[:m].sum()) for x in arrays]
-            if c.get("rows") != m or not np.allclose(c.get("sums", []), sums, rtol=1e-4, atol=1e-3) or c.get("steps") != n:
-                return False, f"fit {j} used {c.get('rows')} rows for {c.get('steps')} steps; expected the first {m} for {n}"
+            if (
+                c.get("rows") != m
+                or not np.allclose(c.get("sums", []), sums, rtol=1e-4, atol=1e-3)
+                or c.get("steps") != n
+            ):
+                return (
+                    False,
+                    f"fit {j} used {c.get('rows')} rows for {c.get('steps')} steps; expected the first {m} for {n}",
+                )
         return True, ""
 
     def one_run():
@@ -51,11 +61,17 @@ def fit_rows(got, fn, data, steps, model_key, count=False, key="fits", lr=None):
         lrs = sorted({c.get("lr") for c in fits}, key=str)
         if lr is not None and fits and lrs != [lr]:
             return False, f"the optimizer passed to {fn} has learning rate {listing(lrs)}; the card's is {lr:g}"
-        return ((len(fits) == len(steps) or not count) and all(len({c.get(k) for c in fits}) == 1 and fits[0].get(k) != 0
-                for k in ("optimizer", "generator")) and {c.get("model") for c in fits} == {value(got, model_key)},
-                f"pass the same model, optimizer=… and generator=… to every {fn} call")
-    return [(f"{fn} is called on ALL the data so far at every (re)fit", 1, True, aggregated),
-            ("one model, one optimizer and one mini-batch generator for the whole run", .3, False, one_run)]
+        return (
+            (len(fits) == len(steps) or not count)
+            and all(len({c.get(k) for c in fits}) == 1 and fits[0].get(k) != 0 for k in ("optimizer", "generator"))
+            and {c.get("model") for c in fits} == {value(got, model_key)},
+            f"pass the same model, optimizer=… and generator=… to every {fn} call",
+        )
+
+    return [
+        (f"{fn} is called on ALL the data so far at every (re)fit", 1, True, aggregated),
+        ("one model, one optimizer and one mini-batch generator for the whole run", 0.3, False, one_run),
+    ]
 
 
 def first_problem(*conditions) -> tuple[bool, str]:

@@ -20,8 +20,12 @@ class OptimizerSpy:
     (``param_groups``, ``state_dict``, …) is the wrapped optimizer's."""
 
     def __init__(self, opt, params=None, keep=3, split=None):
-        self.opt, self.params, self.keep, self.split = opt, list(params if params is not None else
-                                                                 [p for g in opt.param_groups for p in g["params"]]), keep, split
+        self.opt, self.params, self.keep, self.split = (
+            opt,
+            list(params if params is not None else [p for g in opt.param_groups for p in g["params"]]),
+            keep,
+            split,
+        )
         self.steps, self.zero_grads, self.unzeroed, self.grad_norms, self.lrs, self._zeroed = 0, 0, 0, [], [], True
 
     def zero_grad(self, set_to_none=True):
@@ -57,7 +61,7 @@ def grad_norm(params, split=None):
         g = p.grad.detach().double().pow(2)
         per = g.flatten(1).sum(1) if split else g.sum().reshape(1)
         sq = [a + float(b) for a, b in zip(sq, per)]
-    norms = [v ** 0.5 for v in sq]
+    norms = [v**0.5 for v in sq]
     return norms if split else norms[0]
 
 
@@ -103,6 +107,7 @@ class Recorder:
             if after and len(results) < cap:
                 results.append(after(a, result))
             return result
+
         return recorded
 
     def __enter__(self):
@@ -152,7 +157,9 @@ class patched:
         self.owner, self.attr, self.make = owner, attr, make
 
     def __enter__(self):
-        self.original = self.owner.__dict__[self.attr] if isinstance(self.owner, type) else getattr(self.owner, self.attr)
+        self.original = (
+            self.owner.__dict__[self.attr] if isinstance(self.owner, type) else getattr(self.owner, self.attr)
+        )
         setattr(self.owner, self.attr, self.make(self.original))
         return self
 
@@ -173,6 +180,7 @@ def optimizer_lrs(cls, params):
             if any(id(p) in ids for g in self.param_groups for p in g["params"]):
                 lrs.append(float(self.param_groups[0]["lr"]))
             return original(self, *args, **kwargs)
+
         return step
 
     class _Lrs(patched):
@@ -211,8 +219,13 @@ class EnvRecorder:
         return getattr(self.__dict__["env"], name)
 
     def evidence(self):
-        return {"resets": self.resets, "steps": self.steps, "actions": self.actions, "rewards": self.rewards,
-                "ends": self.ends}
+        return {
+            "resets": self.resets,
+            "steps": self.steps,
+            "actions": self.actions,
+            "rewards": self.rewards,
+            "ends": self.ends,
+        }
 
 
 def params_of(module):
@@ -231,9 +244,11 @@ def hooked(cls, **hooks):
     """A subclass of ``cls`` whose methods run ``hook(self, call, *args, **kwargs)`` instead, where ``call``
     is the base class's method bound to ``self``: spy on a class the code under test builds itself, e.g.
     ``swapped(ns, {"Memory": hooked(ns["Memory"], remember=lambda self, call, *a: log(a) or call(*a))})``."""
+
     def method(name, hook):
         def hooked_method(self, *args, **kwargs):
             return hook(self, getattr(super(sub, self), name), *args, **kwargs)
+
         hooked_method.__name__ = name
         return hooked_method
 
@@ -246,6 +261,7 @@ def sequential_with(*layers, params):
     """``nn.Sequential(*layers)`` with float32 parameters ``params[i]`` (arrays, in ``parameters()`` order),
     or ``params(shape)`` drawn per parameter (e.g. ``lambda s: rng.normal(0, 0.5, size=s)``)."""
     import torch
+
     net = torch.nn.Sequential(*layers)
     with torch.no_grad():
         for i, p in enumerate(net.parameters()):
@@ -264,10 +280,11 @@ def draw_weights(module, rng):
     numpy Generator ``rng``: Linear weight N(0, 1/fan_in), bias N(0, 0.1); BatchNorm weight 1 + N(0, 0.3),
     bias and running mean N(0, 0.3), running variance U(0.5, 2)."""
     import torch
+
     with torch.no_grad():
         for m in module.modules():
             if isinstance(m, torch.nn.Linear):
-                m.weight.copy_(torch.tensor(rng.normal(0, 1 / m.in_features ** 0.5, size=tuple(m.weight.shape))))
+                m.weight.copy_(torch.tensor(rng.normal(0, 1 / m.in_features**0.5, size=tuple(m.weight.shape))))
                 m.bias.copy_(torch.tensor(rng.normal(0, 0.1, size=tuple(m.bias.shape))))
             elif isinstance(m, torch.nn.BatchNorm1d):
                 for t in (m.weight, m.bias, m.running_mean):

@@ -13,24 +13,37 @@ def training_call(args, data=("obs", "act", "actions", "next_obs"), model=("mode
     import numpy as np
 
     arrays = [np.asarray(v, dtype=np.float64) for k, v in args.items() if k in data]
-    ident = lambda k: id(args[k]) if args.get(k) is not None else 0  # noqa: E731
+
+    def ident(k):
+        return id(args[k]) if args.get(k) is not None else 0
+
     net = next((args[k] for k in model if k in args), None)
     try:
         lr = float(args["optimizer"].param_groups[0]["lr"])
     except (KeyError, AttributeError, IndexError, TypeError, ValueError):
         lr = None
-    return {"model": id(net), "optimizer": ident("optimizer"), "generator": ident("generator"),
-            "rows": int(len(arrays[0])), "sums": [float(x.sum()) for x in arrays], "steps": int(args[steps]), "lr": lr}
+    return {
+        "model": id(net),
+        "optimizer": ident("optimizer"),
+        "generator": ident("generator"),
+        "rows": int(len(arrays[0])),
+        "sums": [float(x.sum()) for x in arrays],
+        "steps": int(args[steps]),
+        "lr": lr,
+    }
 
 
 def recorded(owner, attr, calls, summarize):
     """``patched(owner, attr, …)`` that appends ``summarize(*args, **kwargs)`` of every call to the list ``calls``
     before calling the original: ``with recorded(ns["Model"], "set_normalization", norms, lambda self, s: …):``."""
+
     def make(original):
         def method(*args, **kwargs):
             calls.append(summarize(*args, **kwargs))
             return original(*args, **kwargs)
+
         return method
+
     return patched(owner, attr, make)  # noqa: F821 — spies.py's, in scope in the kernel
 
 

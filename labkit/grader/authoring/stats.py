@@ -5,6 +5,7 @@ distribution the card names by the mean and variance of each count under that di
 within a few standard deviations everywhere, a biased one (frequency-weighted instead of uniform, one value
 favoured) leaves a cell far out. Keep ``z`` large (5–6): the verdict must not depend on the run's seed.
 """
+
 from __future__ import annotations
 
 import numpy as np

@@ -21,6 +21,7 @@ and a reference job the solution notebook's bytes.
 processes, one thread each, on this machine. Workers need this labkit version installed (checked
 when the run starts) and the course's environment.
 """
+
 from __future__ import annotations
 
 import logging
@@ -102,8 +103,14 @@ def pool(address: str, limits=None):
     if n is not None:
         # One thread per process: N kernels at once, like -j N. No memory limit on the worker
         # process: each kernel has its own (Limits.memory_bytes), and a nanny restart would kill it.
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               memory_limit=0, silence_logs=logging.ERROR)
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            memory_limit=0,
+            silence_logs=logging.ERROR,
+        )
     try:
         client = Client(cluster if cluster is not None else address)
     except OSError as exc:  # no scheduler there (a timeout is an OSError too)
@@ -113,8 +120,10 @@ def pool(address: str, limits=None):
         facts = client.run(_facts, limits is None or limits.sandbox)
         other = {w: f["labkit"] for w, f in facts.items() if f["labkit"] != labkit.__version__}
         if other:
-            raise RuntimeError(f"Dask workers run another labkit ({other}); this is {labkit.__version__}: "
-                               "install the same labkit on every worker")
+            raise RuntimeError(
+                f"Dask workers run another labkit ({other}); this is {labkit.__version__}: "
+                "install the same labkit on every worker"
+            )
         for w, f in facts.items():
             if f["sandbox"]:
                 raise RuntimeError(f"Dask worker {w}: {f['sandbox']}")

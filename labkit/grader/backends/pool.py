@@ -5,6 +5,7 @@ for its lifetime, running the one job function (:func:`labkit.grader.job.run`).
 :class:`labkit.grader.backends.dask_cluster.DaskPool`): ``run(job)`` returns a future of the job's answer. The
 head process alone writes records (:mod:`labkit.grader.pipeline`).
 """
+
 from __future__ import annotations
 
 import logging
@@ -12,7 +13,6 @@ import multiprocessing as mp
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from labkit.grader.sandboxed.limits import Limits
 from labkit.registry import course_root
 
 # This worker process's lifetime slot: set once by the pool's initializer (one job at a time per process).
@@ -44,12 +44,12 @@ def warm_up() -> None:
     JSON-schema validator, nbclient, the feedback page's nbconvert)."""
     import nbformat
 
-    from labkit.grader.sandboxed import evidence
-    from labkit.grader.records import feedback_page  # noqa: F401  (nbclient, jupyter_client)
+    from labkit.grader.records import feedback_page  # noqa: F401 — imported to load it (nbclient, jupyter_client)
+    from labkit.grader.sandboxed import evidence  # noqa: F401 — imported to load it
 
     nbformat.validate(nbformat.v4.new_notebook())  # builds and caches the schema validator
     try:
-        import labkit.report  # noqa: F401  (nbconvert, the feedback page's renderer)
+        import labkit.report  # noqa: F401 — imported to load it (nbconvert, the feedback page's renderer)
     except ImportError:
         pass  # feedback_page falls back to plain nbconvert
 
@@ -92,5 +92,6 @@ class ProcessPool(ExecutorBackend):
 
     def __init__(self, jobs_n: int):
         ctx = mp.get_context("spawn")
-        self._ex = ProcessPoolExecutor(max_workers=max(1, jobs_n), mp_context=ctx, initializer=init,
-                                       initargs=(ctx.Value("i", 0),))
+        self._ex = ProcessPoolExecutor(
+            max_workers=max(1, jobs_n), mp_context=ctx, initializer=init, initargs=(ctx.Value("i", 0),)
+        )

@@ -6,6 +6,7 @@ container or ``labkit gradescope``'s build grades in the calling process, so the
 slot only while it runs (:func:`slot`). Both kinds use the same lock files (``/tmp/labkit-slots/N.lock``),
 so no two kernels on one machine ever share a uid, whoever started them: leftovers are killed by uid.
 """
+
 from __future__ import annotations
 
 import fcntl
@@ -16,7 +17,7 @@ from pathlib import Path
 LOCK_DIR = Path("/tmp/labkit-slots")
 SLOTS = 1000
 
-_free: list = []                # (slot, open lock file) this process holds and no job uses now
+_free: list = []  # (slot, open lock file) this process holds and no job uses now
 _guard = threading.Lock()
 
 

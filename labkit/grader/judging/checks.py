@@ -6,6 +6,7 @@ carries a weight set by the lesson's author and may be marked ``central`` (the c
 property: failing it keeps at most half the exercise's points — see :mod:`labkit.grader.judging.score`).
 Messages name the case, the student's value and the reference's value — numbers, never code.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -18,14 +19,19 @@ from labkit.grader.sandboxed.probe import Unsupported, probe_seed
 @dataclass(frozen=True)
 class Check:
     passed: bool
-    what: str              # the property checked, e.g. "TD target of a transition with done = 1"
-    message: str = ""      # why it failed: the case, your value, the reference's value
-    weight: float = 1.0    # share of the exercise's points (relative to the other checks)
+    what: str  # the property checked, e.g. "TD target of a transition with done = 1"
+    message: str = ""  # why it failed: the case, your value, the reference's value
+    weight: float = 1.0  # share of the exercise's points (relative to the other checks)
     central: bool = False  # the card's central property: failing it caps the exercise at half
 
     def to_dict(self) -> dict:
-        return {"what": self.what, "passed": bool(self.passed), "message": self.message,
-                "weight": float(self.weight), "central": bool(self.central)}
+        return {
+            "what": self.what,
+            "passed": bool(self.passed),
+            "message": self.message,
+            "weight": float(self.weight),
+            "central": bool(self.central),
+        }
 
 
 class Unusable(Exception):
@@ -34,7 +40,7 @@ class Unusable(Exception):
 
 @dataclass(frozen=True)
 class Context:
-    seed: int      # the grading run's seed
+    seed: int  # the grading run's seed
     lesson: str
     draws: dict = field(default_factory=dict)  # exercise -> its draw (0 when absent; see probe_seed)
 
@@ -91,8 +97,18 @@ def _where(index: tuple, shape: tuple) -> str:
     return "element [" + ", ".join(str(i) for i in index) + "]"
 
 
-def close(got, ref, key, what: str, rtol: float = 1e-5, atol: float = 1e-8, case: str = "",
-          describe=None, weight: float = 1.0, central: bool = False) -> Check:
+def close(
+    got,
+    ref,
+    key,
+    what: str,
+    rtol: float = 1e-5,
+    atol: float = 1e-8,
+    case: str = "",
+    describe=None,
+    weight: float = 1.0,
+    central: bool = False,
+) -> Check:
     """``got[key]`` equals ``ref[key]`` in shape and, within tolerance, in value.
 
     ``case`` names the grader-drawn input in words ("a batch with 3 terminal transitions");
@@ -107,8 +123,12 @@ def close(got, ref, key, what: str, rtol: float = 1e-5, atol: float = 1e-8, case
     if not np.all(np.isfinite(g)) and np.all(np.isfinite(r)):
         bad = np.unravel_index(int(np.argmax(~np.isfinite(g))), g.shape) if g.shape else ()
         where = (describe(bad) if describe else _where(bad, g.shape)) if g.shape else ""
-        return Check(False, what, f"{case + ', ' if case else ''}{where + ': ' if where else ''}"
-                                  "your result contains NaN or inf", **c)
+        return Check(
+            False,
+            what,
+            f"{case + ', ' if case else ''}{where + ': ' if where else ''}your result contains NaN or inf",
+            **c,
+        )
     if np.allclose(g, r, rtol=rtol, atol=atol, equal_nan=True):
         return Check(True, what, **c)
     excess = np.abs(g - r) / (atol + rtol * np.abs(r) + 1e-300)
@@ -117,8 +137,9 @@ def close(got, ref, key, what: str, rtol: float = 1e-5, atol: float = 1e-8, case
     n_bad = int((excess > 1).sum())
     head = ", ".join(s for s in (case, where) if s)
     more = f" ({n_bad} of {g.size} values differ)" if g.size > 1 else ""
-    return Check(False, what, f"{head + ': ' if head else ''}your value {g[worst]:.6g}, expected "
-                              f"{r[worst]:.6g}{more}", **c)
+    return Check(
+        False, what, f"{head + ': ' if head else ''}your value {g[worst]:.6g}, expected {r[worst]:.6g}{more}", **c
+    )
 
 
 def check(passed, what: str, hint: str = "", weight: float = 1.0, central: bool = False) -> Check:

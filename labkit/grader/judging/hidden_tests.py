@@ -16,11 +16,12 @@ The record carries the module's text, so a worker without the course folder (a c
 container) loads the same module: from the record's path when that file still holds the same text,
 else from a private copy written once per process.
 """
+
 from __future__ import annotations
 
 import importlib.util
-import sys
 import inspect
+import sys
 import tempfile
 import textwrap
 import threading
@@ -36,8 +37,10 @@ _PRIVATE: list = []  # this process's folder for hidden tests that came as text 
 _LOCK = threading.RLock()
 
 
-KIT_KERNEL = "\n\n".join(((Path(__file__).resolve().parent.parent / "authoring") / f).read_text(encoding="utf-8")
-                         for f in ("spies.py", "spies_training.py"))  # the kit's kernel-side files
+KIT_KERNEL = "\n\n".join(
+    ((Path(__file__).resolve().parent.parent / "authoring") / f).read_text(encoding="utf-8")
+    for f in ("spies.py", "spies_training.py")
+)  # the kit's kernel-side files
 
 
 @dataclass
@@ -94,9 +97,13 @@ class HiddenTests:
     def kernel_helpers(self) -> str:
         """What is sent with every probe: the kit's kernel library, then the module's ``@kernel``
         functions and classes (legacy modules: those named ``kernel_*``), decorator lines dropped."""
-        objs = [(k, v) for k, v in vars(self.module).items()
-                if (getattr(v, declare.KERNEL, False) or k.startswith("kernel_")) and
-                (inspect.isfunction(v) or inspect.isclass(v)) and getattr(v, "__module__", "") == self.module.__name__]
+        objs = [
+            (k, v)
+            for k, v in vars(self.module).items()
+            if (getattr(v, declare.KERNEL, False) or k.startswith("kernel_"))
+            and (inspect.isfunction(v) or inspect.isclass(v))
+            and getattr(v, "__module__", "") == self.module.__name__
+        ]
         own = [self._sources.get(k) or textwrap.dedent(inspect.getsource(v)) for k, v in objs]
         return "\n\n".join([KIT_KERNEL, *own])
 

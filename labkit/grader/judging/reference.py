@@ -4,6 +4,7 @@ Judges compare a student's evidence with it (step 5). It is computed once per gr
 cached in ``OUT/.cache`` (:func:`cached`), or read from a file that ships without the solution
 notebook, e.g. in a Gradescope zip (:func:`write` / :func:`read`).
 """
+
 from __future__ import annotations
 
 import json
@@ -14,8 +15,16 @@ from labkit.grader.sandboxed.limits import Limits
 from labkit.registry import sha
 
 
-def compute(lesson, seed: int, limits: Limits | None = None, slot: int = 0, mask=(), solution: bytes | None = None,
-            also: tuple = (), redraw: bool = True) -> dict:
+def compute(
+    lesson,
+    seed: int,
+    limits: Limits | None = None,
+    slot: int = 0,
+    mask=(),
+    solution: bytes | None = None,
+    also: tuple = (),
+    redraw: bool = True,
+) -> dict:
     """Run the solution notebook of ``lesson`` (``solution``: its bytes, else read from ``lesson.solution``)
     and probe it: exercise -> evidence message. With ``also`` (further run seeds), the probes are redrawn
     under each in the same kernel, as a submission's are, and the answer is seed -> evidence for ``seed``
@@ -32,12 +41,23 @@ def compute(lesson, seed: int, limits: Limits | None = None, slot: int = 0, mask
 
     if solution is None:
         if not lesson.solution:
-            raise FileNotFoundError(f"the record of {lesson.stem} has no solution notebook to compute reference "
-                                    "evidence from; read it from a file instead")
+            raise FileNotFoundError(
+                f"the record of {lesson.stem} has no solution notebook to compute reference "
+                "evidence from; read it from a file instead"
+            )
         solution = Path(lesson.solution).read_bytes()
     nb = nbformat.reads(solution.decode("utf-8"), as_version=4)
-    ev = collect(nb, f"{lesson.stem}.ipynb", lesson, seed, limits or Limits(), slot, mask, also=tuple(also),
-                 settle="redraw" if redraw else "refuse")
+    ev = collect(
+        nb,
+        f"{lesson.stem}.ipynb",
+        lesson,
+        seed,
+        limits or Limits(),
+        slot,
+        mask,
+        also=tuple(also),
+        settle="redraw" if redraw else "refuse",
+    )
     by_seed = checked(lesson, seed, ev)
     return by_seed if also else ev.messages
 
@@ -49,8 +69,10 @@ def checked(lesson, seed: int, ev) -> dict:
     for s, messages in by_seed.items():
         broken = {k: m for k, m in messages.items() if not m.get("ok")}
         if broken or ev.bad_cells:
-            raise RuntimeError(f"the reference solution of {lesson.stem} does not pass its own probes (seed {s}): "
-                               f"{json.dumps(broken)[:800]} cells: {ev.bad_cells}")
+            raise RuntimeError(
+                f"the reference solution of {lesson.stem} does not pass its own probes (seed {s}): "
+                f"{json.dumps(broken)[:800]} cells: {ev.bad_cells}"
+            )
     return by_seed
 
 
@@ -66,8 +88,10 @@ def job(lesson, seed: int, limits: Limits, mask=(), also: tuple = (), redraw: bo
     from labkit.grader.records.results import ReferenceJob
 
     if not lesson.solution:
-        raise FileNotFoundError(f"the record of {lesson.stem} has no solution notebook to compute reference "
-                                "evidence from; read it from a file instead")
+        raise FileNotFoundError(
+            f"the record of {lesson.stem} has no solution notebook to compute reference "
+            "evidence from; read it from a file instead"
+        )
     return ReferenceJob(lesson, seed, limits, tuple(mask), Path(lesson.solution).read_bytes(), tuple(also), redraw)
 
 
@@ -85,8 +109,10 @@ def write(path: Path, lesson, seed: int, evidence: dict) -> None:
     """The evidence as a file that says what it is evidence of (lesson, digest, seed)."""
     from labkit.grader.records.record import atomic_write
 
-    atomic_write(Path(path), json.dumps({"lesson": lesson.stem, "seed": int(seed), "key": key(lesson, seed),
-                                         "evidence": evidence}))
+    atomic_write(
+        Path(path),
+        json.dumps({"lesson": lesson.stem, "seed": int(seed), "key": key(lesson, seed), "evidence": evidence}),
+    )
 
 
 def read(path: Path, lesson, seed: int) -> dict | None:

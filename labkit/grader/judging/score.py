@@ -14,6 +14,7 @@
 * Manual (written) questions are not scored here: blank columns in grades.csv, 0 of their points in
   results.json until an instructor grades them. ``max_points`` counts automated points only.
 """
+
 from __future__ import annotations
 
 from labkit.grader.records.results import ExerciseStatus, Outcome  # noqa: F401  (Outcome: the verdict this rule fills in)
@@ -21,9 +22,11 @@ from labkit.grader.records.results import ExerciseStatus, Outcome  # noqa: F401 
 STATUSES = tuple(s.value for s in ExerciseStatus)
 
 
-RULE = ("Each exercise's hidden checks carry weights; it earns its points times the weight of the passed "
-        "checks over the weight of all its checks. If a check of the exercise's central property fails, it "
-        "keeps at most half its points. A probe that did not finish (error, timeout, not implemented) earns 0.")
+RULE = (
+    "Each exercise's hidden checks carry weights; it earns its points times the weight of the passed "
+    "checks over the weight of all its checks. If a check of the exercise's central property fails, it "
+    "keeps at most half its points. A probe that did not finish (error, timeout, not implemented) earns 0."
+)
 
 
 def points_of(max_points: float, checks: list) -> float:
@@ -39,19 +42,23 @@ def points_of(max_points: float, checks: list) -> float:
 
 def from_checks(exercise: str, max_points: float, checks: list) -> Outcome:
     if not checks:
-        return Outcome(exercise, max_points, ExerciseStatus.ERROR,
-                       "the grader had nothing to check (instructor: empty judge)")
+        return Outcome(
+            exercise, max_points, ExerciseStatus.ERROR, "the grader had nothing to check (instructor: empty judge)"
+        )
     scored = [c for c in checks if c.weight > 0]
     notes = [c for c in checks if c.weight <= 0 and not c.passed]
     passed = sum(bool(c.passed) for c in scored)
     failed = sorted((c for c in scored if not c.passed), key=lambda c: (not c.central, -c.weight))
     status = ExerciseStatus.PASSED if not failed else ExerciseStatus.FAILED
-    message = (f"all {len(scored)} hidden checks passed" if not failed else
-               f"{passed}/{len(scored)} hidden checks passed. " +
-               " ".join(f"✗ {c.what}: {c.message}" for c in failed[:4]))
+    message = (
+        f"all {len(scored)} hidden checks passed"
+        if not failed
+        else f"{passed}/{len(scored)} hidden checks passed. " + " ".join(f"✗ {c.what}: {c.message}" for c in failed[:4])
+    )
     message += "".join(f" Note — {c.what}: {c.message}" for c in notes[:2])
-    return Outcome(exercise, max_points, status, message, points_of(max_points, checks),
-                   tuple(c.to_dict() for c in checks))
+    return Outcome(
+        exercise, max_points, status, message, points_of(max_points, checks), tuple(c.to_dict() for c in checks)
+    )
 
 
 def zero(exercise: str, max_points: float, status: ExerciseStatus | str, message: str) -> Outcome:

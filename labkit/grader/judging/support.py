@@ -12,6 +12,7 @@ cluster node, a Gradescope container) loads the same code, and the lesson's dige
   the notebook left in ``sys.modules`` (:mod:`labkit.grader.sandboxed.kernel_side`): a notebook cannot rebind
   what a probe imports from there, nor from ``labkit`` itself, which is loaded fresh from its files too.
 """
+
 from __future__ import annotations
 
 import ast

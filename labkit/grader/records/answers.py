@@ -8,6 +8,7 @@ score goes (:mod:`labkit.grader.records.manual_scores`). ``hide_names`` shows "a
 student id. The answers come from the submissions as the head reads them (:func:`extract`) and are
 kept in the state records, so a re-run builds the pages without executing anything.
 """
+
 from __future__ import annotations
 
 import html
@@ -31,8 +32,12 @@ def extract(data: dict | None) -> dict:
         for q in contract.questions(nb):
             cell = contract.answer_cell(nb, q.index)
             attachments = cell.get("attachments") if cell is not None else None
-            found[q.name] = {"text": q.answer, "answered": q.answered, "question": q.text,
-                             "attachments": attachments if isinstance(attachments, dict) else {}}
+            found[q.name] = {
+                "text": q.answer,
+                "answered": q.answered,
+                "question": q.text,
+                "attachments": attachments if isinstance(attachments, dict) else {},
+            }
         return found
     except (AttributeError, KeyError, TypeError):  # a hand-edited notebook: cells without the usual keys
         return {}
@@ -88,37 +93,61 @@ merge them.</p></header>
 """
 
 
-def page(lesson, question: str, points: float, ranked: list, lines: dict, model: tuple | None,
-         hide_names: bool) -> str:
+def page(lesson, question: str, points: float, ranked: list, lines: dict, model: tuple | None, hide_names: bool) -> str:
     """The HTML page of one question. ``ranked``: the lesson's records in order; ``lines``: student
     -> line of manual.csv."""
     items, answered = [], 0
-    q_text = model[0] if model else next((s.result.answers[question].get("question") for s in ranked
-                                          if s.result.answers.get(question)), "") or ""
+    q_text = (
+        model[0]
+        if model
+        else next((s.result.answers[question].get("question") for s in ranked if s.result.answers.get(question)), "")
+        or ""
+    )
     for n, s in enumerate(ranked, 1):
         student = s.result.student
         got = s.result.answers.get(question) or {}
         who = f"answer {n}" if hide_names else f"answer {n} · <code>{html.escape(student)}</code>"
         where = f"manual.csv line {lines[student]}" if student in lines else ""
         scored = (s.manual or {}).get(question)
-        score = (f" · scored {scored.points:g}/{scored.max_points:g}"
-                 + (f": {html.escape(scored.comment)}" if scored.comment else "")) if scored else ""
+        score = (
+            (
+                f" · scored {scored.points:g}/{scored.max_points:g}"
+                + (f": {html.escape(scored.comment)}" if scored.comment else "")
+            )
+            if scored
+            else ""
+        )
         if got.get("answered"):
             answered += 1
             body = f'<div class="labkit-answer">{_render(got["text"], got.get("attachments"))}</div>'
         else:
             body = '<div class="labkit-answer labkit-answer--missing">No answer given.</div>'
-        items.append(f'<article id="answer-{n}"><div class="labkit-answers-who">{who} '
-                     f'<span class="labkit-muted">{where}{score}</span></div>{body}</article>')
-    model_html = _render(model[1]) if model and contract.answered(model[1]) else \
-        '<p class="labkit-muted">No model answer in the solution notebook.</p>'
-    return PAGE.format(title=html.escape(f"{lesson} {question}: answers"), css=_css(), lesson=html.escape(lesson),
-                       question=html.escape(question), points=f"{points:g}", count=len(ranked), answered=answered,
-                       question_html=_render(q_text), model_html=model_html, answers="\n".join(items))
+        items.append(
+            f'<article id="answer-{n}"><div class="labkit-answers-who">{who} '
+            f'<span class="labkit-muted">{where}{score}</span></div>{body}</article>'
+        )
+    model_html = (
+        _render(model[1])
+        if model and contract.answered(model[1])
+        else '<p class="labkit-muted">No model answer in the solution notebook.</p>'
+    )
+    return PAGE.format(
+        title=html.escape(f"{lesson} {question}: answers"),
+        css=_css(),
+        lesson=html.escape(lesson),
+        question=html.escape(question),
+        points=f"{points:g}",
+        count=len(ranked),
+        answered=answered,
+        question_html=_render(q_text),
+        model_html=model_html,
+        answers="\n".join(items),
+    )
 
 
-def write_pages(out: Path, results: list, lessons: list, seed: int, lines: dict,
-                hide_names: bool = False) -> list[Path]:
+def write_pages(
+    out: Path, results: list, lessons: list, seed: int, lines: dict, hide_names: bool = False
+) -> list[Path]:
     """Every lesson's question pages; ``lines``: (student, lesson, question) -> manual.csv line."""
     from labkit.grader.records.record import atomic_write
 

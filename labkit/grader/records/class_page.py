@@ -10,6 +10,7 @@ Content-Security-Policy lets it load nothing, so it opens offline and can be mai
 :func:`write` takes the run's results as :func:`labkit.grader.pipeline.grade` has them (state dicts, or
 the typed records of :mod:`labkit.grader.records.results`); :func:`_view` is the one place their fields are read.
 """
+
 from __future__ import annotations
 
 import base64
@@ -21,8 +22,8 @@ from collections import Counter, defaultdict
 from pathlib import Path
 
 FILE_NAME = "summary.html"
-TOP_CHECKS = 12     # failed checks listed per lesson
-NAMES_SHOWN = 8     # students named per row before "and N more"
+TOP_CHECKS = 12  # failed checks listed per lesson
+NAMES_SHOWN = 8  # students named per row before "and N more"
 _NOT_SUBMITTED = "not submitted"
 
 
@@ -32,24 +33,50 @@ def _view(r) -> dict:
     if hasattr(r, "to_state"):
         r = r.to_state()
     elif not isinstance(r, dict):
-        r = {k: getattr(r, k) for k in ("student", "lesson", "status", "message", "points", "max_points",
-                                        "outcomes", "seconds", "exercises") if hasattr(r, k)}
+        r = {
+            k: getattr(r, k)
+            for k in (
+                "student",
+                "lesson",
+                "status",
+                "message",
+                "points",
+                "max_points",
+                "outcomes",
+                "seconds",
+                "exercises",
+            )
+            if hasattr(r, k)
+        }
     outcomes = []
     for o in r.get("outcomes") or ():
         o = o.to_dict() if hasattr(o, "to_dict") else dict(o)
-        outcomes.append({"exercise": str(o.get("exercise")), "status": str(o.get("status", "")),
-                         "points": float(o.get("points") or 0), "max_points": float(o.get("max_points") or 0),
-                         "message": str(o.get("message") or ""),
-                         "checks": [dict(c) for c in o.get("checks") or ()]})
+        outcomes.append(
+            {
+                "exercise": str(o.get("exercise")),
+                "status": str(o.get("status", "")),
+                "points": float(o.get("points") or 0),
+                "max_points": float(o.get("max_points") or 0),
+                "message": str(o.get("message") or ""),
+                "checks": [dict(c) for c in o.get("checks") or ()],
+            }
+        )
     status = r.get("status")
-    return {"student": str(r.get("student", "")), "lesson": r.get("lesson") or None,
-            "status": str(getattr(status, "value", status) or ""), "message": str(r.get("message") or ""),
-            "points": float(r.get("points") or 0), "max_points": float(r.get("max_points") or 0),
-            "outcomes": outcomes, "exercises": dict(r.get("exercises") or {}),
-            "seconds": {k: float(v) for k, v in dict(r.get("seconds") or {}).items() if isinstance(v, (int, float))}}
+    return {
+        "student": str(r.get("student", "")),
+        "lesson": r.get("lesson") or None,
+        "status": str(getattr(status, "value", status) or ""),
+        "message": str(r.get("message") or ""),
+        "points": float(r.get("points") or 0),
+        "max_points": float(r.get("max_points") or 0),
+        "outcomes": outcomes,
+        "exercises": dict(r.get("exercises") or {}),
+        "seconds": {k: float(v) for k, v in dict(r.get("seconds") or {}).items() if isinstance(v, (int, float))},
+    }
 
 
 # ---------------------------------------------------------------- the figures
+
 
 def _png(fig) -> str:
     buf = io.BytesIO()
@@ -83,8 +110,14 @@ def _hist(ax, values: list[float], top: float, title: str, xlabel: str, colour: 
 
 def totals_figure(graded: list[dict], max_points: float, lesson: str) -> str:
     fig = _figure(6.4, 2.6)
-    _hist(fig.add_subplot(), [g["points"] for g in graded], max_points,
-          f"{lesson}: total points of {len(graded)} graded submission(s)", "points", "#0969da")
+    _hist(
+        fig.add_subplot(),
+        [g["points"] for g in graded],
+        max_points,
+        f"{lesson}: total points of {len(graded)} graded submission(s)",
+        "points",
+        "#0969da",
+    )
     return _png(fig)
 
 
@@ -107,6 +140,7 @@ def time_figure(times: list[float]) -> str:
 
 
 # ---------------------------------------------------------------- the facts
+
 
 def _names(students) -> str:
     students = sorted(set(students))
@@ -135,10 +169,19 @@ def failed_checks(graded: list[dict]) -> list[dict]:
         judged.update(seen)
         for key in lost:
             failed[key].append(g["student"])
-    rows = [{"exercise": e, "what": w, "failed": len(who), "judged": judged[(e, w)],
-             "share": len(who) / judged[(e, w)], "example": example[(e, w)], "students": who,
-             "note": (e, w) in notes}
-            for (e, w), who in failed.items()]
+    rows = [
+        {
+            "exercise": e,
+            "what": w,
+            "failed": len(who),
+            "judged": judged[(e, w)],
+            "share": len(who) / judged[(e, w)],
+            "example": example[(e, w)],
+            "students": who,
+            "note": (e, w) in notes,
+        }
+        for (e, w), who in failed.items()
+    ]
     return sorted(rows, key=lambda r: (r["note"], -r["failed"], -r["share"], r["exercise"], r["what"]))[:TOP_CHECKS]
 
 
@@ -177,8 +220,12 @@ nav a { margin-right: 14px; }
 
 def _table(head: list[str], rows: list[list[str]], num: set[int] = frozenset()) -> str:
     th = "".join(f"<th class='num'>{h}</th>" if i in num else f"<th>{h}</th>" for i, h in enumerate(head))
-    body = "".join("<tr>" + "".join(f"<td class='num'>{c}</td>" if i in num else f"<td>{c}</td>"
-                                    for i, c in enumerate(row)) + "</tr>" for row in rows)
+    body = "".join(
+        "<tr>"
+        + "".join(f"<td class='num'>{c}</td>" if i in num else f"<td>{c}</td>" for i, c in enumerate(row))
+        + "</tr>"
+        for row in rows
+    )
     return f"<table><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table>"
 
 
@@ -187,12 +234,16 @@ def _lesson_section(lesson: str, subs: list[dict], everyone: set[str]) -> str:
     graded = [g for g in subs if g["status"] == "graded"]
     exercises = next((g["exercises"] for g in subs if g["exercises"]), {})
     max_points = max((g["max_points"] for g in graded), default=sum(exercises.values()))
-    out = [f"<section id='lesson-{e(lesson)}'><h2>{e(lesson)}</h2>",
-           f"<p>{len(subs)} submission(s), {len(graded)} graded"
-           + (f"; mean {sum(g['points'] for g in graded) / len(graded):.2f} / {max_points:g}" if graded else "")
-           + "</p>"]
+    out = [
+        f"<section id='lesson-{e(lesson)}'><h2>{e(lesson)}</h2>",
+        f"<p>{len(subs)} submission(s), {len(graded)} graded"
+        + (f"; mean {sum(g['points'] for g in graded) / len(graded):.2f} / {max_points:g}" if graded else "")
+        + "</p>",
+    ]
     if graded:
-        out.append(f"<img alt='histogram of the totals of {e(lesson)}' src='{totals_figure(graded, max_points, lesson)}'>")
+        out.append(
+            f"<img alt='histogram of the totals of {e(lesson)}' src='{totals_figure(graded, max_points, lesson)}'>"
+        )
     if graded and exercises:
         out.append("<h3>Points per exercise</h3>")
         out.append(f"<img alt='histograms of the points per exercise' src='{exercises_figure(graded, exercises)}'>")
@@ -207,11 +258,17 @@ def _lesson_section(lesson: str, subs: list[dict], everyone: set[str]) -> str:
     checks = failed_checks(graded)
     out.append("<h3>Checks failed most often</h3>")
     if checks:
-        rows = [[f"<code>{e(c['exercise'])}</code>",
-                 e(c["what"]) + (" <span class='muted'>(a note: no points)</span>" if c["note"] else ""),
-                 f"{c['failed']} / {c['judged']}",
-                 f"{100 * c['share']:.0f}%", f"<span class='msg'>{e(c['example'])}</span>", _names(c["students"])]
-                for c in checks]
+        rows = [
+            [
+                f"<code>{e(c['exercise'])}</code>",
+                e(c["what"]) + (" <span class='muted'>(a note: no points)</span>" if c["note"] else ""),
+                f"{c['failed']} / {c['judged']}",
+                f"{100 * c['share']:.0f}%",
+                f"<span class='msg'>{e(c['example'])}</span>",
+                _names(c["students"]),
+            ]
+            for c in checks
+        ]
         out.append(_table(["exercise", "check", "failed", "share", "example message", "students"], rows, num={2, 3}))
     else:
         out.append("<p class='muted'>No check failed.</p>")
@@ -221,25 +278,50 @@ def _lesson_section(lesson: str, subs: list[dict], everyone: set[str]) -> str:
             by_status[g["status"]].append(g)
     missing = sorted(everyone - {g["student"] for g in subs})
     out.append("<h3>Not graded, not submitted</h3>")
-    rows = [[f"<span class='bad'>{e(status)}</span>", str(len(gs)), _names(g["student"] for g in gs),
-             f"<span class='msg'>{e(gs[0]['message'])}</span>"] for status, gs in sorted(by_status.items())]
+    rows = [
+        [
+            f"<span class='bad'>{e(status)}</span>",
+            str(len(gs)),
+            _names(g["student"] for g in gs),
+            f"<span class='msg'>{e(gs[0]['message'])}</span>",
+        ]
+        for status, gs in sorted(by_status.items())
+    ]
     if missing:
-        rows.append([f"<span class='bad'>{_NOT_SUBMITTED}</span>", str(len(missing)), _names(missing),
-                     "<span class='muted'>graded in this run for another lesson, no notebook of this one</span>"])
-    out.append(_table(["status", "n", "students", "message (first)"], rows, num={1}) if rows
-               else "<p class='muted'>Every submission was graded; every student of this run submitted.</p>")
+        rows.append(
+            [
+                f"<span class='bad'>{_NOT_SUBMITTED}</span>",
+                str(len(missing)),
+                _names(missing),
+                "<span class='muted'>graded in this run for another lesson, no notebook of this one</span>",
+            ]
+        )
+    out.append(
+        _table(["status", "n", "students", "message (first)"], rows, num={1})
+        if rows
+        else "<p class='muted'>Every submission was graded; every student of this run submitted.</p>"
+    )
     timed = sorted(((t, g) for g in subs if (t := _seconds(g)) is not None), key=lambda tg: (-tg[0], tg[1]["student"]))
     out.append("<h3>Grading time per submission</h3>")
     if timed:
         times = [t for t, _ in timed]
-        out.append(f"<p>median {sorted(times)[len(times) // 2]:.1f} s, slowest {times[0]:.1f} s, "
-                   f"total {sum(times):.0f} s (kernel time: the cells and the probes)</p>")
+        out.append(
+            f"<p>median {sorted(times)[len(times) // 2]:.1f} s, slowest {times[0]:.1f} s, "
+            f"total {sum(times):.0f} s (kernel time: the cells and the probes)</p>"
+        )
         out.append(f"<img alt='histogram of the grading times' src='{time_figure(times)}'>")
         phases = sorted({p for _, g in timed for p in g["seconds"]})
-        rows = [[e(g["student"]), e(g["status"])] + [f"{g['seconds'].get(p, 0):.1f}" for p in phases] + [f"{t:.1f}"]
-                for t, g in timed]
-        out.append(_table(["student", "status"] + [f"{e(p)} s" for p in phases] + ["total s"], rows,
-                          num=set(range(2, 3 + len(phases)))))
+        rows = [
+            [e(g["student"]), e(g["status"])] + [f"{g['seconds'].get(p, 0):.1f}" for p in phases] + [f"{t:.1f}"]
+            for t, g in timed
+        ]
+        out.append(
+            _table(
+                ["student", "status"] + [f"{e(p)} s" for p in phases] + ["total s"],
+                rows,
+                num=set(range(2, 3 + len(phases))),
+            )
+        )
     else:
         out.append("<p class='muted'>No timings recorded.</p>")
     out.append("</section>")
@@ -253,22 +335,45 @@ def render(results) -> str:
     by = lessons_of(subs)
     lessons = sorted(k for k in by if k)
     e = html.escape
-    overview = _table(["lesson", "submissions", "graded", "mean points", "not graded", "not submitted"], [
-        [f"<a href='#lesson-{e(k)}'>{e(k)}</a>", str(len(by[k])), str(sum(g["status"] == "graded" for g in by[k])),
-         (lambda gs: f"{sum(g['points'] for g in gs) / len(gs):.2f}" if gs else "–")(
-             [g for g in by[k] if g["status"] == "graded"]),
-         str(sum(g["status"] != "graded" for g in by[k])), str(len(everyone - {g["student"] for g in by[k]}))]
-        for k in lessons], num={1, 2, 3, 4, 5})
-    parts = [f"<h1>Class summary</h1><p class='muted'>{len(subs)} submission(s) of {len(everyone)} student(s), "
-             f"{len(lessons)} lesson(s) · written {dt.datetime.now().strftime('%Y-%m-%d %H:%M')}</p>", overview]
+    overview = _table(
+        ["lesson", "submissions", "graded", "mean points", "not graded", "not submitted"],
+        [
+            [
+                f"<a href='#lesson-{e(k)}'>{e(k)}</a>",
+                str(len(by[k])),
+                str(sum(g["status"] == "graded" for g in by[k])),
+                (lambda gs: f"{sum(g['points'] for g in gs) / len(gs):.2f}" if gs else "–")(
+                    [g for g in by[k] if g["status"] == "graded"]
+                ),
+                str(sum(g["status"] != "graded" for g in by[k])),
+                str(len(everyone - {g["student"] for g in by[k]})),
+            ]
+            for k in lessons
+        ],
+        num={1, 2, 3, 4, 5},
+    )
+    parts = [
+        f"<h1>Class summary</h1><p class='muted'>{len(subs)} submission(s) of {len(everyone)} student(s), "
+        f"{len(lessons)} lesson(s) · written {dt.datetime.now().strftime('%Y-%m-%d %H:%M')}</p>",
+        overview,
+    ]
     if by.get(None):
-        rows = [[e(g["student"]), f"<span class='bad'>{e(g['status'])}</span>", f"<span class='msg'>{e(g['message'])}</span>"]
-                for g in sorted(by[None], key=lambda g: g["student"])]
+        rows = [
+            [
+                e(g["student"]),
+                f"<span class='bad'>{e(g['status'])}</span>",
+                f"<span class='msg'>{e(g['message'])}</span>",
+            ]
+            for g in sorted(by[None], key=lambda g: g["student"])
+        ]
         parts.append("<h2>Files of no known lesson</h2>" + _table(["student", "status", "message"], rows))
     parts += [_lesson_section(k, by[k], everyone) for k in lessons]
-    return ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
-            "<meta http-equiv='Content-Security-Policy' content=\"default-src 'none'; img-src data:; style-src 'unsafe-inline'\">"
-            f"<title>Class summary</title><style>{CSS}</style></head><body><main>{''.join(parts)}</main></body></html>")
+    return (
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+        "<meta http-equiv='Content-Security-Policy' "
+        "content=\"default-src 'none'; img-src data:; style-src 'unsafe-inline'\">"
+        f"<title>Class summary</title><style>{CSS}</style></head><body><main>{''.join(parts)}</main></body></html>"
+    )
 
 
 def write(out, results) -> Path | None:

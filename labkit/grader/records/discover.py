@@ -4,6 +4,7 @@ Files and folders as given, zips as downloaded from an LMS, whose names give the
 (:mod:`labkit.grader.records.lms`: Canvas's user id, Moodle's participant id); otherwise the id is the
 file name's prefix before the lesson's stem, else the folder's name.
 """
+
 from __future__ import annotations
 
 import json
@@ -54,8 +55,13 @@ def discover(paths: list[str], unpack_to: Path | None = None) -> list[Submission
     from_lms = [f for f in found if lms.parse(f) is not None]
     kept, superseded = lms.latest(from_lms, _lesson_of)
     for chosen, others in superseded:
-        log.info("%s / %s: graded the latest file %s; not graded: %s", student_id(chosen), _lesson_of(chosen),
-                 chosen.name, ", ".join(o.name for o in others))
+        log.info(
+            "%s / %s: graded the latest file %s; not graded: %s",
+            student_id(chosen),
+            _lesson_of(chosen),
+            chosen.name,
+            ", ".join(o.name for o in others),
+        )
     lms_set = set(from_lms)
     found = [f for f in found if f not in lms_set] + kept
     subs, seen = [], {}
@@ -70,7 +76,7 @@ def _lesson_of(path: Path) -> str | None:
     """A file's lesson as grading will read it (metadata, else the uploaded file's name), for telling
     one student's files apart; None when neither says."""
     try:
-        data = json.loads(Path(path).read_bytes()[:lms.MAX_MEMBER_BYTES])
+        data = json.loads(Path(path).read_bytes()[: lms.MAX_MEMBER_BYTES])
         meta = data if isinstance(data, dict) and isinstance(data.get("metadata"), dict) else {}
     except (OSError, ValueError, RecursionError):
         meta = {}

@@ -7,6 +7,7 @@ notebook. It is plain data (picklable, JSON-serialisable), so a grading job
 (:class:`labkit.grader.records.results.Job`) carries it to a process-pool worker, a cluster worker or a container.
 The course table it starts from is :mod:`labkit.registry`.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -16,8 +17,11 @@ from pathlib import Path
 
 from labkit.registry import COURSE, STEMS, public_checks, sha, short
 
-_TIMEOUTS = (("CELL_TIMEOUT", "cell_timeout"), ("NOTEBOOK_TIMEOUT", "notebook_timeout"),
-             ("PROBE_TIMEOUT", "probe_timeout"))
+_TIMEOUTS = (
+    ("CELL_TIMEOUT", "cell_timeout"),
+    ("NOTEBOOK_TIMEOUT", "notebook_timeout"),
+    ("PROBE_TIMEOUT", "probe_timeout"),
+)
 
 
 @dataclass(frozen=True)
@@ -25,15 +29,15 @@ class Lesson:
     """One lesson as the grader sees it. Plain data only; :meth:`hidden` loads the module lazily."""
 
     stem: str
-    exercises: dict              # exercise -> points, in notebook order
-    questions: tuple             # ((name, points), ...): written questions, graded by hand
-    trusted: dict                # exercise -> (defined names, cell source) of the solution notebook
-    parameters: dict             # GRADING_PARAMETERS injected after the parameters cell
-    timeouts: dict               # Limits field -> seconds (CELL_TIMEOUT, NOTEBOOK_TIMEOUT, PROBE_TIMEOUT)
-    env: dict                    # extra variables of the grading kernel
-    hidden_source: str           # text of tests/autograder/<stem>.py
-    hidden_path: str             # where it was read from (used when it still holds the same text)
-    digest: str                  # solution + hidden side + labkit's sources: part of every resume and cache key
+    exercises: dict  # exercise -> points, in notebook order
+    questions: tuple  # ((name, points), ...): written questions, graded by hand
+    trusted: dict  # exercise -> (defined names, cell source) of the solution notebook
+    parameters: dict  # GRADING_PARAMETERS injected after the parameters cell
+    timeouts: dict  # Limits field -> seconds (CELL_TIMEOUT, NOTEBOOK_TIMEOUT, PROBE_TIMEOUT)
+    env: dict  # extra variables of the grading kernel
+    hidden_source: str  # text of tests/autograder/<stem>.py
+    hidden_path: str  # where it was read from (used when it still holds the same text)
+    digest: str  # solution + hidden side + labkit's sources: part of every resume and cache key
     solution: str | None = None  # path of the solution notebook; None where none ships (Gradescope)
     support: dict = field(default_factory=dict)  # name -> text of the labkit_hidden modules the hidden side imports
 
@@ -115,10 +119,17 @@ def from_course(root: Path, stem: str) -> Lesson:
         questions=tuple((q.name, q.points) for q in contract.questions(nb)),
         trusted={e.name: (list(e.functions), nb.cells[e.index].source) for e in contract.exercises(nb)},
         parameters=dict(getattr(module, "GRADING_PARAMETERS", {})),
-        timeouts=timeouts, env=dict(COURSE[stem]), hidden_source=source, hidden_path=str(hidden),
+        timeouts=timeouts,
+        env=dict(COURSE[stem]),
+        hidden_source=source,
+        hidden_path=str(hidden),
         # everything the reference run, the probes and the judges read: an edit of any of it regrades
-        digest=sha(sol.read_bytes(), hashlib.sha256(source.encode()).hexdigest()[:16], *support.items(), package_digest()),
-        solution=str(sol), support=support)
+        digest=sha(
+            sol.read_bytes(), hashlib.sha256(source.encode()).hexdigest()[:16], *support.items(), package_digest()
+        ),
+        solution=str(sol),
+        support=support,
+    )
     hidden_tests(lesson, module)  # this process needs no second import
     return lesson
 
@@ -129,7 +140,7 @@ class Registry:
 
     root: Path | None = None
     lessons: dict = field(default_factory=dict)
-    missing: dict = field(default_factory=dict)   # stem -> why it cannot be graded here
+    missing: dict = field(default_factory=dict)  # stem -> why it cannot be graded here
 
     @classmethod
     def of(cls, lessons) -> "Registry":

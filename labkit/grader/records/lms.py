@@ -17,6 +17,7 @@ When a student has several files for one lesson, the latest is graded: Canvas's 
 resubmission suffix (then the higher submission id), else the newest file; the others are listed
 in ``grader.log``.
 """
+
 from __future__ import annotations
 
 import csv
@@ -37,10 +38,10 @@ MAX_MEMBER_BYTES = 200 * 2**20  # as the grader reads a notebook (pipeline._read
 class LmsName:
     """What an LMS put in a submission's name."""
 
-    layout: str        # "canvas" | "moodle"
-    id: str            # the student id (Canvas user id, Moodle participant id)
-    name: str          # the student's name as the LMS wrote it
-    file: str          # the file name the student uploaded (resubmission suffix removed)
+    layout: str  # "canvas" | "moodle"
+    id: str  # the student id (Canvas user id, Moodle participant id)
+    name: str  # the student's name as the LMS wrote it
+    file: str  # the file name the student uploaded (resubmission suffix removed)
     late: bool = False
     resubmission: int = 0
     submission: int = 0
@@ -55,8 +56,9 @@ def parse(path: Path) -> LmsName | None:
     path = Path(path)
     m = CANVAS.match(path.stem)
     if m:
-        return LmsName("canvas", m["id"], m["name"], m["file"] + path.suffix, bool(m["late"]),
-                       int(m["n"] or 0), int(m["sub"]))
+        return LmsName(
+            "canvas", m["id"], m["name"], m["file"] + path.suffix, bool(m["late"]), int(m["n"] or 0), int(m["sub"])
+        )
     for part, rest in ((path.parent.name, path.name), (path.name, None)):
         m = MOODLE.match(part)
         if m and (rest is not None or m["file"]):

@@ -19,6 +19,7 @@ Records whose merged view changed get their results.json, feedback page and stat
 ``OUT/.executed/`` — no notebook is executed again. Rows left blank stay blank; a re-run rewrites
 ``manual.csv`` with every entered value kept and rows added for new submissions.
 """
+
 from __future__ import annotations
 
 import csv
@@ -40,7 +41,7 @@ class ManualError(ValueError):
 
 @dataclass(frozen=True)
 class Entry:
-    points: float | None   # None: not scored yet (a comment alone is kept, not merged)
+    points: float | None  # None: not scored yet (a comment alone is kept, not merged)
     comment: str
     line: int
 
@@ -57,16 +58,20 @@ def read(out: Path, registry, submitted: dict) -> dict:
     rows = csv.DictReader(io.StringIO(text), delimiter=delimiter)
     missing = [c for c in COLUMNS if c not in (rows.fieldnames or [])]
     if missing:
-        raise ManualError(f"{path}: the header lacks {', '.join(missing)} (expected {', '.join(COLUMNS)}); "
-                          "fix it or delete the file to have it written again")
+        raise ManualError(
+            f"{path}: the header lacks {', '.join(missing)} (expected {', '.join(COLUMNS)}); "
+            "fix it or delete the file to have it written again"
+        )
     entries = {}
     for line, row in enumerate(rows, start=2):
         if not any((v or "").strip() for v in row.values() if isinstance(v, str)):
             continue  # a blank line a spreadsheet left
         key, entry = _check(path, line, row, registry, submitted, delimiter)
         if key in entries and (entries[key].points, entries[key].comment) != (entry.points, entry.comment):
-            raise ManualError(f"{path} line {line}: {key[0]} / {key[1]} / {key[2]} is also on line "
-                              f"{entries[key].line}; keep one of the two rows")
+            raise ManualError(
+                f"{path} line {line}: {key[0]} / {key[1]} / {key[2]} is also on line "
+                f"{entries[key].line}; keep one of the two rows"
+            )
         entries[key] = entry
     return entries
 
@@ -75,8 +80,10 @@ def _check(path, line, row, registry, submitted, delimiter):
     student, lesson, question = ((row.get(c) or "").strip() for c in ("student", "lesson", "question"))
     where = f"{path} line {line} ({student or '?'} / {lesson or '?'} / {question or '?'})"
     if student not in submitted:
-        raise ManualError(f"{where}: unknown student {student!r}: no submission of this run or of earlier runs "
-                          "in this folder has that id")
+        raise ManualError(
+            f"{where}: unknown student {student!r}: no submission of this run or of earlier runs "
+            "in this folder has that id"
+        )
     record_ = registry.find(lesson)
     if record_ is None:
         raise ManualError(f"{where}: unknown lesson {lesson!r}")
@@ -123,8 +130,11 @@ def apply(s: Scored, entries: dict) -> Scored:
 
 def changed(before: Scored, after: Scored) -> bool:
     """Whether the merge changed what the files show (scores, totals)."""
-    return (dict(before.manual or {}), before.points, before.max_points) != \
-        (dict(after.manual or {}), after.points, after.max_points)
+    return (dict(before.manual or {}), before.points, before.max_points) != (
+        dict(after.manual or {}),
+        after.points,
+        after.max_points,
+    )
 
 
 def executed_path(out: Path, key: str) -> Path:
@@ -152,8 +162,12 @@ def refresh(out: Path, s: Scored, log=None) -> None:
     """Rewrite ``s``'s results.json, feedback page (when it has one) and state after a merge."""
     page = feedback(out, s)
     if page is None and s.result.status == SubmissionStatus.GRADED and log is not None:
-        log.warning("%s / %s: feedback page not updated with the manual scores (no executed notebook kept in "
-                    "OUT/.executed; delete its OUT/.state file to grade it again)", s.result.student, s.result.lesson)
+        log.warning(
+            "%s / %s: feedback page not updated with the manual scores (no executed notebook kept in "
+            "OUT/.executed; delete its OUT/.state file to grade it again)",
+            s.result.student,
+            s.result.lesson,
+        )
     record.write_outputs(out, s, page)
 
 
@@ -205,4 +219,3 @@ def summary(results: list[Scored]) -> dict:
     total = sum(len(s.result.questions) for s in results if s.result.lesson)
     scored = sum(len(s.manual or {}) for s in results)
     return {"answers": total, "scored": scored}
-

@@ -1,4 +1,5 @@
 """Step 6, record: grades.csv, Gradescope results.json, feedback HTML — all written atomically."""
+
 from __future__ import annotations
 
 import csv
@@ -30,21 +31,44 @@ def atomic_write(path: Path, data: str | bytes) -> None:
 def gradescope(s: Scored) -> dict:
     """The Gradescope results.json of one submission (``OUT/results/<student>/<lesson>.json``)."""
     r = s.result
-    tests = [{"name": o.exercise, "score": o.points, "max_score": o.max_points,
-              "status": "passed" if o.status == ExerciseStatus.PASSED else "failed",
-              "output": f"[{o.status}] {o.message}", "visibility": "visible"} for o in r.outcomes]
+    tests = [
+        {
+            "name": o.exercise,
+            "score": o.points,
+            "max_score": o.max_points,
+            "status": "passed" if o.status == ExerciseStatus.PASSED else "failed",
+            "output": f"[{o.status}] {o.message}",
+            "visibility": "visible",
+        }
+        for o in r.outcomes
+    ]
     manual = s.manual or {}  # scores entered in manual.csv (labkit.grader.records.manual_scores)
-    tests += [{"name": f"{q.name} (written, graded by hand)", "score": manual[q.name].points
-               if q.name in manual else 0, "max_score": q.points,
-               "output": (manual[q.name].comment or "scored by your instructor") if q.name in manual
-               else "graded by your instructor", "visibility": "visible"} for q in r.questions]
+    tests += [
+        {
+            "name": f"{q.name} (written, graded by hand)",
+            "score": manual[q.name].points if q.name in manual else 0,
+            "max_score": q.points,
+            "output": (manual[q.name].comment or "scored by your instructor")
+            if q.name in manual
+            else "graded by your instructor",
+            "visibility": "visible",
+        }
+        for q in r.questions
+    ]
     lines = [r.message] if r.message else []
     lines += [f"cell {c.index}: {c.problem}" for c in r.cells]
     # which draw of each exercise's inputs was judged (0 = the run seed's first; a redraw where the reference
     # itself would have lost points on the first: labkit.grader.judging.reference.compute)
     extra = {"draws": {o.exercise: int(r.draws.get(o.exercise, 0)) for o in r.outcomes}}
-    return {"score": s.points, "max_score": s.max_points, "output": "\n".join(lines),
-            "tests": tests, "visibility": "visible", "stdout_visibility": "hidden", "extra_data": extra}
+    return {
+        "score": s.points,
+        "max_score": s.max_points,
+        "output": "\n".join(lines),
+        "tests": tests,
+        "visibility": "visible",
+        "stdout_visibility": "hidden",
+        "extra_data": extra,
+    }
 
 
 def columns(results: list[Scored]) -> tuple[list[str], list[str]]:
@@ -63,9 +87,11 @@ def grades_csv(results: list[Scored], exercise_columns: list[str], question_colu
         r = s.result
         got = {o.exercise: o.points for o in r.outcomes}
         manual = {k: m.points for q, m in (s.manual or {}).items() for k in (q, f"{r.short}_{q}")}  # "01_w1"
-        w.writerow([r.student, r.lesson or "", f"{s.points:g}", f"{s.max_points:g}", r.status.value]
-                   + [f"{got[e]:g}" if e in got else "" for e in exercise_columns]
-                   + [f"{manual[q]:g}" if q in manual else "" for q in question_columns])
+        w.writerow(
+            [r.student, r.lesson or "", f"{s.points:g}", f"{s.max_points:g}", r.status.value]
+            + [f"{got[e]:g}" if e in got else "" for e in exercise_columns]
+            + [f"{manual[q]:g}" if q in manual else "" for q in question_columns]
+        )
     return buf.getvalue()
 
 

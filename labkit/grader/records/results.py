@@ -9,6 +9,7 @@ All records are frozen. Their JSON forms (``OUT/.state/<key>.json``, what ``labk
 byte-for-byte those of earlier labkit versions, so a run resumes across versions: :meth:`Scored.to_state`
 writes the keys in the same order, and :meth:`Scored.from_state` reads any earlier state file.
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -19,13 +20,13 @@ from enum import StrEnum
 class SubmissionStatus(StrEnum):
     """How far grading a submission got (``grades.csv``'s ``status`` column): every status the grader emits."""
 
-    GRADED = "graded"                      # every exercise judged (points may still be 0)
+    GRADED = "graded"  # every exercise judged (points may still be 0)
     INVALID_NOTEBOOK = "invalid-notebook"  # not a readable version-4 notebook (step 1, load)
-    UNKNOWN_LESSON = "unknown-lesson"      # a lesson this course has no grader for
-    WRONG_LESSON = "wrong-lesson"          # sent as one lesson, the notebook says it is another
-    TIMEOUT = "timeout"                    # the whole submission overran its time budget
-    GRADER_ERROR = "grader-error"          # the grader (or its worker process) failed; grader.log says why
-    MISSING = "missing"                    # Gradescope: the upload holds no notebook of the lesson
+    UNKNOWN_LESSON = "unknown-lesson"  # a lesson this course has no grader for
+    WRONG_LESSON = "wrong-lesson"  # sent as one lesson, the notebook says it is another
+    TIMEOUT = "timeout"  # the whole submission overran its time budget
+    GRADER_ERROR = "grader-error"  # the grader (or its worker process) failed; grader.log says why
+    MISSING = "missing"  # Gradescope: the upload holds no notebook of the lesson
 
 
 class ExerciseStatus(StrEnum):
@@ -78,13 +79,25 @@ class Outcome:
     checks: tuple = ()
 
     def to_dict(self) -> dict:
-        return {"exercise": self.exercise, "max_points": self.max_points, "status": self.status.value,
-                "message": self.message, "points": self.points, "checks": [dict(c) for c in self.checks]}
+        return {
+            "exercise": self.exercise,
+            "max_points": self.max_points,
+            "status": self.status.value,
+            "message": self.message,
+            "points": self.points,
+            "checks": [dict(c) for c in self.checks],
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> "Outcome":
-        return cls(d["exercise"], d["max_points"], ExerciseStatus(d["status"]), d.get("message", ""),
-                   d.get("points", 0.0), tuple(d.get("checks", ())))
+        return cls(
+            d["exercise"],
+            d["max_points"],
+            ExerciseStatus(d["status"]),
+            d.get("message", ""),
+            d.get("points", 0.0),
+            tuple(d.get("checks", ())),
+        )
 
 
 @dataclass(frozen=True)
@@ -125,7 +138,7 @@ class Job:
     name: str = "submission.ipynb"
     student: str = ""
     keep: bool = False
-    also: tuple = ()    # (seed, reference) pairs: the probes redrawn and judged under further run seeds too
+    also: tuple = ()  # (seed, reference) pairs: the probes redrawn and judged under further run seeds too
     also_only: tuple | None = None  # the exercises redrawn under ``also`` (None: every exercise)
 
 
@@ -138,31 +151,34 @@ class ReferenceJob:
     limits: object
     mask: tuple = ()
     solution: bytes = b""
-    also: tuple = ()    # further seeds probed in the same run of the solution: the answer is then seed -> evidence
+    also: tuple = ()  # further seeds probed in the same run of the solution: the answer is then seed -> evidence
     redraw: bool = True  # an exercise the solution would lose points on is redrawn (False: the seed was fixed: refuse)
-    submission: object = None  # a Job whose bytes are the solution's: graded by this same run (the answer: (evidence, Graded))
+    submission: object = (
+        None  # a Job whose bytes are the solution's: graded by this same run (the answer: (evidence, Graded))
+    )
 
 
 @dataclass(frozen=True)
 class Graded:
-    """What grading one submission found (a worker's answer). ``outcomes``: :class:`labkit.grader.judging.score.Outcome`s."""
+    """What grading one submission found (a worker's answer). ``outcomes``:
+    :class:`labkit.grader.judging.score.Outcome`s."""
 
     lesson: str | None
     status: SubmissionStatus
-    message: str = ""                  # for the student, when the whole submission was not graded
+    message: str = ""  # for the student, when the whole submission was not graded
     points: float = 0.0
     max_points: float = 0.0
     outcomes: tuple = ()
-    cells: tuple = ()                  # CellProblem, ...
-    questions: tuple = ()              # WrittenAnswer, ...
-    notes: tuple = ()                  # how the notebook was read (converted, lesson from its name)
-    exercises: FrozenMap = field(default_factory=frozen_map)   # exercise -> points of the lesson
-    seconds: FrozenMap = field(default_factory=frozen_map)     # phases: cells, probes
-    log: tuple = ()                    # instructor-side facts for grader.log
-    feedback_html: str | None = None   # the feedback page (not part of the state)
-    executed: str | None = None        # the executed notebook (JSON text), when the job asked to keep it
-    also: FrozenMap = field(default_factory=frozen_map)        # extra run seed -> outcomes (Job.also)
-    draws: FrozenMap = field(default_factory=frozen_map)       # exercise -> its draw, where not the first (Job.reference)
+    cells: tuple = ()  # CellProblem, ...
+    questions: tuple = ()  # WrittenAnswer, ...
+    notes: tuple = ()  # how the notebook was read (converted, lesson from its name)
+    exercises: FrozenMap = field(default_factory=frozen_map)  # exercise -> points of the lesson
+    seconds: FrozenMap = field(default_factory=frozen_map)  # phases: cells, probes
+    log: tuple = ()  # instructor-side facts for grader.log
+    feedback_html: str | None = None  # the feedback page (not part of the state)
+    executed: str | None = None  # the executed notebook (JSON text), when the job asked to keep it
+    also: FrozenMap = field(default_factory=frozen_map)  # extra run seed -> outcomes (Job.also)
+    draws: FrozenMap = field(default_factory=frozen_map)  # exercise -> its draw, where not the first (Job.reference)
 
 
 @dataclass(frozen=True)
@@ -188,15 +204,32 @@ class Result:
     seconds: FrozenMap = field(default_factory=frozen_map)
     log: tuple = ()
     answers: FrozenMap = field(default_factory=frozen_map)
-    also: FrozenMap = field(default_factory=frozen_map)   # extra run seed -> outcomes, when the run asked
+    also: FrozenMap = field(default_factory=frozen_map)  # extra run seed -> outcomes, when the run asked
     draws: FrozenMap = field(default_factory=frozen_map)  # exercise -> its draw of the probes' inputs, where not 0
 
     @classmethod
     def of(cls, g: Graded, student: str, path: str, key: str, hash: str | None, answers=None) -> "Result":
-        return cls(student, g.lesson, path, key, hash if g.status == SubmissionStatus.GRADED else None, g.status,
-                   message=g.message, points=g.points, max_points=g.max_points, outcomes=g.outcomes, cells=g.cells,
-                   questions=g.questions, notes=g.notes, exercises=g.exercises, seconds=g.seconds, log=g.log,
-                   answers=frozen_map(answers), also=g.also, draws=g.draws)
+        return cls(
+            student,
+            g.lesson,
+            path,
+            key,
+            hash if g.status == SubmissionStatus.GRADED else None,
+            g.status,
+            message=g.message,
+            points=g.points,
+            max_points=g.max_points,
+            outcomes=g.outcomes,
+            cells=g.cells,
+            questions=g.questions,
+            notes=g.notes,
+            exercises=g.exercises,
+            seconds=g.seconds,
+            log=g.log,
+            answers=frozen_map(answers),
+            also=g.also,
+            draws=g.draws,
+        )
 
     @property
     def short(self) -> str:
@@ -238,12 +271,25 @@ class Scored:
     def to_state(self) -> dict:
         """The JSON state record (``OUT/.state``; what ``labkit grade`` returns per submission)."""
         r = self.result
-        state = {"student": r.student, "lesson": r.lesson, "path": r.path, "key": r.key, "hash": r.hash,
-                 "notes": list(r.notes), "exercises": dict(r.exercises), "log": list(r.log),
-                 "outcomes": [o.to_dict() for o in r.outcomes], "points": self.points, "max_points": self.max_points,
-                 "cells": [c.to_dict() for c in r.cells], "questions": [q.to_dict() for q in r.questions],
-                 "status": r.status.value, "message": r.message, "seconds": dict(r.seconds),
-                 "answers": dict(r.answers)}
+        state = {
+            "student": r.student,
+            "lesson": r.lesson,
+            "path": r.path,
+            "key": r.key,
+            "hash": r.hash,
+            "notes": list(r.notes),
+            "exercises": dict(r.exercises),
+            "log": list(r.log),
+            "outcomes": [o.to_dict() for o in r.outcomes],
+            "points": self.points,
+            "max_points": self.max_points,
+            "cells": [c.to_dict() for c in r.cells],
+            "questions": [q.to_dict() for q in r.questions],
+            "status": r.status.value,
+            "message": r.message,
+            "seconds": dict(r.seconds),
+            "answers": dict(r.answers),
+        }
         if r.draws:  # only where the reference redrew an exercise, so every other state file reads as before
             state["draws"] = dict(r.draws)
         if r.also:  # only in runs graded under further seeds, so every other state file reads as before
@@ -257,22 +303,35 @@ class Scored:
     def from_state(cls, d: dict) -> "Scored":
         """A state record read back (any labkit version's: keys it lacks take their defaults)."""
         auto = d.get("auto") or {"points": d.get("points", 0.0), "max_points": d.get("max_points", 0.0)}
-        result = Result(d["student"], d.get("lesson"), d.get("path", ""), d["key"], d.get("hash"),
-                        SubmissionStatus(d.get("status", "grader-error")), message=d.get("message", ""),
-                        points=auto["points"], max_points=auto["max_points"],
-                        outcomes=tuple(Outcome.from_dict(o) for o in d.get("outcomes", [])),
-                        cells=tuple(CellProblem(**c) for c in d.get("cells", [])),
-                        questions=tuple(WrittenAnswer(**q) for q in d.get("questions", [])),
-                        notes=tuple(d.get("notes", [])), exercises=frozen_map(d.get("exercises")),
-                        seconds=frozen_map(d.get("seconds")), log=tuple(d.get("log", [])),
-                        answers=frozen_map(d.get("answers")),
-                        also=frozen_map({int(k): tuple(Outcome.from_dict(o) for o in v)
-                                         for k, v in (d.get("also") or {}).items()}),
-                        draws=frozen_map(d.get("draws")))
+        result = Result(
+            d["student"],
+            d.get("lesson"),
+            d.get("path", ""),
+            d["key"],
+            d.get("hash"),
+            SubmissionStatus(d.get("status", "grader-error")),
+            message=d.get("message", ""),
+            points=auto["points"],
+            max_points=auto["max_points"],
+            outcomes=tuple(Outcome.from_dict(o) for o in d.get("outcomes", [])),
+            cells=tuple(CellProblem(**c) for c in d.get("cells", [])),
+            questions=tuple(WrittenAnswer(**q) for q in d.get("questions", [])),
+            notes=tuple(d.get("notes", [])),
+            exercises=frozen_map(d.get("exercises")),
+            seconds=frozen_map(d.get("seconds")),
+            log=tuple(d.get("log", [])),
+            answers=frozen_map(d.get("answers")),
+            also=frozen_map({int(k): tuple(Outcome.from_dict(o) for o in v) for k, v in (d.get("also") or {}).items()}),
+            draws=frozen_map(d.get("draws")),
+        )
         manual = None
         if "auto" in d:
-            manual = frozen_map({q: ManualScore(float(m["points"]), float(m["max_points"]), m.get("comment", ""))
-                                 for q, m in (d.get("manual") or {}).items()})
+            manual = frozen_map(
+                {
+                    q: ManualScore(float(m["points"]), float(m["max_points"]), m.get("comment", ""))
+                    for q, m in (d.get("manual") or {}).items()
+                }
+            )
         return cls(result, manual)
 
     def with_answers(self, answers) -> "Scored":

@@ -5,6 +5,7 @@ kernel and judged against the solution's evidence for that seed. A row per grade
 points under each seed and whether they agree: an exercise whose points move with the draw has a check
 that depends on it (an edge case only some draws reach), which a regrade with another seed would expose.
 """
+
 from __future__ import annotations
 
 import csv
@@ -25,10 +26,18 @@ def rows(scored: list, seed: int, also: tuple) -> list[list]:
         by_seed += [{o.exercise: o.points for o in r.also.get(s, ())} for s in also]
         for o in r.outcomes:
             pts = [b.get(o.exercise) for b in by_seed]
-            known = {v for v in pts if v is not None}   # an exercise the run did not redraw (also_only) is blank
+            known = {v for v in pts if v is not None}  # an exercise the run did not redraw (also_only) is blank
             same = "not redrawn" if pts[1:] and all(v is None for v in pts[1:]) else "yes" if len(known) == 1 else "no"
-            out.append([r.student, r.lesson, o.exercise, f"{o.max_points:g}",
-                        *["" if v is None else f"{v:g}" for v in pts], same])
+            out.append(
+                [
+                    r.student,
+                    r.lesson,
+                    o.exercise,
+                    f"{o.max_points:g}",
+                    *["" if v is None else f"{v:g}" for v in pts],
+                    same,
+                ]
+            )
     return out
 
 

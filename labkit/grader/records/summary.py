@@ -1,4 +1,5 @@
 """The table printed at the end of ``labkit grade``: counts by status, mean score per exercise."""
+
 from __future__ import annotations
 
 from collections import Counter, defaultdict
@@ -18,7 +19,7 @@ def summary(results: list) -> str:
     if per:
         w = max(len(e) for _, e in per) + 2
         lines.append(f"{'exercise':<{w}} {'mean':>6} {'max':>5}  n")
-        for (lesson, ex), pts in sorted(per.items(), key=lambda kv: (kv[0][0] or "", kv[0][1])):
+        for (_lesson, ex), pts in sorted(per.items(), key=lambda kv: (kv[0][0] or "", kv[0][1])):
             mean = sum(p for p, _ in pts) / len(pts)
             lines.append(f"{ex:<{w}} {mean:>6.2f} {pts[0][1]:>5g}  {len(pts)}")
         lines.append("checks: " + ", ".join(f"{s} {n}" for s, n in sorted(outcome_status.items())))

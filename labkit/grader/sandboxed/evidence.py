@@ -2,6 +2,7 @@
 
 Used for students' submissions and, identically, for the reference run of the solution notebook.
 """
+
 from __future__ import annotations
 
 import time
@@ -12,22 +13,32 @@ import nbformat
 from labkit.grader.sandboxed.execute import Sandbox, Session
 from labkit.grader.sandboxed.limits import Limits
 from labkit.grader.sandboxed.prepare import prepare
-from labkit.grader.sandboxed.probe import (Probe, batch_code, batches, new_nonce, read_batch, read_channel,
-                                 trusted_for)
+from labkit.grader.sandboxed.probe import Probe, batch_code, batches, new_nonce, read_batch, read_channel, trusted_for
 
 
 @dataclass
 class Evidence:
-    messages: dict            # exercise -> channel message (values still encoded)
-    executed: object          # the executed notebook (nbformat node)
-    bad_cells: dict           # cell index -> problem
+    messages: dict  # exercise -> channel message (values still encoded)
+    executed: object  # the executed notebook (nbformat node)
+    bad_cells: dict  # cell index -> problem
     seconds: dict = field(default_factory=dict)
-    log: list = field(default_factory=list)   # instructor-side facts for grader.log
+    log: list = field(default_factory=list)  # instructor-side facts for grader.log
     also: dict = field(default_factory=dict)  # extra run seed -> messages, when asked (collect's ``also``)
 
 
-def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mask: list | tuple = (),
-            also: tuple = (), also_only=None, draws: dict | None = None, settle: str | None = None) -> Evidence:
+def collect(
+    nb,
+    name: str,
+    lesson,
+    seed: int,
+    limits: Limits,
+    slot: int = 0,
+    mask: list | tuple = (),
+    also: tuple = (),
+    also_only=None,
+    draws: dict | None = None,
+    settle: str | None = None,
+) -> Evidence:
     """Run ``nb`` (file name ``name``) for ``lesson`` (a :class:`labkit.grader.records.lessons.Lesson`) and probe each
     of its exercises. While one is probed, the solution's cells of those it uses (``lesson.trusted``,
     ``uses`` of the hidden tests) are bound in the kernel. ``also``: further run seeds whose probes are
@@ -57,11 +68,13 @@ def collect(nb, name: str, lesson, seed: int, limits: Limits, slot: int = 0, mas
             messages, bad = _settle(session, lesson, hidden, seed, limits, guard, bad, facts, messages, settle)
         for extra in also:  # the same executed kernel, its probes redrawn under another run seed
             facts.append(f"probes redrawn under seed {extra}")
-            also_messages[extra], bad = _probe_all(session, lesson, hidden, extra, limits, guard, bad, facts, also_only,
-                                                   draws.get(extra))
+            also_messages[extra], bad = _probe_all(
+                session, lesson, hidden, extra, limits, guard, bad, facts, also_only, draws.get(extra)
+            )
             if settle:
-                also_messages[extra], bad = _settle(session, lesson, hidden, extra, limits, guard, bad, facts,
-                                                    also_messages[extra], settle)
+                also_messages[extra], bad = _settle(
+                    session, lesson, hidden, extra, limits, guard, bad, facts, also_messages[extra], settle
+                )
         t2 = time.monotonic()
     finally:
         session.stop()
@@ -96,8 +109,9 @@ def self_judged(lesson, hidden, seed: int, messages: dict, draws: dict) -> dict:
     return lost
 
 
-def _settle(session, lesson, hidden, seed: int, limits: Limits, guard: str, bad: dict, facts: list, messages: dict,
-            settle: str):
+def _settle(
+    session, lesson, hidden, seed: int, limits: Limits, guard: str, bad: dict, facts: list, messages: dict, settle: str
+):
     """The reference's own verdict under ``seed``: exercises that would lose points are redrawn (or refused)."""
     draws = {}
     for attempt in range(1, MAX_REDRAWS + 1):
@@ -105,45 +119,76 @@ def _settle(session, lesson, hidden, seed: int, limits: Limits, guard: str, bad:
         if not lost:
             return messages, bad
         if settle != "redraw":
-            raise ReferenceFails(_lost_text(lesson, seed, lost) + "; this seed was fixed (--seed): choose another, or "
-                                 "leave --seed out so that the grader redraws such an exercise (docs/instructor.md)")
+            raise ReferenceFails(
+                _lost_text(lesson, seed, lost) + "; this seed was fixed (--seed): choose another, or "
+                "leave --seed out so that the grader redraws such an exercise (docs/instructor.md)"
+            )
         for ex, (what, why) in lost.items():
-            facts.append(f"reference {ex} under seed {seed}, draw {draws.get(ex, 0)}: would lose points on "
-                         f"'{what}' ({why[:200]}); probing draw {attempt}")
+            facts.append(
+                f"reference {ex} under seed {seed}, draw {draws.get(ex, 0)}: would lose points on "
+                f"'{what}' ({why[:200]}); probing draw {attempt}"
+            )
             draws[ex] = attempt
         again, bad = _probe_all(session, lesson, hidden, seed, limits, guard, bad, facts, only=set(lost), draws=draws)
         for ex, m in again.items():
             messages[ex] = dict(m, draw=attempt) if isinstance(m, dict) else m
             if not (isinstance(m, dict) and m.get("ok")):  # the solution fails its own probe on this draw
-                raise ReferenceFails(f"the reference solution of {lesson.stem} fails its own probe of {ex} under seed "
-                                     f"{seed}, draw {attempt}: {m}")
+                raise ReferenceFails(
+                    f"the reference solution of {lesson.stem} fails its own probe of {ex} under seed "
+                    f"{seed}, draw {attempt}: {m}"
+                )
     lost = self_judged(lesson, hidden, seed, messages, draws)
     if lost:
-        raise ReferenceFails(_lost_text(lesson, seed, lost) + f", on {MAX_REDRAWS + 1} draws in a row: the check is "
-                             "not calibrated for the reference (benchmarks/seed_robustness.py)")
+        raise ReferenceFails(
+            _lost_text(lesson, seed, lost) + f", on {MAX_REDRAWS + 1} draws in a row: the check is "
+            "not calibrated for the reference (benchmarks/seed_robustness.py)"
+        )
     return messages, bad
 
 
 def _lost_text(lesson, seed: int, lost: dict) -> str:
-    return (f"the reference solution of {lesson.stem} would lose points under seed {seed}: "
-            + "; ".join(f"{ex}: '{what}' — {why[:300]}" for ex, (what, why) in lost.items()))
+    return f"the reference solution of {lesson.stem} would lose points under seed {seed}: " + "; ".join(
+        f"{ex}: '{what}' — {why[:300]}" for ex, (what, why) in lost.items()
+    )
 
 
-def _probe_all(session, lesson, hidden, seed: int, limits: Limits, guard: str, bad: dict, facts: list, only=None,
-               draws: dict | None = None):
-    """Every exercise's (``only``: those named) evidence under run seed ``seed``, in notebook order: batched where the ``uses``
-    allow it, then one at a time once a batch stopped (a probe that kills the kernel or hangs costs only
+def _probe_all(
+    session,
+    lesson,
+    hidden,
+    seed: int,
+    limits: Limits,
+    guard: str,
+    bad: dict,
+    facts: list,
+    only=None,
+    draws: dict | None = None,
+):
+    """Every exercise's (``only``: those named) evidence under run seed ``seed``, in notebook order: batched where the
+    ``uses`` allow it, then one at a time once a batch stopped (a probe that kills the kernel or hangs costs only
     itself; the notebook is run again in a new kernel for those left). ``draws``: exercise -> its draw."""
     messages, helpers, probes, draws = {}, hidden.kernel_helpers, [], draws or {}
     exercises = [ex for ex in lesson.exercises if only is None or ex in only]
     for ex in exercises:
         fn = hidden.probe(ex)
         if fn is None:
-            messages[ex] = {"ok": False, "kind": "error", "type": "GraderError",
-                            "message": f"no hidden probe for {ex} (instructor: declare one with @probe({ex!r}))"}
+            messages[ex] = {
+                "ok": False,
+                "kind": "error",
+                "type": "GraderError",
+                "message": f"no hidden probe for {ex} (instructor: declare one with @probe({ex!r}))",
+            }
         else:
-            probes.append(Probe(ex, fn, new_nonce(), trusted_for(ex, hidden.uses(ex), lesson.trusted),
-                                hidden.probe_source(ex), draws.get(ex, 0)))
+            probes.append(
+                Probe(
+                    ex,
+                    fn,
+                    new_nonce(),
+                    trusted_for(ex, hidden.uses(ex), lesson.trusted),
+                    hidden.probe_source(ex),
+                    draws.get(ex, 0),
+                )
+            )
     rest = []
     for batch in batches(probes, hidden.uses):
         if rest:  # a batch stopped: what is left goes one probe at a time, as below
@@ -152,7 +197,9 @@ def _probe_all(session, lesson, hidden, seed: int, limits: Limits, guard: str, b
         if session.client is None:
             facts.append("re-running the notebook in a new kernel for the remaining probes")
             _, bad = session.run_notebook(bad)
-        rest = _probe_batch(session, batch, seed, limits, guard, helpers, messages, facts, getattr(lesson, "support", None))
+        rest = _probe_batch(
+            session, batch, seed, limits, guard, helpers, messages, facts, getattr(lesson, "support", None)
+        )
     for probe in rest:  # one at a time: a probe that kills the kernel or hangs costs only itself
         if session.client is None:  # a previous probe killed the kernel: run the notebook again
             facts.append("re-running the notebook in a new kernel for the remaining probes")
@@ -160,7 +207,9 @@ def _probe_all(session, lesson, hidden, seed: int, limits: Limits, guard: str, b
         tp = time.monotonic()
         state, detail, outputs = session.run_code(
             batch_code([probe], seed, limits.evidence_bytes, guard, helpers, None, getattr(lesson, "support", None)),
-            limits.probe_timeout, limits.evidence_bytes + 100_000)
+            limits.probe_timeout,
+            limits.evidence_bytes + 100_000,
+        )
         if state == "ok":
             m = read_channel(outputs, probe.nonce, limits.evidence_bytes) or {"ok": False, "kind": "no-evidence"}
         else:
@@ -171,14 +220,25 @@ def _probe_all(session, lesson, hidden, seed: int, limits: Limits, guard: str, b
     return {ex: messages[ex] for ex in exercises}, bad
 
 
-def _probe_batch(session, batch: list, seed: int, limits: Limits, guard: str, helpers: str, messages: dict,
-                 facts: list, support: dict | None = None) -> list:
+def _probe_batch(
+    session,
+    batch: list,
+    seed: int,
+    limits: Limits,
+    guard: str,
+    helpers: str,
+    messages: dict,
+    facts: list,
+    support: dict | None = None,
+) -> list:
     """Send ``batch`` in one execute request (each probe timed in the kernel); record the evidence of
     those that finished. Returns the probes still to run: empty unless the kernel died or the batch
     overran, in which case the kernel is stopped and they are probed one at a time."""
     state, detail, outputs = session.run_code(
         batch_code(batch, seed, limits.evidence_bytes, guard, helpers, limits.probe_timeout, support),
-        limits.probe_timeout * len(batch) + 5, (limits.evidence_bytes + 100_000) * len(batch))
+        limits.probe_timeout * len(batch) + 5,
+        (limits.evidence_bytes + 100_000) * len(batch),
+    )
     got, seconds = read_batch(outputs, [p.nonce for p in batch], limits.evidence_bytes)
     rest = []
     for probe, m, took in zip(batch, got, seconds):
@@ -197,8 +257,9 @@ def _probe_batch(session, batch: list, seed: int, limits: Limits, guard: str, he
 
 def _fact(exercise: str, m: dict, seconds) -> str:
     took = f" in {seconds:.1f} s" if isinstance(seconds, (int, float)) else ""
-    return (f"probe {exercise}: {'ok' if m.get('ok') else m.get('kind')}{took}"
-            + ("" if m.get("ok") else f" ({m.get('type', '')}: {str(m.get('message', ''))[:300]})"))
+    return f"probe {exercise}: {'ok' if m.get('ok') else m.get('kind')}{took}" + (
+        "" if m.get("ok") else f" ({m.get('type', '')}: {str(m.get('message', ''))[:300]})"
+    )
 
 
 def _cell_facts(executed, bad: dict) -> list[str]:

@@ -4,6 +4,7 @@ A cell that times out or kills the kernel is recorded and skipped when the noteb
 in a new kernel, so the rest of the notebook is still graded. Probes (step 4) run in the same
 kernel afterwards through :meth:`Session.run_code`.
 """
+
 from __future__ import annotations
 
 import atexit
@@ -45,14 +46,19 @@ class CappedClient(NotebookClient):
         sizes[cell_index] = size + n
         if size + n > self.output_cap:
             if size <= self.output_cap:
-                outs.append(nbformat.v4.new_output("stream", name="stderr", text=(
-                    f"\n[labkit: output of this cell truncated after {self.output_cap // 1000} kB]\n")))
+                outs.append(
+                    nbformat.v4.new_output(
+                        "stream",
+                        name="stderr",
+                        text=(f"\n[labkit: output of this cell truncated after {self.output_cap // 1000} kB]\n"),
+                    )
+                )
             return None
         return super().output(outs, msg, display_id, cell_index)
 
 
 DEFAULT_ENV = {"MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}  # when a caller names no lesson env
-PRESTART = True   # start the worker's next kernel while the current submission is judged (issue 12)
+PRESTART = True  # start the worker's next kernel while the current submission is judged (issue 12)
 EXTRA_ARGS = ["--HistoryManager.hist_file=:memory:"]  # what nbclient passes a kernel it starts itself
 
 
@@ -68,16 +74,23 @@ class Sandbox:
     limits: Limits
     mask: list = field(default_factory=list)
     env: dict = field(default_factory=lambda: dict(DEFAULT_ENV))  # the lesson's extra kernel variables
-    notebook: tuple | None = None    # (file name, text), written into every fresh working folder
+    notebook: tuple | None = None  # (file name, text), written into every fresh working folder
     notes: list = field(default_factory=list)  # for grader.log: how this run's kernels are isolated
-    isolation: str = ""              # the measured sentence (labkit.grader.sandboxed.isolation)
-    slot: int = 0                    # the worker's uid slot (the uid when root; part of the spare's key)
+    isolation: str = ""  # the measured sentence (labkit.grader.sandboxed.isolation)
+    slot: int = 0  # the worker's uid slot (the uid when root; part of the spare's key)
     _n: int = 0
-    _spare: object = None            # a kernel manager started before the submission was known
+    _spare: object = None  # a kernel manager started before the submission was known
 
     @classmethod
-    def create(cls, notebook_name: str | None, nb_text: str | None, limits: Limits, slot: int, mask: list,
-               env: dict | None = None) -> "Sandbox":
+    def create(
+        cls,
+        notebook_name: str | None,
+        nb_text: str | None,
+        limits: Limits,
+        slot: int,
+        mask: list,
+        env: dict | None = None,
+    ) -> "Sandbox":
         """The sandbox of one submission. It takes this worker's pre-started kernel when that was
         started for the same limits, slot, mask and environment (it has run nothing; its working
         folder was empty until now)."""
@@ -123,12 +136,18 @@ class Sandbox:
         k = work.parent
         spec = k / "spec" / KERNEL_NAME
         spec.mkdir(parents=True)
-        (spec / "kernel.json").write_text(json.dumps({"argv": argv, "display_name": "labkit sandbox",
-                                                       "language": "python"}))
+        (spec / "kernel.json").write_text(
+            json.dumps({"argv": argv, "display_name": "labkit sandbox", "language": "python"})
+        )
         ksm = KernelSpecManager(kernel_dirs=[str(spec.parent)])
         ksm.ensure_native_kernel = False
-        return AsyncKernelManager(kernel_name=KERNEL_NAME, kernel_spec_manager=ksm, transport="ipc",
-                                  ip=str(k / "ipc" / "k"), connection_file=str(k / "connection-grader.json"))
+        return AsyncKernelManager(
+            kernel_name=KERNEL_NAME,
+            kernel_spec_manager=ksm,
+            transport="ipc",
+            ip=str(k / "ipc" / "k"),
+            connection_file=str(k / "connection-grader.json"),
+        )
 
     def start_argv(self, kernel: list[str], env: dict | None = None) -> tuple[list[str], Path]:
         """Fresh folders ``k<N>/`` and the command line that starts ``kernel`` in them as every kernel
@@ -147,29 +166,55 @@ class Sandbox:
             for p in [k, work, ipc, *work.rglob("*")]:
                 os.chown(p, self.uid, self.gid)
         conn = k / "connection-grader.json"  # jupyter_client writes it before the start
-        kenv = {"PATH": os.path.dirname(sys.executable) + ":/usr/bin:/bin", "HOME": str(work), "USER": "student",
-                "LOGNAME": "student", "LANG": "C.UTF-8", "MPLBACKEND": "module://matplotlib_inline.backend_inline",
-                "MPLCONFIGDIR": str(work / ".cache" / "matplotlib"), "IPYTHONDIR": str(work / ".ipython"),
-                "JUPYTER_RUNTIME_DIR": str(work / ".jupyter"), "PYTHONHASHSEED": "0", "PYTHONDONTWRITEBYTECODE": "1",
-                "OMP_NUM_THREADS": str(self.limits.threads), "MKL_NUM_THREADS": str(self.limits.threads),
-                "TMPDIR": "/tmp" if self.limits.sandbox else str(work), "PYDEVD_DISABLE_FILE_VALIDATION": "1",
-                **(self.env if env is None else env)}
+        kenv = {
+            "PATH": os.path.dirname(sys.executable) + ":/usr/bin:/bin",
+            "HOME": str(work),
+            "USER": "student",
+            "LOGNAME": "student",
+            "LANG": "C.UTF-8",
+            "MPLBACKEND": "module://matplotlib_inline.backend_inline",
+            "MPLCONFIGDIR": str(work / ".cache" / "matplotlib"),
+            "IPYTHONDIR": str(work / ".ipython"),
+            "JUPYTER_RUNTIME_DIR": str(work / ".jupyter"),
+            "PYTHONHASHSEED": "0",
+            "PYTHONDONTWRITEBYTECODE": "1",
+            "OMP_NUM_THREADS": str(self.limits.threads),
+            "MKL_NUM_THREADS": str(self.limits.threads),
+            "TMPDIR": "/tmp" if self.limits.sandbox else str(work),
+            "PYDEVD_DISABLE_FILE_VALIDATION": "1",
+            **(self.env if env is None else env),
+        }
         cfg_path = k / "sandbox.json"
-        cfg = {"workdir": str(work), "uid": self.uid, "gid": self.gid, "connection_file": str(conn),
-               "private_connection": str(ipc / "connection.json"), "env": kenv, "limits": self.limits.rlimits(),
-               "sandbox": self.limits.sandbox, "passwd": passwd, "group": group}
+        cfg = {
+            "workdir": str(work),
+            "uid": self.uid,
+            "gid": self.gid,
+            "connection_file": str(conn),
+            "private_connection": str(ipc / "connection.json"),
+            "env": kenv,
+            "limits": self.limits.rlimits(),
+            "sandbox": self.limits.sandbox,
+            "passwd": passwd,
+            "group": group,
+        }
         cfg_path.write_text(json.dumps(cfg))
         os.chmod(cfg_path, 0o600)
         argv = sandbox.launcher_argv(str(cfg_path)) + kernel
         if self.limits.sandbox:
-            argv = sandbox.bwrap_argv(cfg, str(cfg_path), [str(work), str(ipc)], self.mask, self.limits.tmp_bytes) + argv
+            argv = (
+                sandbox.bwrap_argv(cfg, str(cfg_path), [str(work), str(ipc)], self.mask, self.limits.tmp_bytes) + argv
+            )
         return argv, work
 
     def start_kwargs(self, log) -> dict:
         """How a kernel is started: in its folder, output to the log, and none of the grader's variables,
         not even for bwrap (its pid 1 in the sandbox keeps the environment it was started with)."""
-        return {"cwd": str(self.workdir), "stdout": log, "stderr": log,
-                "env": {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8"}}
+        return {
+            "cwd": str(self.workdir),
+            "stdout": log,
+            "stderr": log,
+            "env": {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8"},
+        }
 
     def take_spare(self):
         """The pre-started kernel manager, once (None if there is none)."""
@@ -224,14 +269,27 @@ class Sandbox:
             _prestart(self)
 
 
-_SPARE: dict = {}   # key -> the Sandbox whose kernel is booting or idle (at most one per thread)
+_SPARE: dict = {}  # key -> the Sandbox whose kernel is booting or idle (at most one per thread)
 
 
 def _key(limits: Limits, slot: int, mask, env: dict) -> tuple:
     """Who may take a spare: the same thread (its kernel manager is not shared across threads, as a
     Dask worker's jobs run in threads), slot, limits, mask and kernel environment."""
-    return (threading.get_ident(), json.dumps([limits.rlimits(), limits.threads, limits.sandbox, limits.tmp_bytes,
-                                               limits.base_uid, slot, sorted(map(str, mask)), sorted(env.items())]))
+    return (
+        threading.get_ident(),
+        json.dumps(
+            [
+                limits.rlimits(),
+                limits.threads,
+                limits.sandbox,
+                limits.tmp_bytes,
+                limits.base_uid,
+                slot,
+                sorted(map(str, mask)),
+                sorted(env.items()),
+            ]
+        ),
+    )
 
 
 def _prestart(done: Sandbox) -> None:
@@ -328,10 +386,17 @@ class Session:
         km = self.sandbox.take_spare()  # the worker's pre-started kernel, on the first start only
         started = km is not None
         km = km or self.sandbox.kernel_manager()
-        self.client = CappedClient(nb, km=km, timeout=self.limits.cell_timeout, allow_errors=True,
-                                   interrupt_on_timeout=False, startup_timeout=60, record_timing=False,
-                                   resources={"metadata": {"path": str(self.sandbox.workdir)}},
-                                   shutdown_kernel="immediate")  # graceful waits seconds; we kill leftovers anyway
+        self.client = CappedClient(
+            nb,
+            km=km,
+            timeout=self.limits.cell_timeout,
+            allow_errors=True,
+            interrupt_on_timeout=False,
+            startup_timeout=60,
+            record_timing=False,
+            resources={"metadata": {"path": str(self.sandbox.workdir)}},
+            shutdown_kernel="immediate",
+        )  # graceful waits seconds; we kill leftovers anyway
         self.client.output_cap = self.limits.output_bytes
         log_path = self.sandbox.root / "kernel.log"
         if not started:
@@ -359,7 +424,9 @@ class Session:
                     cell.outputs = [_notice(f"[labkit: not run — {bad[i]}]")]
                     continue
                 if time.monotonic() > deadline:
-                    bad[i] = f"not run: the notebook's total time limit ({self.limits.notebook_timeout:.0f} s) was reached"
+                    bad[i] = (
+                        f"not run: the notebook's total time limit ({self.limits.notebook_timeout:.0f} s) was reached"
+                    )
                     cell.outputs = [_notice(f"[labkit: {bad[i]}]")]
                     continue
                 try:
@@ -383,9 +450,14 @@ class Session:
             shown = [c for c in code if not {"remove-cell", "remove-output"} & set(c.metadata.get("tags", []))]
             first = (shown or code or [None])[0]
             if first is not None:
-                first.outputs.insert(0, _notice("[labkit: graded WITHOUT a sandbox (--no-sandbox): this kernel "
-                                                "was not isolated from the grading machine; "
-                                                f"{self.sandbox.isolation}]"))
+                first.outputs.insert(
+                    0,
+                    _notice(
+                        "[labkit: graded WITHOUT a sandbox (--no-sandbox): this kernel "
+                        "was not isolated from the grading machine; "
+                        f"{self.sandbox.isolation}]"
+                    ),
+                )
         return nb
 
     def run_code(self, code: str, timeout: float, output_cap: int) -> tuple[str, str, list]:

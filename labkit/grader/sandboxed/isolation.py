@@ -13,6 +13,7 @@ uid (the message names the path it cannot execute or read and the fix), ran as r
 which can prevent it — could read or write a masked folder. Without a sandbox, root first makes the
 masked folders root-only (:func:`protect`): the kernel's uid shares the machine's file system.
 """
+
 from __future__ import annotations
 
 import json
@@ -26,11 +27,13 @@ from labkit.grader.sandboxed import sandbox
 from labkit.grader.sandboxed.sandbox import Unavailable
 
 NAMESPACES = ("pid", "mnt", "net", "ipc", "uts", "user")
-FIX = ("install a Python every user can run (Debian/Ubuntu: apt-get install python3.11 python3.11-venv, and "
-       "the course's venv outside root's home, e.g. /opt/labkit-venv — pyenv under /root is not), or make that "
-       "path and every folder above it readable and searchable by all (chmod o+rx); Gradescope's setup.sh "
-       "installs and checks such a Python at build time")
-SCRIPT = r'''
+FIX = (
+    "install a Python every user can run (Debian/Ubuntu: apt-get install python3.11 python3.11-venv, and "
+    "the course's venv outside root's home, e.g. /opt/labkit-venv — pyenv under /root is not), or make that "
+    "path and every folder above it readable and searchable by all (chmod o+rx); Gradescope's setup.sh "
+    "installs and checks such a Python at build time"
+)
+SCRIPT = r"""
 import json, os, sys
 t = json.loads(sys.argv[1])
 def ns(n):
@@ -59,9 +62,9 @@ for p in t['dirs']:
 for p in t['files']:
     out['read'][p] = tried(lambda: open(p, 'rb').read(1) or True)
 print('LABKIT-ISOLATION ' + json.dumps(out))
-'''
+"""
 
-_MEASURED: dict = {}   # key -> (measurement, statement), one per process and mode
+_MEASURED: dict = {}  # key -> (measurement, statement), one per process and mode
 
 
 def targets(mask) -> dict:
@@ -71,7 +74,12 @@ def targets(mask) -> dict:
     for d in dirs:
         found = [os.path.join(h, f) for h, _, fs in os.walk(d) for f in fs]
         files += sorted(found)[:20]
-    return {"dirs": dirs, "files": files, "ns": list(NAMESPACES), "probe": f".labkit-write-check-{secrets.token_hex(4)}"}
+    return {
+        "dirs": dirs,
+        "files": files,
+        "ns": list(NAMESPACES),
+        "probe": f".labkit-write-check-{secrets.token_hex(4)}",
+    }
 
 
 def protect(mask) -> list[str]:
@@ -97,8 +105,9 @@ def measure(sb, mask) -> dict:
     conn.write_text("{}")
     os.chmod(conn, 0o600)
     try:
-        proc = subprocess.run(argv, cwd=str(work), env=sb.start_kwargs(None)["env"], capture_output=True,
-                              text=True, timeout=120)
+        proc = subprocess.run(
+            argv, cwd=str(work), env=sb.start_kwargs(None)["env"], capture_output=True, text=True, timeout=120
+        )
     finally:
         sb.kill_leftovers()
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("LABKIT-ISOLATION ")]
@@ -124,8 +133,11 @@ def blocked(uid: int) -> str | None:
     facts = sandbox._python_facts()
     exe = os.path.abspath(sys.executable)
     need = [(exe, 0o001, "execute"), (os.path.realpath(exe), 0o001, "execute")]
-    need += [(os.path.realpath(p), 0o005, "read") for p in facts["prefixes"] + facts["path"] + facts["labkit"]
-             if os.path.isabs(p) and os.path.isdir(p)]
+    need += [
+        (os.path.realpath(p), 0o005, "read")
+        for p in facts["prefixes"] + facts["path"] + facts["labkit"]
+        if os.path.isabs(p) and os.path.isdir(p)
+    ]
     for path, bits, what in need:
         chain = [path]
         while chain[-1] != "/":
@@ -135,8 +147,10 @@ def blocked(uid: int) -> str | None:
             mode = os.stat(p).st_mode
             if mode & want != want:
                 reach = "pass through" if p != path else what
-                return (f"the kernel's uid {uid} cannot {reach} {p} (mode {oct(mode & 0o7777)[2:]}, on the way to "
-                        f"{path}), so it cannot run this Python ({sys.executable})")
+                return (
+                    f"the kernel's uid {uid} cannot {reach} {p} (mode {oct(mode & 0o7777)[2:]}, on the way to "
+                    f"{path}), so it cannot run this Python ({sys.executable})"
+                )
     return None
 
 
@@ -150,13 +164,22 @@ def statement(m: dict, sandboxed: bool, uid_is_slot: bool) -> str:
     own = ", ".join(m["own"]) or "none"
     ns = f"own namespaces: {own}"
     if shared:
-        ns += (f"; shares the machine's {', '.join(shared)} namespaces (it can see the machine's processes, "
-               "network and every file every user may read)")
+        ns += (
+            f"; shares the machine's {', '.join(shared)} namespaces (it can see the machine's processes, "
+            "network and every file every user may read)"
+        )
     verdict = []
     for d in m["dirs"]:
         read = {m["read"][d]} | {m["read"][f] for f in m["read"] if f.startswith(d.rstrip("/") + "/")}
-        r = ("READABLE" if "allowed" in read else "absent" if read <= {"absent"} else
-             "listable, empty" if "empty" in read else "read refused")
+        r = (
+            "READABLE"
+            if "allowed" in read
+            else "absent"
+            if read <= {"absent"}
+            else "listable, empty"
+            if "empty" in read
+            else "read refused"
+        )
         w = "WRITABLE" if m["write"].get(d) == "allowed" else "not writable"
         verdict.append(f"{d}: {r}, {w}")
     folders = "; ".join(verdict) or "none to check"
@@ -176,8 +199,10 @@ def refusal(m: dict, sb) -> str | None:
     if os.geteuid() == 0:
         bad = [f for f, r in m["read"].items() if r == "allowed"] + [d for d, w in m["write"].items() if w == "allowed"]
         if bad:
-            return (f"the kernel's uid {m['uid']} could read or write what it must not: {', '.join(bad[:5])}; "
-                    "make those folders root-only (chmod go-rwx) or grade with bubblewrap")
+            return (
+                f"the kernel's uid {m['uid']} could read or write what it must not: {', '.join(bad[:5])}; "
+                "make those folders root-only (chmod go-rwx) or grade with bubblewrap"
+            )
     return None
 
 

@@ -25,8 +25,9 @@ loop calls) finds them as ``labkit_hidden.notebook_modules``.
 """
 
 
-def __labkit_probe(src, name, seed, nonce, cap, guard, trusted=(), helpers="", timeout=None, support=None,
-                   labkit_dir=None):
+def __labkit_probe(
+    src, name, seed, nonce, cap, guard, trusted=(), helpers="", timeout=None, support=None, labkit_dir=None
+):
     _saved = globals().get(guard)
     if isinstance(_saved, dict):  # undo monkeypatching of builtins / numpy / torch before probing
         for _mod, _attrs in _saved.items():
@@ -61,7 +62,7 @@ def __labkit_probe(src, name, seed, nonce, cap, guard, trusted=(), helpers="", t
         if x is None or t in (bool, str):
             return x if t is not str else x[:20000]
         if t is int:
-            return x if -2**53 < x < 2**53 else float(x)
+            return x if -(2**53) < x < 2**53 else float(x)
         if t is float:
             return x
         if t in (list, tuple):
@@ -76,13 +77,19 @@ def __labkit_probe(src, name, seed, nonce, cap, guard, trusted=(), helpers="", t
             import torch as _torch
 
             if isinstance(x, _torch.Tensor):
-                arr = _torch.Tensor.numpy(_torch.Tensor.cpu(_torch.Tensor.detach(x)).float()
-                                          if x.dtype in (_torch.bfloat16, _torch.float16) else
-                                          _torch.Tensor.cpu(_torch.Tensor.detach(x)))
+                arr = _torch.Tensor.numpy(
+                    _torch.Tensor.cpu(_torch.Tensor.detach(x)).float()
+                    if x.dtype in (_torch.bfloat16, _torch.float16)
+                    else _torch.Tensor.cpu(_torch.Tensor.detach(x))
+                )
         except ImportError:
             pass
         if arr is None and isinstance(x, (_np.ndarray, _np.generic)):
-            arr = _np.ndarray.copy(_np.asarray(x).view(_np.ndarray)) if isinstance(x, _np.ndarray) else _np.asarray(x.item())
+            arr = (
+                _np.ndarray.copy(_np.asarray(x).view(_np.ndarray))
+                if isinstance(x, _np.ndarray)
+                else _np.asarray(x.item())
+            )
         if arr is None:
             return {"__unsupported__": t.__name__}
         arr = _np.ascontiguousarray(arr)
@@ -165,9 +172,11 @@ def __labkit_probe(src, name, seed, nonce, cap, guard, trusted=(), helpers="", t
                 for _names, _src in trusted:
                     exec(compile(_src, "<reference exercise>", "exec"), _tns)
             except BaseException as _e:
-                raise RuntimeError(f"the grader could not define the reference versions of the exercises this one "
-                                   f"uses ({type(_e).__name__}: {safe(lambda: _e)}); keep the setup cell's "
-                                   "imports and names") from None
+                raise RuntimeError(
+                    f"the grader could not define the reference versions of the exercises this one "
+                    f"uses ({type(_e).__name__}: {safe(lambda: _e)}); keep the setup cell's "  # noqa: F821 — ruff#6878: the lambda runs inside the handler
+                    "imports and names"
+                ) from None
             for _names, _src in trusted:
                 for _n in _names:
                     if _n in _tns:
@@ -187,16 +196,21 @@ def __labkit_probe(src, name, seed, nonce, cap, guard, trusted=(), helpers="", t
                 _signal.signal(_signal.SIGALRM, _old_handler)
     except _Overtime:
         result = {"ok": False, "kind": "timeout", "message": f"ran longer than {timeout:.0f} s"}
-    except NotImplementedError as exc:
-        result = {"ok": False, "kind": "not-implemented", "message": safe(lambda: exc)}
-    except KeyError as exc:
-        result = {"ok": False, "kind": "missing", "message": safe(lambda: exc.args[0] if exc.args else "")}
+    except NotImplementedError as exc:  # noqa: F841 — ruff#6878: the lambda runs inside the handler
+        result = {"ok": False, "kind": "not-implemented", "message": safe(lambda: exc)}  # noqa: F821 — ruff#6878: the lambda runs inside the handler
+    except KeyError as exc:  # noqa: F841 — ruff#6878: the lambda runs inside the handler
+        result = {"ok": False, "kind": "missing", "message": safe(lambda: exc.args[0] if exc.args else "")}  # noqa: F821 — ruff#6878: the lambda runs inside the handler
     except BaseException as exc:  # SystemExit and KeyboardInterrupt inside an exercise included
         tb, line = exc.__traceback__, None
         while tb is not None:
             line, tb = tb.tb_lineno, tb.tb_next
-        result = {"ok": False, "kind": "error", "type": safe(lambda: type(exc).__name__),
-                  "message": safe(lambda: exc), "line": line}
+        result = {
+            "ok": False,
+            "kind": "error",
+            "type": safe(lambda: type(exc).__name__),  # noqa: F821 — ruff#6878: the lambda runs inside the handler
+            "message": safe(lambda: exc),  # noqa: F821 — ruff#6878: the lambda runs inside the handler
+            "line": line,
+        }
     finally:
         if timeout:  # again, in case the timer fired while the inner block was restoring it
             _signal.setitimer(_signal.ITIMER_REAL, 0)
@@ -215,5 +229,6 @@ def __labkit_probe(src, name, seed, nonce, cap, guard, trusted=(), helpers="", t
     if len(data) > cap:
         data = _json.dumps({"ok": False, "kind": "too-large", "message": f"{len(data)} bytes"})
     _took = _time.monotonic() - _t0
-    get_ipython().display_pub.publish(data={"text/x-labkit-evidence": data},
-                                      metadata={"labkit_nonce": nonce, "labkit_seconds": round(_took, 3)})
+    get_ipython().display_pub.publish(  # noqa: F821 — IPython's builtin in the kernel
+        data={"text/x-labkit-evidence": data}, metadata={"labkit_nonce": nonce, "labkit_seconds": round(_took, 3)}
+    )

@@ -4,6 +4,7 @@
 key a submission for resume; :func:`load` (the same checks, then nbformat's parse and validation)
 runs once per submission, in the process that grades it.
 """
+
 from __future__ import annotations
 
 import json
@@ -20,8 +21,8 @@ MAX_NOTEBOOK_BYTES = 100 * 2**20
 class Loaded:
     nb: object | None
     lesson: str | None
-    status: SubmissionStatus | None   # None: readable; else why nothing can be graded
-    message: str          # for the student
+    status: SubmissionStatus | None  # None: readable; else why nothing can be graded
+    message: str  # for the student
     notes: list = field(default_factory=list)
     data: dict | None = None  # the parsed JSON (peek only)
 
@@ -33,25 +34,32 @@ class Loaded:
 def peek(path: Path, raw: bytes) -> Loaded:
     """Everything :func:`load` checks short of nbformat: ``ok`` with the lesson, else ``status``
     unknown-lesson, or invalid-notebook with the student's message. ``nb`` stays None."""
+
     def bad(message: str) -> Loaded:
         return Loaded(None, contract.lesson_of({}, path)[0], SubmissionStatus.INVALID_NOTEBOOK, message)
 
     if len(raw) > MAX_NOTEBOOK_BYTES:
-        return bad(f"the file is {len(raw) / 2**20:.0f} MB, over the {MAX_NOTEBOOK_BYTES // 2**20} MB limit: "
-                   "clear all outputs (Kernel → Restart & Clear Output), save, and resubmit")
+        return bad(
+            f"the file is {len(raw) / 2**20:.0f} MB, over the {MAX_NOTEBOOK_BYTES // 2**20} MB limit: "
+            "clear all outputs (Kernel → Restart & Clear Output), save, and resubmit"
+        )
     if not raw.strip():
         return bad("the file is empty: save the notebook in Jupyter and submit the .ipynb file")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        return bad(f"the file is not UTF-8 text (byte {exc.start}); submit the .ipynb saved by Jupyter, not a "
-                   "copy edited elsewhere")
+        return bad(
+            f"the file is not UTF-8 text (byte {exc.start}); submit the .ipynb saved by Jupyter, not a "
+            "copy edited elsewhere"
+        )
     try:
         data = json.loads(text)
     except (json.JSONDecodeError, RecursionError) as exc:
         where = f"line {exc.lineno}, column {exc.colno}" if hasattr(exc, "lineno") else "deeply nested"
-        return bad(f"the file is not valid JSON ({where}); it may be truncated. Open it in Jupyter, save it "
-                   "again, and resubmit")
+        return bad(
+            f"the file is not valid JSON ({where}); it may be truncated. Open it in Jupyter, save it "
+            "again, and resubmit"
+        )
     if not isinstance(data, dict) or "cells" not in data and "worksheets" not in data:
         return bad("the file is JSON but not a Jupyter notebook")
     notes = [] if data.get("nbformat") == 4 else [f"converted from nbformat {data.get('nbformat')} to 4"]
@@ -75,7 +83,12 @@ def load(path: Path, raw: bytes) -> Loaded:
         nb = nbformat.convert(nbformat.versions[major].to_notebook_json(first.data, minor=minor), 4)
         nbformat.validate(nb)
     except Exception as exc:  # nbformat raises many types for malformed input
-        return Loaded(None, first.lesson, SubmissionStatus.INVALID_NOTEBOOK,
-                      f"the notebook's structure is invalid ({type(exc).__name__}: {str(exc)[:200]}); "
-                      "open it in Jupyter, save it again, and resubmit", first.notes)
+        return Loaded(
+            None,
+            first.lesson,
+            SubmissionStatus.INVALID_NOTEBOOK,
+            f"the notebook's structure is invalid ({type(exc).__name__}: {str(exc)[:200]}); "
+            "open it in Jupyter, save it again, and resubmit",
+            first.notes,
+        )
     return Loaded(nb, first.lesson, None, "", first.notes)

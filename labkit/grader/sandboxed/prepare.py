@@ -1,6 +1,7 @@
 """Step 2, prepare: strip outputs and the student's own injected cells; inject grading parameters
 after the ``parameters`` cell, and a guard cell first that saves pristine builtins, numpy and torch
 under a per-run name so probes can undo a submission's monkeypatching before calling its code."""
+
 from __future__ import annotations
 
 import nbformat

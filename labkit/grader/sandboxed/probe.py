@@ -5,6 +5,7 @@ Each probe gets its own nonce; the evidence comes back as one display message of
 kernel in one execute request where they can (:func:`batch_code`, :func:`batches`). The grader reads at most
 ``evidence_bytes`` of it and decodes JSON (never pickle, never eval).
 """
+
 from __future__ import annotations
 
 import base64
@@ -60,32 +61,38 @@ def trusted_for(exercise: str, uses: list[str], sources: dict) -> list:
 @dataclass(frozen=True)
 class Probe:
     """One exercise's probe call, ready to send: the kernel side runs it and publishes under ``nonce``."""
+
     exercise: str
     fn: object
     nonce: str
     trusted: list
-    source: str = ""   # the probe's text as sent (decorators dropped); default: inspect's
-    draw: int = 0      # which draw of the exercise's inputs (0: the first; see probe_seed)
+    source: str = ""  # the probe's text as sent (decorators dropped); default: inspect's
+    draw: int = 0  # which draw of the exercise's inputs (0: the first; see probe_seed)
 
-    def call(self, seed: int, cap: int, guard: str, helpers: str, timeout: float | None = None,
-             support: dict | None = None) -> str:
+    def call(
+        self, seed: int, cap: int, guard: str, helpers: str, timeout: float | None = None, support: dict | None = None
+    ) -> str:
         """The call's text. Every argument is a literal of the call itself, so student code run by an earlier
         probe of the same request cannot change what a later one is sent (``support``: the labkit_hidden texts)."""
         src = self.source or textwrap.dedent(inspect.getsource(self.fn))
         seeded = probe_seed(seed, self.exercise, self.draw)
-        return (f"__labkit_probe({src!r}, {self.fn.__name__!r}, {seeded}, {self.nonce!r}, "
-                f"{cap}, {guard!r}, {list(self.trusted)!r}, {helpers!r}, {timeout!r}, {dict(support or {})!r}, "
-                f"{LABKIT_DIR!r})")
+        return (
+            f"__labkit_probe({src!r}, {self.fn.__name__!r}, {seeded}, {self.nonce!r}, "
+            f"{cap}, {guard!r}, {list(self.trusted)!r}, {helpers!r}, {timeout!r}, {dict(support or {})!r}, "
+            f"{LABKIT_DIR!r})"
+        )
 
 
-def probe_code(fn, exercise: str, seed: int, nonce: str, cap: int, guard: str, trusted: list | None = None,
-               helpers: str = "") -> str:
+def probe_code(
+    fn, exercise: str, seed: int, nonce: str, cap: int, guard: str, trusted: list | None = None, helpers: str = ""
+) -> str:
     """One probe in one execute request; its time limit is the grader's (the cell's timeout)."""
     return batch_code([Probe(exercise, fn, nonce, list(trusted or []))], seed, cap, guard, helpers, None)
 
 
-def batch_code(probes: list, seed: int, cap: int, guard: str, helpers: str, timeout: float | None,
-               support: dict | None = None) -> str:
+def batch_code(
+    probes: list, seed: int, cap: int, guard: str, helpers: str, timeout: float | None, support: dict | None = None
+) -> str:
     """Several probes in one execute request (one round trip), one after the other, each publishing its
     own evidence message; ``timeout``: each probe's own limit, kept by a timer in the kernel;
     ``support``: the lesson's labkit_hidden texts (:mod:`labkit.grader.judging.support`)."""
@@ -189,13 +196,13 @@ def secret_windows(*texts: str) -> frozenset:
     out = set()
     for t in texts:
         sq = _squash(t)
-        out.update(sq[i:i + _WINDOW] for i in range(0, max(0, len(sq) - _WINDOW + 1)))
+        out.update(sq[i : i + _WINDOW] for i in range(0, max(0, len(sq) - _WINDOW + 1)))
     return frozenset(out)
 
 
 def quotes_secret(message: str, windows: frozenset) -> bool:
     sq = _squash(message)
-    return any(sq[i:i + _WINDOW] in windows for i in range(0, max(0, len(sq) - _WINDOW + 1)))
+    return any(sq[i : i + _WINDOW] in windows for i in range(0, max(0, len(sq) - _WINDOW + 1)))
 
 
 def redact(messages: dict, windows: frozenset) -> list[str]:
@@ -208,7 +215,8 @@ def redact(messages: dict, windows: frozenset) -> list[str]:
             continue
         for key in ("message", "type"):
             if isinstance(m.get(key), str) and quotes_secret(m[key], windows):
-                m[key] = ("(not shown: the message quoted the grader's probe code)" if key == "message"
-                          else "an exception")
+                m[key] = (
+                    "(not shown: the message quoted the grader's probe code)" if key == "message" else "an exception"
+                )
                 hit.append(ex)
     return sorted(set(hit))

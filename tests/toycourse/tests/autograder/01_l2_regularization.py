@@ -1,4 +1,5 @@
 """Hidden checks of the toy course (see tests/toycourse/README.md), written on the authoring kit."""
+
 from labkit.grader.authoring import Recorder, close, judge, kernel, probe, value
 
 GRADING_PARAMETERS = {"N": 5}
@@ -18,7 +19,9 @@ def square_of_a_random_matrix(ns, rng):
 @judge("q1_square")
 def square_matches(got, ref, ctx):
     x = draw_matrix(ctx.rng("q1_square"))
-    return [close(got, {"y": x ** 2}, "y", "square of a random matrix", case=f"a random {x.shape[0]}×{x.shape[1]} matrix")]
+    return [
+        close(got, {"y": x**2}, "y", "square of a random matrix", case=f"a random {x.shape[0]}×{x.shape[1]} matrix")
+    ]
 
 
 @probe("q2_add", uses=["q1_square"])
@@ -30,6 +33,10 @@ def add_a_number(ns, rng):
 
 @judge("q2_add")
 def add_matches(got, ref, ctx):
-    return [close(got, ref, "s", "sum of a random number and 2"), close(got, ref, "n", "N from the injected parameters"),
-            close(got, ref, "squares", "square() not called by add()", weight=0) if value(got, "squares") else
-            close(got, ref, "n", "N from the injected parameters", weight=0)]
+    return [
+        close(got, ref, "s", "sum of a random number and 2"),
+        close(got, ref, "n", "N from the injected parameters"),
+        close(got, ref, "squares", "square() not called by add()", weight=0)
+        if value(got, "squares")
+        else close(got, ref, "n", "N from the injected parameters", weight=0),
+    ]
