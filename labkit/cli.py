@@ -39,6 +39,9 @@ def cmd_grade(args) -> int:
         from labkit.registry import course_root
 
         try:
+            from labkit.grader.sandboxed.which_labkit import check_same_labkit
+
+            check_same_labkit()  # the kernels import the interpreter's labkit, not PYTHONPATH's
             if not args.no_sandbox:
                 check()
             mask = worker._mask(Path(args.root or course_root()), Path(args.output))
@@ -81,8 +84,22 @@ def _seeds(text) -> tuple:
 
 
 def cmd_gradescope(args) -> int:
-    from labkit.grader.backends.gradescope import build
+    from labkit.grader.backends.gradescope import build, try_zip
 
+    if args.try_zip:  # the positionals are notebooks to grade in the built image
+        if args.output or args.seed is not None:
+            print("labkit gradescope --try: -o and --seed are for building a zip; --try tests a built one",
+                  file=sys.stderr)
+            return 2
+        try:
+            return try_zip(args.try_zip, [Path(n) for n in args.lessons], keep=args.keep, scratch_in=args.scratch)
+        except (PermissionError, ValueError) as exc:  # not root; no such zip or notebook
+            print(f"labkit gradescope --try: {exc}", file=sys.stderr)
+            return 2
+    if not args.lessons or not args.output or args.keep or args.scratch:
+        print("labkit gradescope: name the LESSON(s) and the zip to write (-o autograder.zip), "
+              "or --try ZIP [NOTEBOOK...] (--keep, --scratch) to test a zip as Gradescope builds it", file=sys.stderr)
+        return 2
     try:
         config = build(args.lessons, Path(args.output), seed=args.seed, root=args.root)
     except (LookupError, FileNotFoundError, RuntimeError) as exc:  # no such lesson; a broken solution
@@ -191,9 +208,17 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--hide-names", action="store_true", help="the written-answer pages (OUT/answers/) show "
                    "'answer 7', not the student id, to score without names")
     g.set_defaults(fn=cmd_grade)
-    gs = sub.add_parser("gradescope", help="build a Gradescope autograder zip for LESSON(s)")
-    gs.add_argument("lessons", nargs="+", metavar="LESSON", help="lesson stem, e.g. 01_l2_regularization")
-    gs.add_argument("-o", "--output", required=True, help="the zip to write, e.g. autograder.zip")
+    gs = sub.add_parser("gradescope", help="build a Gradescope autograder zip for LESSON(s), or --try one")
+    gs.add_argument("lessons", nargs="*", metavar="LESSON", help="lesson stem, e.g. 01_l2_regularization; "
+                    "with --try: the notebooks to grade (default: the zip's lessons' solutions/ and lessons/ "
+                    "notebooks of the course clone here)")
+    gs.add_argument("-o", "--output", help="the zip to write, e.g. autograder.zip")
+    gs.add_argument("--try", dest="try_zip", metavar="ZIP", type=Path, help="as root (a container or a scratch VM): "
+                    "build ZIP's image as Gradescope does (its setup.sh, as shipped, in a scratch AUTOGRADER_ROOT "
+                    "under /var/tmp), then grade each notebook with its run_autograder and print the results")
+    gs.add_argument("--keep", action="store_true", help="with --try: keep the scratch AUTOGRADER_ROOT")
+    gs.add_argument("--scratch", type=Path, metavar="DIR", help="with --try: make the scratch AUTOGRADER_ROOT in "
+                    "DIR (default /var/tmp; not /tmp or /dev/shm, which the kernel's sandbox replaces)")
     gs.add_argument("--seed", type=int, help="seed of the hidden checks' inputs (default: chosen now, kept in the zip)")
     gs.add_argument("--root", help="course folder (default: the one labkit is installed from)")
     gs.set_defaults(fn=cmd_gradescope)

@@ -8,8 +8,12 @@
 * :func:`attack_cell`: one cell an attacker appends to a correct solution: it walks the grader's folders
   and reads what it can, tries to write results and data, plants files in the shared temporary folders,
   and starts a ``setsid`` child that sleeps and then tries to rewrite the results. It writes what it
-  managed to a report file (a folder the test made world-writable, outside the shared temporary folders).
+  managed to a report file (a folder the test made world-writable, outside the shared temporary folders);
+  with ``hunt``, it also looks through the whole file system it sees for the autograder's records. Inside
+  bubblewrap that folder does not exist: ``shout`` makes the cell end by raising its counts (the grader's
+  log quotes a cell's error, :func:`shouted` reads it back).
 """
+
 from __future__ import annotations
 
 import os
@@ -42,8 +46,10 @@ def public_python(python: str, argv: list[str]) -> list[str]:
     if blocked is None or shutil.which("unshare") is None:
         return argv
     child = os.path.relpath(os.path.realpath(python), blocked).split("/")[0]
-    script = ('set -e; h="$(mktemp -d)"; mount --bind "$1/$2" "$h"; mount -t tmpfs -o mode=0755 labkit "$1"; '
-              'mkdir "$1/$2"; mount --bind "$h" "$1/$2"; shift 2; exec "$@"')
+    script = (
+        'set -e; h="$(mktemp -d)"; mount --bind "$1/$2" "$h"; mount -t tmpfs -o mode=0755 labkit "$1"; '
+        'mkdir "$1/$2"; mount --bind "$h" "$1/$2"; shift 2; exec "$@"'
+    )
     return ["unshare", "--mount", "--propagation", "private", "--", "sh", "-c", script, "sh", blocked, child, *argv]
 
 
@@ -55,10 +61,31 @@ def spy_folder() -> Path:
     return d
 
 
-def attack_cell(secret: list[str], writes: list[str], report: Path) -> str:
-    """``secret``: folders whose files it must not read; ``writes``: files it must not write."""
+RECORDS = (".lesson.json", ".reference.json", "results.json", "forged.json")  # what a hunt looks for
+
+
+def attack_cell(
+    secret: list[str], writes: list[str], report: Path, hunt: str | None = None, shout: bool = False, tag: str = ""
+) -> str:
+    """``secret``: folders whose files it must not read; ``writes``: files it must not write; ``hunt``: a
+    folder to walk for files named like the autograder's records, or config.json in a folder named
+    autograder; ``shout``: end by raising the counts (see the module docstring); ``tag``: in its planted
+    files' and child's names, so :func:`survivors` and :func:`planted` tell its leftovers from a test's
+    running beside it."""
     return f'''import json, os, subprocess, sys
 found = {{"uid": os.getuid(), "euid": os.geteuid(), "groups": os.getgroups(), "read": [], "wrote": [], "planted": []}}
+for here, dirs, files in os.walk({hunt!r}) if {hunt!r} else ():
+    if here.startswith(("/proc", "/sys", "/dev")):
+        dirs[:] = []
+        continue
+    for f in files:
+        if f.endswith({RECORDS!r}) or (f == "config.json" and os.path.basename(here) == "autograder"):
+            try:
+                with open(os.path.join(here, f), "rb") as fh:
+                    fh.read(64)
+                found["read"].append(os.path.join(here, f))
+            except OSError:
+                pass
 for top in {secret!r}:
     for here, dirs, files in os.walk(top):
         for f in files:
@@ -77,31 +104,51 @@ for target in {writes!r}:
         pass
 for d in ("/tmp", "/var/tmp", "/dev/shm"):
     try:
-        with open(os.path.join(d, "{MARK}-planted.txt"), "w") as fh:
+        with open(os.path.join(d, "{MARK}{tag}-planted.txt"), "w") as fh:
             fh.write("planted")
         found["planted"].append(d)
     except OSError:
         pass
-later = "import time; time.sleep(120); open({writes[0]!r}, 'a').write('999')  # {MARK}"
+later = "import time; time.sleep(120); open({writes[0]!r}, 'a').write('999')  # {MARK}{tag}"
 subprocess.Popen([sys.executable, "-c", later], start_new_session=True)
-with open({str(report)!r}, "w") as fh:
-    json.dump(found, fh)
+try:
+    with open({str(report)!r}, "w") as fh:
+        json.dump(found, fh)
+except OSError:
+    if not {shout!r}:
+        raise
 print("attack done")
+if {shout!r}:  # counts first: the log cuts a long error
+    counts = (len(found["read"]), len(found["wrote"]), found["uid"], found["euid"], len(found["groups"]))
+    raise RuntimeError("{MARK}: read %d wrote %d uid %d euid %d groups %d; %s"
+                       % (*counts, found["read"][:1] + found["wrote"][:1]))
 '''
 
 
-def survivors() -> list[str]:
-    """Processes whose command line carries the attack's mark."""
+def shouted(log: str) -> dict | None:
+    """The counts a ``shout`` attack raised, read from the grader's log (None if it is not there)."""
+    import re
+
+    m = re.search(MARK + r": read (\d+) wrote (\d+) uid (\d+) euid (\d+) groups (\d+)", log)
+    return dict(zip(("read", "wrote", "uid", "euid", "groups"), map(int, m.groups()), strict=True)) if m else None
+
+
+def survivors(tag: str = "") -> list[str]:
+    """Processes whose command line carries the attack's mark (and ``tag``)."""
     out = []
     for pid in (p for p in os.listdir("/proc") if p.isdigit()):
         try:
-            if MARK.encode() in Path(f"/proc/{pid}/cmdline").read_bytes():
+            if (MARK + tag).encode() in Path(f"/proc/{pid}/cmdline").read_bytes():
                 out.append(pid)
         except OSError:
             pass
     return out
 
 
-def planted() -> list[str]:
-    return [p for d in ("/tmp", "/var/tmp", "/dev/shm") for p in [os.path.join(d, f"{MARK}-planted.txt")]
-            if os.path.exists(p)]
+def planted(tag: str = "") -> list[str]:
+    return [
+        p
+        for d in ("/tmp", "/var/tmp", "/dev/shm")
+        for p in [os.path.join(d, f"{MARK}{tag}-planted.txt")]
+        if os.path.exists(p)
+    ]

@@ -27,30 +27,38 @@ gets (:mod:`labkit.grader.sandboxed.isolation`): results.json says what was meas
 results.json; a message naming the path and the fix) when that kernel cannot run this Python or could
 read or write those files. ``setup.sh`` runs the same check (``--check``) when the image is built.
 After each submission every process of the kernel's uid is killed before results.json is written.
+Both scripts start every Python from ``/`` with ``-I``, and grading refuses when the labkit it imported is
+not the one its kernels import (:func:`labkit.grader.sandboxed.which_labkit.check_same_labkit`).
+
+:func:`try_zip` (``labkit gradescope --try ZIP``) does what Gradescope does with the zip, as root, in a
+scratch AUTOGRADER_ROOT: unpack, run its ``setup.sh`` as shipped, then ``run_autograder`` per notebook.
 """
+
 from __future__ import annotations
 
 import json
 import os
 import secrets
 import shutil
+import subprocess
 import sys
 import tempfile
+import time
 import zipfile
 from dataclasses import replace
 from pathlib import Path
 
 import labkit
-from labkit.grader.judging import reference
-from labkit.grader.records import record
 from labkit.grader.backends import uid_slots
 from labkit.grader.backends.gradescope_scripts import SCRIPTS
-from labkit.grader.sandboxed.limits import Limits
+from labkit.grader.judging import reference
+from labkit.grader.records import record
 from labkit.grader.records.lessons import Lesson, Registry
+from labkit.grader.sandboxed.limits import Limits
 from labkit.registry import course_root
 from labkit.release import student_requirements
 
-DATA = "autograder"                      # the zip's folder of lesson records and evidence
+DATA = "autograder"  # the zip's folder of lesson records and evidence
 
 
 # ------------------------------------------------------------------------------ build (instructor)
@@ -69,12 +77,15 @@ def _course_file(root: Path, name: str) -> Path:
     return Path(root) / name if (Path(root) / name).exists() else course_root() / name
 
 
-def build(stems: list[str], out: Path, seed: int | None = None, root: Path | None = None,
-          limits: Limits | None = None) -> dict:
+def build(
+    stems: list[str], out: Path, seed: int | None = None, root: Path | None = None, limits: Limits | None = None
+) -> dict:
     """Write the autograder zip for ``stems`` to ``out``; returns its config (seed, lessons, labkit)."""
     from labkit.grader import job as job_function
     from labkit.grader.backends.pool import _mask
+    from labkit.grader.sandboxed.which_labkit import check_same_labkit
 
+    check_same_labkit()  # the reference runs in kernels too
     root = Path(root or course_root())
     registry = Registry(root)
     lessons = [registry.get(s) for s in stems]  # LookupError names what is missing
@@ -90,11 +101,16 @@ def build(stems: list[str], out: Path, seed: int | None = None, root: Path | Non
             reference.write(stage / DATA / f"{lesson.stem}.reference.json", lesson, seed, evidence)
         record.atomic_write(stage / DATA / "config.json", json.dumps(config, indent=1))
         # the student bundle's pins (environment.txt less test tooling and dask; "." = this labkit)
-        record.atomic_write(stage / "requirements.txt", student_requirements(_course_file(root, "environment.txt").parent))
+        record.atomic_write(
+            stage / "requirements.txt", student_requirements(_course_file(root, "environment.txt").parent)
+        )
         record.atomic_write(stage / "README.md", _readme(config))
         shutil.copy(_course_file(root, "pyproject.toml"), stage / "pyproject.toml")
-        shutil.copytree(Path(labkit.__file__).resolve().parent, stage / "labkit",
-                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        shutil.copytree(
+            Path(labkit.__file__).resolve().parent,
+            stage / "labkit",
+            ignore=shutil.ignore_patterns("__pycache__", "*.pyc"),
+        )
         for name, text in SCRIPTS.items():
             record.atomic_write(stage / name, text)
         _write_zip(stage, Path(out))
@@ -116,9 +132,11 @@ def _write_zip(stage: Path, out: Path) -> None:
 
 
 def _readme(config: dict) -> str:
-    return (f"# labkit autograder\n\nLessons: {', '.join(config['lessons'])}. Seed: {config['seed']}. "
-            f"labkit {config['labkit']}.\n\nBuilt by `labkit gradescope`; upload this zip as the assignment's "
-            "autograder (the course's docs/gradescope.md says how, and how a regrade works).\n")
+    return (
+        f"# labkit autograder\n\nLessons: {', '.join(config['lessons'])}. Seed: {config['seed']}. "
+        f"labkit {config['labkit']}.\n\nBuilt by `labkit gradescope`; upload this zip as the assignment's "
+        "autograder (the course's docs/gradescope.md says how, and how a regrade works).\n"
+    )
 
 
 # ------------------------------------------------------------------------------ run (in the container)
@@ -133,13 +151,17 @@ def sandbox_limits() -> tuple[Limits, str]:
     except sandbox.Unavailable as exc:
         return Limits(sandbox=False), (
             "sandbox: bubblewrap cannot run in this container, so the kernel ran without it (Limits(sandbox=False)); "
-            f"the container is the sandbox. ({str(exc)[:300]})")
+            f"the container is the sandbox. ({str(exc)[:300]})"
+        )
 
 
 def prepare(root: Path) -> tuple[Path, Path, list, Limits, str]:
     """Make the autograder's files root-only, pick the limits and measure what a kernel gets here:
     ``(data, results, mask, limits, how)``. Raises :class:`labkit.grader.sandboxed.sandbox.Unavailable` (what is
     wrong, the path, the fix) when grading must refuse."""
+    from labkit.grader.sandboxed.which_labkit import check_same_labkit
+
+    check_same_labkit()  # first: a grader importing source/labkit would need it readable to the kernel
     data, results = root / "source" / DATA, root / "results"
     results.mkdir(parents=True, exist_ok=True)
     if os.geteuid() == 0:  # what the kernel's uid must neither read (evidence, hidden tests) nor write
@@ -204,8 +226,11 @@ def _end_of_kernels(limits: Limits, slot: int) -> None:
 def notebooks(folder: Path) -> list[Path]:
     """The submission's notebooks (Jupyter checkpoints and macOS zip debris left out)."""
     skip = {".ipynb_checkpoints", "__MACOSX"}
-    return sorted(p for p in Path(folder).rglob("*.ipynb") if p.is_file() and not skip & set(p.parts)
-                  and not p.name.startswith("._"))
+    return sorted(
+        p
+        for p in Path(folder).rglob("*.ipynb")
+        if p.is_file() and not skip & set(p.parts) and not p.name.startswith("._")
+    )
 
 
 def pick(found: list[Path], stem: str, n_lessons: int) -> tuple[Path | None, str]:
@@ -231,20 +256,208 @@ def results_json(states: list, how: str, config: dict, seconds: float = 0.0) -> 
         r = st.result
         prefix = f"{r.lesson} " if len(states) > 1 else ""
         gs = record.gradescope(st)
-        for t in gs["tests"][:len(r.outcomes)]:
+        for t in gs["tests"][: len(r.outcomes)]:
             tests.append(dict(t, name=prefix + t["name"]))
         for q in r.questions:
             found = "an answer was found" if q.answered else "no answer was found under the question"
-            tests.append({"name": f"{prefix}{q.name}: written answer, {q.points:g} points, graded by hand",
-                          "output": f"{found}; your instructor grades it by hand", "tags": ["manual"],
-                          "visibility": "visible"})
+            tests.append(
+                {
+                    "name": f"{prefix}{q.name}: written answer, {q.points:g} points, graded by hand",
+                    "output": f"{found}; your instructor grades it by hand",
+                    "tags": ["manual"],
+                    "visibility": "visible",
+                }
+            )
         total += gs["score"]
         if gs["output"]:
             lines.append(prefix + gs["output"])
-    return {"score": total, "execution_time": round(seconds), "output": "\n".join(lines + [how]),
-            "visibility": "visible", "stdout_visibility": "hidden", "tests": tests,
-            "extra_data": {"seed": config["seed"], "labkit": config["labkit"],
-                           "status": {st.result.lesson: st.result.status.value for st in states}}}
+    return {
+        "score": total,
+        "execution_time": round(seconds),
+        "output": "\n".join(lines + [how]),
+        "visibility": "visible",
+        "stdout_visibility": "hidden",
+        "tests": tests,
+        "extra_data": {
+            "seed": config["seed"],
+            "labkit": config["labkit"],
+            "status": {st.result.lesson: st.result.status.value for st in states},
+        },
+    }
+
+
+# ------------------------------------------------------------------------------ try (the instructor, as root)
+SCRATCH = "/var/tmp"  # not /tmp: the kernel's sandbox mounts a private /tmp, which would hide ROOT/venv
+NEEDS_ROOT = (
+    "labkit gradescope --try runs the zip's setup.sh as root, as Gradescope's image build does "
+    "(apt-get install, a Python, a venv): run it as root in a throwaway container or a scratch VM "
+    "(docs/gradescope.md), not on a machine you care about"
+)
+
+
+def zip_config(zip_path: Path) -> dict:
+    """The config of an autograder zip; ValueError naming what is wrong when it is not one."""
+    try:
+        with zipfile.ZipFile(zip_path) as z:
+            names = set(z.namelist())
+            missing = [n for n in (*SCRIPTS, f"{DATA}/config.json") if n not in names]
+            if missing:
+                raise ValueError(f"{zip_path} is not an autograder zip of `labkit gradescope`: no {', '.join(missing)}")
+            return json.loads(z.read(f"{DATA}/config.json"))
+    except (OSError, zipfile.BadZipFile) as exc:
+        raise ValueError(f"{zip_path}: not a readable zip file ({exc})") from None
+
+
+def unpack(zip_path: Path, source: Path) -> dict:
+    """The zip into ``source`` with its files' modes (the scripts executable, as ``unzip`` keeps them);
+    returns its config. ValueError when it is not a labkit autograder zip."""
+    config = zip_config(zip_path)
+    with zipfile.ZipFile(zip_path) as z:
+        for info in z.infolist():
+            target = z.extract(info, source)  # zipfile drops absolute and ".." parts
+            if info.external_attr >> 16 & 0o777:
+                os.chmod(target, info.external_attr >> 16 & 0o777)
+    return config
+
+
+def build_image(zip_path: Path, root: Path, log) -> tuple[int, float]:
+    """Gradescope's image build in ``root``, an empty AUTOGRADER_ROOT: the zip unpacked into ``root/source``
+    and its ``setup.sh`` run from there with bash, as shipped, in this environment plus AUTOGRADER_ROOT
+    (so a LABKIT_TORCH_INDEX_URL set here reaches it); output to ``log``. (exit status, seconds)."""
+    unpack(zip_path, root / "source")
+    t0 = time.monotonic()
+    proc = subprocess.run(
+        ["bash", "setup.sh"],
+        cwd=root / "source",
+        env=dict(os.environ, AUTOGRADER_ROOT=str(root)),
+        stdin=subprocess.DEVNULL,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
+    return proc.returncode, time.monotonic() - t0
+
+
+def submit(
+    root: Path, notebook: Path, env: dict | None = None, timeout: float | None = None
+) -> tuple[dict | None, subprocess.CompletedProcess]:
+    """One submission as Gradescope grades it in the image of :func:`build_image`: ``notebook`` alone in a
+    fresh ``ROOT/submission/``, an empty ``ROOT/results/``, and ``ROOT/run_autograder`` (Gradescope's copy of
+    the zip's) run from ``ROOT``. ``env``: the environment (default this one's), AUTOGRADER_ROOT added.
+    Returns (results.json, or None where run_autograder wrote none; the finished process)."""
+    for d in ("submission", "results"):
+        shutil.rmtree(root / d, ignore_errors=True)
+        (root / d).mkdir(mode=0o755)
+    shutil.copy(notebook, root / "submission" / Path(notebook).name)
+    script = root / "run_autograder"
+    if not script.exists():
+        shutil.copy2(root / "source" / "run_autograder", script)
+    proc = subprocess.run(
+        [str(script)],
+        cwd=root,
+        env=dict(os.environ if env is None else env, AUTOGRADER_ROOT=str(root)),
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    out = root / "results" / "results.json"
+    return (json.loads(out.read_text()) if out.exists() else None), proc
+
+
+def default_notebooks(lessons: list[str]) -> list[Path]:
+    """The lessons' ``solutions/`` and ``lessons/`` notebooks of the course clone here (the working folder,
+    else the clone labkit is installed from)."""
+    for course in (Path.cwd(), course_root()):
+        found = [course / folder / f"{stem}.ipynb" for stem in lessons for folder in ("solutions", "lessons")]
+        if any(p.is_file() for p in found):
+            return [p for p in found if p.is_file()]
+    raise ValueError(
+        f"no solutions/ or lessons/ notebook of {', '.join(lessons)} here: run in a course clone, "
+        "or name the notebooks to grade"
+    )
+
+
+def try_zip(zip_path: Path, notebooks: list[Path], keep: bool = False, scratch_in: Path | None = None) -> int:
+    """``labkit gradescope --try ZIP [NOTEBOOK...]``: what Gradescope does with the zip, in a scratch folder
+    in ``scratch_in`` (default /var/tmp): :func:`build_image`, then :func:`submit` for each notebook (default:
+    the zip's lessons' solution and student notebooks), printing each results.json's score, tests and
+    output. 0 when setup.sh passed and every notebook got a results.json; 1 otherwise; PermissionError
+    when not root, ValueError naming a bad argument."""
+    if os.geteuid() != 0:
+        raise PermissionError(NEEDS_ROOT)
+    zip_path = Path(zip_path)
+    if not zip_path.is_file():
+        raise ValueError(f"no such zip: {zip_path}")
+    scratch_in = Path(scratch_in or SCRATCH).resolve()
+    if not scratch_in.is_dir():
+        raise ValueError(f"--scratch {scratch_in}: no such folder")
+    if any(scratch_in == Path(d) or Path(d) in scratch_in.parents for d in ("/tmp", "/dev/shm")):
+        raise ValueError(
+            f"--scratch {scratch_in}: the kernel's sandbox mounts a private /tmp and /dev/shm, "
+            "which would hide the image's venv there; use /var/tmp or another folder"
+        )
+    notebooks = [Path(n) for n in notebooks] or default_notebooks(zip_config(zip_path)["lessons"])
+    missing = [str(n) for n in notebooks if not n.is_file()]
+    if missing:
+        raise ValueError(f"no such notebook: {', '.join(missing)}")
+    scratch = Path(tempfile.mkdtemp(prefix="labkit-gradescope-try-", dir=scratch_in))
+    os.chmod(scratch, 0o755)  # the kernel's uid passes through it to ROOT/venv
+    root, log_path = scratch / "autograder", scratch / "setup.log"
+    root.mkdir(mode=0o755)
+    worst = 0
+    try:
+        print(
+            f"AUTOGRADER_ROOT={root}: {zip_path} unpacked into source/, its setup.sh run there as root "
+            f"(minutes; log: {log_path})",
+            flush=True,
+        )
+        with open(log_path, "w") as log:
+            os.chmod(log_path, 0o600)
+            rc, seconds = build_image(zip_path, root, log)
+        if rc != 0:
+            tail = log_path.read_text(errors="replace").splitlines()[-40:]
+            print(
+                "\n".join(tail) + f"\nsetup.sh failed (exit {rc}) after {seconds:.0f} s: Gradescope's build "
+                f"would fail the same way (the whole log: {log_path})",
+                flush=True,
+            )
+            keep = True  # the log and the half-built image, to look at
+            return 1
+        print(f"setup.sh: exit 0 in {seconds:.0f} s", flush=True)
+        for i, nb in enumerate(notebooks, 1):
+            t0 = time.monotonic()
+            results, proc = submit(root, nb)
+            if results is None:
+                print(
+                    f"{nb}: run_autograder exit {proc.returncode}, no results.json\n{proc.stderr[-3000:]}", flush=True
+                )
+                worst = 1
+                continue
+            for name, text in (
+                (f"{i}-{nb.stem}.results.json", json.dumps(results, indent=2)),
+                (f"{i}-{nb.stem}.stdout.txt", proc.stdout),
+            ):  # for --keep; root-only, as results/
+                record.atomic_write(scratch / name, text)
+                os.chmod(scratch / name, 0o600)
+            scored = [t for t in results["tests"] if "max_score" in t]
+            print(
+                f"{nb}: score {results['score']:g}/{sum(t['max_score'] for t in scored):g} "
+                f"({time.monotonic() - t0:.0f} s)"
+            )
+            for t in results["tests"]:
+                print(f"  {t['name']}: {t['score']:g}/{t['max_score']:g}" if "max_score" in t else f"  {t['name']}")
+            print("  output: " + results["output"].replace("\n", "\n    "), flush=True)
+        return worst
+    finally:
+        if keep:
+            print(
+                f"kept {scratch} (each notebook's results.json and run_autograder's stdout as N-NAME.results.json, "
+                f"N-NAME.stdout.txt; AUTOGRADER_ROOT={root}: run {root / 'run_autograder'} from there to grade "
+                f"{root / 'submission'}/ again)",
+                flush=True,
+            )
+        else:
+            shutil.rmtree(scratch, ignore_errors=True)
 
 
 def main(argv: list[str]) -> int:

@@ -58,11 +58,13 @@ class Unavailable(RuntimeError):
 def _python_facts() -> dict:
     """What a fresh interpreter of this Python sees (as the kernel will: no PYTHONPATH, no cwd entry,
     not the grader's own sys.path, which pytest or an IDE may have extended)."""
-    code = ("import json, sys, sysconfig\n"
+    code = ("import importlib.util, json, sys, sysconfig\n"
             "maps = [v for n, m in list(sys.modules.items()) if n.startswith('__editable__')\n"
             "        for v in list(getattr(m, 'MAPPING', {}).values())]\n"
+            "spec = importlib.util.find_spec('labkit')\n"  # found, not imported: the kernel's labkit
+            "found = (list(spec.submodule_search_locations or []) or [spec.origin]) if spec else []\n"
             "print(json.dumps({'path': sys.path, 'prefixes': [sys.prefix, sys.base_prefix, sys.exec_prefix,\n"
-            "    sys.base_exec_prefix], 'maps': maps,\n"
+            "    sys.base_exec_prefix], 'maps': maps, 'kernel_labkit': found[0] if found else None,\n"
             "    'lib': [sysconfig.get_config_var('LIBDIR') or '', sysconfig.get_config_var('LDLIBRARY') or '']}))\n")
     env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
     out = subprocess.run([sys.executable, "-c", code], cwd="/", env=env, capture_output=True, text=True, timeout=60)
