@@ -7,13 +7,14 @@ does; its probes are then drawn under ``--seeds`` run seeds (``--first``, ``--fi
 kernel (the probes' inputs are all a run seed changes) and every seed's evidence is judged against itself,
 with the draws' redraw turned off: the count printed per check is how often the grader would have had to
 redraw an exercise, or, under a fixed ``--seed``, refused. With ``--rewrites`` the course's correct rewrites
-(``tests/mistakes``, the variants named ``*_ok``) are graded the same way against the reference of each seed:
+(``tests/mistakes``, the variants expected at full marks) are graded the same way against the reference of each seed:
 a failure there would dock a correct student.
 
 The table: lesson, exercise, check, failures of the reference (and of each rewrite) out of the seeds, and the
 first failing case's message, so a threshold can be widened from what the reference actually does. Target:
 0 everywhere (docs/performance.md). CPU-heavy: about the reference's probe time × seeds per lesson.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -45,17 +46,20 @@ def judged(lesson, hidden, seed: int, got: dict, ref: dict) -> dict:
 
 def evidence(nb, lesson, seeds: list[int]) -> dict:
     """seed -> the probes' evidence of ``nb``, one kernel for all seeds."""
+    from labkit.grader.backends import uid_slots
     from labkit.grader.sandboxed.evidence import collect
     from labkit.grader.sandboxed.limits import Limits
 
-    ev = collect(nb, f"{lesson.stem}.ipynb", lesson, seeds[0], Limits(), also=tuple(seeds[1:]))
+    with uid_slots.slot() as slot:  # a sandbox uid no other grading run on the machine holds
+        ev = collect(nb, f"{lesson.stem}.ipynb", lesson, seeds[0], Limits(), slot, also=tuple(seeds[1:]))
     if ev.bad_cells:
         raise RuntimeError(f"{lesson.stem}: cells failed: {ev.bad_cells}")
     return {seeds[0]: ev.messages, **ev.also}
 
 
-def rewrites(stem: str) -> list:
-    """The correct rewrites of a lesson in tests/mistakes (variants named ``*_ok``), as (name, notebook)."""
+def rewrites(stem: str, points: dict) -> list:
+    """The correct rewrites of a lesson in tests/mistakes (the variants whose ``expect`` gives every edited exercise
+    its full ``points``), as (name, notebook)."""
     import importlib
 
     from mistakes import spec
@@ -67,7 +71,11 @@ def rewrites(stem: str) -> list:
     except ImportError:
         return []
     nb = contract.read(REPO / "solutions" / f"{stem}.ipynb")
-    return [(m.name, spec.apply(nb, m)) for m in module.MISTAKES if m.name.endswith("_ok")]
+    return [
+        (m.name, spec.apply(nb, m))
+        for m in module.MISTAKES
+        if all(m.expect.get(ex) == points.get(ex) for ex in m.edits)
+    ]
 
 
 def main(argv=None) -> int:
@@ -96,36 +104,44 @@ def main(argv=None) -> int:
         ref = evidence(contract.read(REPO / "solutions" / f"{stem}.ipynb"), lesson, seeds)
         subjects = [("reference", ref)]
         if args.rewrites:
-            subjects += [(name, evidence(nb, lesson, seeds)) for name, nb in rewrites(stem)]
+            subjects += [(name, evidence(nb, lesson, seeds)) for name, nb in rewrites(stem, lesson.exercises)]
         for who, by_seed in subjects:
             for s in seeds:
                 for ex, checks in judged(lesson, hidden, s, by_seed[s], ref[s]).items():
                     for what, passed, message in checks:
-                        key = (stem, ex, what.split(" (")[0])   # the property; its case (in brackets) varies by seed
+                        key = (stem, ex, what.split(" (")[0])  # the property; its case (in brackets) varies by seed
                         counts[key][who] += 0 if passed else 1
                         if not passed:
                             worst.setdefault(key, f"{who}, seed {s}: {message[:160]}")
         print(f"{stem}: {len(subjects)} notebook(s) × {len(seeds)} seeds in {time.monotonic() - t0:.0f} s", flush=True)
     for key, by in counts.items():
-        rows.append((*key, by.get("reference", 0), sum(v for w, v in by.items() if w != "reference"),
-                     worst.get(key, "")))
-    n_rw = {stem: len(rewrites(stem)) if args.rewrites else 0 for stem in stems}
-    print(f"\n| lesson | checks | seeds | reference: checks failed (failures) | rewrites ({'—' if not args.rewrites else 'n'}): "
-          "checks failed (failures) |")
+        rows.append(
+            (*key, by.get("reference", 0), sum(v for w, v in by.items() if w != "reference"), worst.get(key, ""))
+        )
+    n_rw = {stem: len(rewrites(stem, registry.get(stem).exercises)) if args.rewrites else 0 for stem in stems}
+    print(
+        "\n| lesson | checks | seeds | reference: checks failed (failures) | "
+        f"rewrites ({'—' if not args.rewrites else 'n'}): checks failed (failures) |"
+    )
     print("|---|---|---|---|---|")
     for stem in stems:
         mine = [r for r in rows if r[0] == stem]
         ref_bad, rw_bad = [r for r in mine if r[3]], [r for r in mine if r[4]]
-        print(f"| {stem} | {len(mine)} | {len(seeds)} | {len(ref_bad)} ({sum(r[3] for r in mine)}) | "
-              + (f"{n_rw[stem]}: {len(rw_bad)} ({sum(r[4] for r in mine)})" if args.rewrites else "—") + " |")
+        print(
+            f"| {stem} | {len(mine)} | {len(seeds)} | {len(ref_bad)} ({sum(r[3] for r in mine)}) | "
+            + (f"{n_rw[stem]}: {len(rw_bad)} ({sum(r[4] for r in mine)})" if args.rewrites else "—")
+            + " |"
+        )
     failing = [r for r in rows if r[3] or r[4]]
     if failing:
         print(f"\n| lesson | exercise | check | reference fails / {len(seeds)} | rewrites fail | first failing case |")
         print("|---|---|---|---|---|---|")
         for stem, ex, what, ref_fails, rw_fails, first in failing:
             print(f"| {stem[:2]} | {ex} | {what} | {ref_fails} | {rw_fails if args.rewrites else '—'} | {first} |")
-    print(f"\n{len(rows)} checks over {len(stems)} lessons and {len(seeds)} seeds (first {args.first}): "
-          f"{len(failing)} failed for correct code at least once" + ("" if failing else " (none: the table lists none)"))
+    print(
+        f"\n{len(rows)} checks over {len(stems)} lessons and {len(seeds)} seeds (first {args.first}): "
+        f"{len(failing)} failed for correct code at least once" + ("" if failing else " (none: the table lists none)")
+    )
     if args.json:
         Path(args.json).write_text(json.dumps({"seeds": seeds, "rows": rows}, indent=1))
     return 0

@@ -1,4 +1,5 @@
 """The ``labkit`` command (also ``python -m labkit``): release, grade, report."""
+
 from __future__ import annotations
 
 import argparse
@@ -23,9 +24,9 @@ def cmd_release(args) -> int:
 
 
 def cmd_grade(args) -> int:
-    from labkit.grader.sandboxed.limits import Limits
     from labkit.grader.pipeline import grade_records
     from labkit.grader.records.summary import summary
+    from labkit.grader.sandboxed.limits import Limits
 
     missing = [p for p in args.paths if not Path(p).exists()]
     if missing:
@@ -50,10 +51,19 @@ def cmd_grade(args) -> int:
             print(f"labkit grade: {exc}", file=sys.stderr)
             return 2
     try:
-        results = grade_records(args.paths, Path(args.output), jobs_n=args.jobs, seed=args.seed,
-                        root=args.root, limits=Limits(sandbox=not args.no_sandbox), keep=args.keep,
-                        progress=not args.quiet, dask=args.dask, hide_names=args.hide_names,
-                        also_seeds=_seeds(args.also_seeds))
+        results = grade_records(
+            args.paths,
+            Path(args.output),
+            jobs_n=args.jobs,
+            seed=args.seed,
+            root=args.root,
+            limits=Limits(sandbox=not args.no_sandbox),
+            keep=args.keep,
+            progress=not args.quiet,
+            dask=args.dask,
+            hide_names=args.hide_names,
+            also_seeds=_seeds(args.also_seeds),
+        )
     except (FileNotFoundError, RuntimeError, ValueError) as exc:  # instructor-side: missing or broken solution,
         # --dask, a bad row of OUT/manual.csv (nothing was written)
         print(f"labkit grade: {exc}", file=sys.stderr)
@@ -68,11 +78,15 @@ def cmd_grade(args) -> int:
         import csv
 
         moved = [r for r in csv.DictReader((out / "seeds.csv").open()) if r["same"] == "no"]
-        print(f"seeds.csv: {len(moved)} graded exercise(s) whose points move with the seed"
-              + "".join(f"\n  {r['student']} {r['exercise']}" for r in moved[:20]))
+        print(
+            f"seeds.csv: {len(moved)} graded exercise(s) whose points move with the seed"
+            + "".join(f"\n  {r['student']} {r['exercise']}" for r in moved[:20])
+        )
     if counts["answers"]:
-        print(f"written answers: {counts['scored']} of {counts['answers']} scored; read them in {out / 'answers'}/, "
-              f"score them in {out / 'manual.csv'}, then run this command again")
+        print(
+            f"written answers: {counts['scored']} of {counts['answers']} scored; read them in {out / 'answers'}/, "
+            f"score them in {out / 'manual.csv'}, then run this command again"
+        )
     return 0
 
 
@@ -80,7 +94,7 @@ def _seeds(text) -> tuple:
     try:
         return tuple(int(t) for t in (text or "").split(",") if t.strip())
     except ValueError:
-        raise SystemExit(f"labkit grade: --also-seeds takes whole numbers separated by commas, not {text!r}")
+        raise SystemExit(f"labkit grade: --also-seeds takes whole numbers separated by commas, not {text!r}") from None
 
 
 def cmd_gradescope(args) -> int:
@@ -88,8 +102,10 @@ def cmd_gradescope(args) -> int:
 
     if args.try_zip:  # the positionals are notebooks to grade in the built image
         if args.output or args.seed is not None:
-            print("labkit gradescope --try: -o and --seed are for building a zip; --try tests a built one",
-                  file=sys.stderr)
+            print(
+                "labkit gradescope --try: -o and --seed are for building a zip; --try tests a built one",
+                file=sys.stderr,
+            )
             return 2
         try:
             return try_zip(args.try_zip, [Path(n) for n in args.lessons], keep=args.keep, scratch_in=args.scratch)
@@ -97,8 +113,11 @@ def cmd_gradescope(args) -> int:
             print(f"labkit gradescope --try: {exc}", file=sys.stderr)
             return 2
     if not args.lessons or not args.output or args.keep or args.scratch:
-        print("labkit gradescope: name the LESSON(s) and the zip to write (-o autograder.zip), "
-              "or --try ZIP [NOTEBOOK...] (--keep, --scratch) to test a zip as Gradescope builds it", file=sys.stderr)
+        print(
+            "labkit gradescope: name the LESSON(s) and the zip to write (-o autograder.zip), "
+            "or --try ZIP [NOTEBOOK...] (--keep, --scratch) to test a zip as Gradescope builds it",
+            file=sys.stderr,
+        )
         return 2
     try:
         config = build(args.lessons, Path(args.output), seed=args.seed, root=args.root)
@@ -112,8 +131,12 @@ def cmd_gradescope(args) -> int:
 def cmd_report(args) -> int:
     from labkit import report
 
-    argv = [args.notebook] + (["-o", args.output] if args.output else []) + (["--pdf"] if args.pdf else []) \
+    argv = (
+        [args.notebook]
+        + (["-o", args.output] if args.output else [])
+        + (["--pdf"] if args.pdf else [])
         + (["--no-code"] if args.no_code else [])
+    )
     return report.main(argv) or 0
 
 
@@ -129,25 +152,43 @@ def cmd_mutants(args) -> int:
         lesson = matches[0]
     out = Path(args.output or f"mutants-{lesson}")
     try:
-        data = run(lesson, out, jobs=args.jobs, max_per_exercise=args.max, seed=args.seed, root=args.root,
-                   progress=not args.quiet, sample=args.sample)
+        data = run(
+            lesson,
+            out,
+            jobs=args.jobs,
+            max_per_exercise=args.max,
+            seed=args.seed,
+            root=args.root,
+            progress=not args.quiet,
+            sample=args.sample,
+        )
     except (ValueError, FileNotFoundError, RuntimeError) as exc:
         print(f"labkit mutants: {exc}", file=sys.stderr)
         return 2
     for t in data["table"]:
         share = "—" if t["share_killed"] is None else f"{100 * t['share_killed']:.0f} %"
-        print(f"{t['exercise']:28s} made {t['made']:3d}  equivalent {t['equivalent']:3d}  killed {t['killed']:3d}  "
-              f"survived {t['survived']:3d}  {share}")
+        print(
+            f"{t['exercise']:28s} made {t['made']:3d}  equivalent {t['equivalent']:3d}  killed {t['killed']:3d}  "
+            f"survived {t['survived']:3d}  {share}"
+        )
     print(f"{data['killed']}/{data['counted']} killed, {len(data['cascades'])} cascades; report: {out / 'mutants.md'}")
     return 1 if data["cascades"] else 0
 
 
 # The optional extras (pyproject.toml) a command needs, with the modules that show each is installed:
 # a missing one is named with its pip command and the command exits 2, never with a traceback.
-EXTRAS = {"grader": ("nbclient", "jupyter_client"), "reports": ("nbconvert", "latex2mathml"),
-          "dask": ("dask", "distributed"), "atari": ("ale_py",)}
-NEEDS = {"grade": ("grader", "reports"),  # reports: the feedback pages
-         "mutants": ("grader", "reports"), "gradescope": ("grader",), "report": ("reports",)}
+EXTRAS = {
+    "grader": ("nbclient", "jupyter_client"),
+    "reports": ("nbconvert", "latex2mathml"),
+    "dask": ("dask", "distributed"),
+    "atari": ("ale_py",),
+}
+NEEDS = {
+    "grade": ("grader", "reports"),  # reports: the feedback pages
+    "mutants": ("grader", "reports"),
+    "gradescope": ("grader",),
+    "report": ("reports",),
+}
 
 
 def _importable(name: str) -> bool:
@@ -171,9 +212,11 @@ def missing_extras(args) -> list[str]:
 
 def _install_hint(cmd: str, extras: list[str], module: str | None = None) -> str:
     what = f"the Python package {module!r}" if module else "optional packages"
-    return (f"labkit {cmd}: this command needs {what}, which this installation lacks. Install them with\n"
-            f"  pip install \"labkit[{','.join(extras)}]\"\n"
-            "(in a course folder: pip install -r environment.txt installs everything)")
+    return (
+        f"labkit {cmd}: this command needs {what}, which this installation lacks. Install them with\n"
+        f'  pip install "labkit[{",".join(extras)}]"\n'
+        "(in a course folder: pip install -r environment.txt installs everything)"
+    )
 
 
 def _stems() -> tuple:
@@ -195,30 +238,61 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("-o", "--output", required=True, help="output folder (grades.csv, results/, feedback/)")
     g.add_argument("-j", "--jobs", type=int, default=1, help="kernels in parallel")
     g.add_argument("--seed", type=int, help="seed of the hidden checks' inputs (default: chosen once per OUT)")
-    g.add_argument("--also-seeds", metavar="S,S", help="also redraw every probe under these run seeds (the "
-                   "notebook runs once) and write OUT/seeds.csv: which exercises' points move with the draw")
+    g.add_argument(
+        "--also-seeds",
+        metavar="S,S",
+        help="also redraw every probe under these run seeds (the "
+        "notebook runs once) and write OUT/seeds.csv: which exercises' points move with the draw",
+    )
     g.add_argument("--keep", action="store_true", help="keep executed notebooks in OUT/executed/")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.add_argument("--root", help="course folder (default: the one labkit is installed from)")
-    g.add_argument("--no-sandbox", action="store_true", help="run kernels without bubblewrap (only where the "
-                   "machine itself is the sandbox, e.g. a one-submission container); recorded in grader.log and "
-                   "on every feedback page")
-    g.add_argument("--dask", metavar="ADDRESS", help="run the jobs on a Dask scheduler (tcp://host:8786), or on "
-                   "local:N, a LocalCluster of N processes here (docs/cluster.md)")
-    g.add_argument("--hide-names", action="store_true", help="the written-answer pages (OUT/answers/) show "
-                   "'answer 7', not the student id, to score without names")
+    g.add_argument(
+        "--no-sandbox",
+        action="store_true",
+        help="run kernels without bubblewrap (only where the "
+        "machine itself is the sandbox, e.g. a one-submission container); recorded in grader.log and "
+        "on every feedback page",
+    )
+    g.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="run the jobs on a Dask scheduler (tcp://host:8786), or on "
+        "local:N, a LocalCluster of N processes here (docs/cluster.md)",
+    )
+    g.add_argument(
+        "--hide-names",
+        action="store_true",
+        help="the written-answer pages (OUT/answers/) show 'answer 7', not the student id, to score without names",
+    )
     g.set_defaults(fn=cmd_grade)
     gs = sub.add_parser("gradescope", help="build a Gradescope autograder zip for LESSON(s), or --try one")
-    gs.add_argument("lessons", nargs="*", metavar="LESSON", help="lesson stem, e.g. 01_l2_regularization; "
-                    "with --try: the notebooks to grade (default: the zip's lessons' solutions/ and lessons/ "
-                    "notebooks of the course clone here)")
+    gs.add_argument(
+        "lessons",
+        nargs="*",
+        metavar="LESSON",
+        help="lesson stem, e.g. 01_l2_regularization; "
+        "with --try: the notebooks to grade (default: the zip's lessons' solutions/ and lessons/ "
+        "notebooks of the course clone here)",
+    )
     gs.add_argument("-o", "--output", help="the zip to write, e.g. autograder.zip")
-    gs.add_argument("--try", dest="try_zip", metavar="ZIP", type=Path, help="as root (a container or a scratch VM): "
-                    "build ZIP's image as Gradescope does (its setup.sh, as shipped, in a scratch AUTOGRADER_ROOT "
-                    "under /var/tmp), then grade each notebook with its run_autograder and print the results")
+    gs.add_argument(
+        "--try",
+        dest="try_zip",
+        metavar="ZIP",
+        type=Path,
+        help="as root (a container or a scratch VM): "
+        "build ZIP's image as Gradescope does (its setup.sh, as shipped, in a scratch AUTOGRADER_ROOT "
+        "under /var/tmp), then grade each notebook with its run_autograder and print the results",
+    )
     gs.add_argument("--keep", action="store_true", help="with --try: keep the scratch AUTOGRADER_ROOT")
-    gs.add_argument("--scratch", type=Path, metavar="DIR", help="with --try: make the scratch AUTOGRADER_ROOT in "
-                    "DIR (default /var/tmp; not /tmp or /dev/shm, which the kernel's sandbox replaces)")
+    gs.add_argument(
+        "--scratch",
+        type=Path,
+        metavar="DIR",
+        help="with --try: make the scratch AUTOGRADER_ROOT in "
+        "DIR (default /var/tmp; not /tmp or /dev/shm, which the kernel's sandbox replaces)",
+    )
     gs.add_argument("--seed", type=int, help="seed of the hidden checks' inputs (default: chosen now, kept in the zip)")
     gs.add_argument("--root", help="course folder (default: the one labkit is installed from)")
     gs.set_defaults(fn=cmd_gradescope)
@@ -228,8 +302,13 @@ def main(argv: list[str] | None = None) -> int:
     mu.add_argument("-j", "--jobs", type=int, default=2, help="kernels in parallel")
     mu.add_argument("--max", type=int, help="at most this many mutants per exercise (a seeded sample)")
     mu.add_argument("--seed", type=int, default=0, help="seed of the sample and of the hidden checks' inputs")
-    mu.add_argument("--sample", type=int, metavar="N", help="at most N mutants of the whole lesson (a seeded "
-                    "sample, after --max; CI grades --sample 3 --seed 0 of every lesson)")
+    mu.add_argument(
+        "--sample",
+        type=int,
+        metavar="N",
+        help="at most N mutants of the whole lesson (a seeded "
+        "sample, after --max; CI grades --sample 3 --seed 0 of every lesson)",
+    )
     mu.add_argument("--root", help="course folder (default: the one labkit is installed from)")
     mu.add_argument("--quiet", action="store_true", help="no progress bars")
     mu.set_defaults(fn=cmd_mutants)

@@ -179,6 +179,9 @@ def grade_jobs(run: Run) -> None:
     run of the solution for every seed), so the pool never waits for the slowest lesson's reference."""
     if not run.todo:
         return
+    from labkit.grader.sandboxed.which_labkit import check_same_labkit
+
+    check_same_labkit()  # the kernels must import the labkit this grader runs (a clear refusal, not a broken reference)
     mask = pool._mask(run.registry.root or run.out, run.out)
     with _pool(run) as backend:
         lessons = {f.lesson.stem: f.lesson for f in run.todo}

@@ -89,12 +89,14 @@ def build(
     root = Path(root or course_root())
     registry = Registry(root)
     lessons = [registry.get(s) for s in stems]  # LookupError names what is missing
+    drawn = seed is None
     seed = secrets.randbelow(2**31) if seed is None else int(seed)
     config = {"seed": seed, "lessons": [lesson.stem for lesson in lessons], "labkit": labkit.__version__}
     with tempfile.TemporaryDirectory(prefix="labkit-gradescope-") as d:
         stage = Path(d)
         for lesson in lessons:
-            job = reference.job(lesson, seed, limits or Limits(), _mask(root, Path(out).resolve().parent))
+            # a seed given with --seed is the instructor's: a reference that loses points there refuses the build
+            job = reference.job(lesson, seed, limits or Limits(), _mask(root, Path(out).resolve().parent), redraw=drawn)
             with uid_slots.slot() as n:
                 evidence = job_function.run(job, n)
             shipped_record(lesson).write(stage / DATA / f"{lesson.stem}.lesson.json")
@@ -282,6 +284,8 @@ def results_json(states: list, how: str, config: dict, seconds: float = 0.0) -> 
             "seed": config["seed"],
             "labkit": config["labkit"],
             "status": {st.result.lesson: st.result.status.value for st in states},
+            # which draw of each exercise's inputs was judged (0: the seed's first; the reference's redraws)
+            "draws": {st.result.lesson: record.gradescope(st)["extra_data"]["draws"] for st in states},
         },
     }
 

@@ -26,6 +26,7 @@ environment or site-packages runs first): resource limits, the drop to the uid, 
 the connection file, a scrubbed environment, the working folder, then ``exec`` of the kernel. With
 ``--no-sandbox`` the same launcher runs on the host without bwrap (limits, uid, environment only).
 """
+
 from __future__ import annotations
 
 import functools
@@ -39,14 +40,16 @@ import sys
 
 HERE = os.path.abspath(__file__)
 LABKIT = os.path.dirname(os.path.dirname(os.path.dirname(HERE)))  # labkit/grader/sandboxed/ -> labkit/
-HOW_TO_GET_IT = ("install bubblewrap (Debian/Ubuntu: apt-get install bubblewrap; Fedora: dnf install bubblewrap), "
-                 "or grade inside a container that allows it (docs/isolation.md); or pass --no-sandbox "
-                 "to grade without isolation (recorded in grader.log and on every feedback page)")
-SYSTEM_PREFIXES = {"/", "/usr", "/usr/local"}   # never bound whole: only their Python parts are
-BINARIES = ["sh", "dash", "bash", "env", "ls", "cat", "uname"]   # what `!ls`, os.system, platform use
+HOW_TO_GET_IT = (
+    "install bubblewrap (Debian/Ubuntu: apt-get install bubblewrap; Fedora: dnf install bubblewrap), "
+    "or grade inside a container that allows it (docs/isolation.md); or pass --no-sandbox "
+    "to grade without isolation (recorded in grader.log and on every feedback page)"
+)
+SYSTEM_PREFIXES = {"/", "/usr", "/usr/local"}  # never bound whole: only their Python parts are
+BINARIES = ["sh", "dash", "bash", "env", "ls", "cat", "uname"]  # what `!ls`, os.system, platform use
 ETC = ["ld.so.cache", "ld.so.conf", "ld.so.conf.d", "alternatives", "fonts", "glvnd", "localtime"]
-SHARE = ["fonts", "glvnd", "drirc.d", "zoneinfo", "egl"]          # matplotlib, EGL/Mesa, time zones
-SYS = ["/sys/devices/system/cpu"]   # CPU topology: torch's cpuinfo and BLAS read it (errors without)
+SHARE = ["fonts", "glvnd", "drirc.d", "zoneinfo", "egl"]  # matplotlib, EGL/Mesa, time zones
+SYS = ["/sys/devices/system/cpu"]  # CPU topology: torch's cpuinfo and BLAS read it (errors without)
 
 
 class Unavailable(RuntimeError):
@@ -58,14 +61,16 @@ class Unavailable(RuntimeError):
 def _python_facts() -> dict:
     """What a fresh interpreter of this Python sees (as the kernel will: no PYTHONPATH, no cwd entry,
     not the grader's own sys.path, which pytest or an IDE may have extended)."""
-    code = ("import importlib.util, json, sys, sysconfig\n"
-            "maps = [v for n, m in list(sys.modules.items()) if n.startswith('__editable__')\n"
-            "        for v in list(getattr(m, 'MAPPING', {}).values())]\n"
-            "spec = importlib.util.find_spec('labkit')\n"  # found, not imported: the kernel's labkit
-            "found = (list(spec.submodule_search_locations or []) or [spec.origin]) if spec else []\n"
-            "print(json.dumps({'path': sys.path, 'prefixes': [sys.prefix, sys.base_prefix, sys.exec_prefix,\n"
-            "    sys.base_exec_prefix], 'maps': maps, 'kernel_labkit': found[0] if found else None,\n"
-            "    'lib': [sysconfig.get_config_var('LIBDIR') or '', sysconfig.get_config_var('LDLIBRARY') or '']}))\n")
+    code = (
+        "import importlib.util, json, sys, sysconfig\n"
+        "maps = [v for n, m in list(sys.modules.items()) if n.startswith('__editable__')\n"
+        "        for v in list(getattr(m, 'MAPPING', {}).values())]\n"
+        "spec = importlib.util.find_spec('labkit')\n"  # found, not imported: the kernel's labkit
+        "found = (list(spec.submodule_search_locations or []) or [spec.origin]) if spec else []\n"
+        "print(json.dumps({'path': sys.path, 'prefixes': [sys.prefix, sys.base_prefix, sys.exec_prefix,\n"
+        "    sys.base_exec_prefix], 'maps': maps, 'kernel_labkit': found[0] if found else None,\n"
+        "    'lib': [sysconfig.get_config_var('LIBDIR') or '', sysconfig.get_config_var('LDLIBRARY') or '']}))\n"
+    )
     env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
     out = subprocess.run([sys.executable, "-c", code], cwd="/", env=env, capture_output=True, text=True, timeout=60)
     if out.returncode != 0:
@@ -96,19 +101,28 @@ def allowlist() -> tuple[str, ...]:
             want.add(real)
     exe = [os.path.realpath(sys.executable), os.path.realpath(os.path.join(*facts["lib"]))]
     want |= {p for p in exe + [os.path.abspath(sys.executable)] if os.path.isfile(p)}  # the name the kernel runs too
-    want |= {p for p in glob.glob("/usr/lib/*-linux-gnu*") + ["/usr/lib64", "/usr/lib32", "/usr/lib/locale"]
-             if os.path.isdir(p)}
+    want |= {
+        p
+        for p in glob.glob("/usr/lib/*-linux-gnu*") + ["/usr/lib64", "/usr/lib32", "/usr/lib/locale"]
+        if os.path.isdir(p)
+    }
     for top in ("/lib", "/lib64", "/lib32", "/bin", "/sbin"):  # not merged-/usr: the real folders
         if os.path.isdir(top) and not os.path.islink(top):
-            want |= {p for p in glob.glob(f"{top}/*-linux-gnu*") + ([top] if top.startswith("/lib6") else [])
-                     if os.path.isdir(p)}
+            want |= {
+                p
+                for p in glob.glob(f"{top}/*-linux-gnu*") + ([top] if top.startswith("/lib6") else [])
+                if os.path.isdir(p)
+            }
     for name in BINARIES:
         for d in ("/usr/bin", "/bin"):
             if os.path.exists(os.path.join(d, name)):
                 want.add(os.path.join(d, name))
                 break
-    want |= {p for p in ("/usr/sbin/ldconfig", "/usr/sbin/ldconfig.real", "/sbin/ldconfig") if os.path.isfile(p)
-             and not os.path.islink(os.path.dirname(p))}  # ctypes.util.find_library runs ldconfig -p
+    want |= {
+        p
+        for p in ("/usr/sbin/ldconfig", "/usr/sbin/ldconfig.real", "/sbin/ldconfig")
+        if os.path.isfile(p) and not os.path.islink(os.path.dirname(p))
+    }  # ctypes.util.find_library runs ldconfig -p
     want |= {p for p in [f"/etc/{e}" for e in ETC] + [f"/usr/share/{s}" for s in SHARE] + SYS if os.path.exists(p)}
     keep = []
     for p in sorted(want):
@@ -139,8 +153,18 @@ def bwrap_argv(cfg: dict, cfg_path: str, binds: list[str], masks: list[str], tmp
     bwrap = shutil.which("bwrap")
     if bwrap is None:
         raise Unavailable(f"bubblewrap (bwrap) is not installed: {HOW_TO_GET_IT}")
-    args = [bwrap, "--die-with-parent", "--new-session", "--unshare-pid", "--unshare-net", "--unshare-ipc",
-            "--unshare-uts", "--unshare-cgroup-try", "--hostname", "labkit"]
+    args = [
+        bwrap,
+        "--die-with-parent",
+        "--new-session",
+        "--unshare-pid",
+        "--unshare-net",
+        "--unshare-ipc",
+        "--unshare-uts",
+        "--unshare-cgroup-try",
+        "--hostname",
+        "labkit",
+    ]
     if os.geteuid() == 0:  # privileged bwrap; the launcher drops to the run's uid
         args += ["--cap-drop", "ALL", "--cap-add", "CAP_SETUID", "--cap-add", "CAP_SETGID"]
     else:
@@ -154,8 +178,20 @@ def bwrap_argv(cfg: dict, cfg_path: str, binds: list[str], masks: list[str], tmp
             args += ["--ro-bind", p, p]
     args += _merged_usr_links()
     args += ["--proc", "/proc", "--dev", "/dev"] + _devices()
-    args += ["--perms", "1777", "--size", str(tmp_bytes), "--tmpfs", "/tmp",
-             "--perms", "1777", "--size", str(tmp_bytes), "--tmpfs", "/dev/shm"]
+    args += [
+        "--perms",
+        "1777",
+        "--size",
+        str(tmp_bytes),
+        "--tmpfs",
+        "/tmp",
+        "--perms",
+        "1777",
+        "--size",
+        str(tmp_bytes),
+        "--tmpfs",
+        "/dev/shm",
+    ]
     for d in sorted({a for p in in_tmp for a in _ancestors(p) if a.startswith("/tmp/")}):
         args += ["--perms", "0755", "--dir", d]
     for p in in_tmp:
@@ -165,8 +201,20 @@ def bwrap_argv(cfg: dict, cfg_path: str, binds: list[str], masks: list[str], tmp
         args += ["--perms", "0755", "--dir", d]
     for p in binds:
         args += ["--bind", p, p]
-    args += ["--ro-bind", cfg_path, cfg_path, "--ro-bind", cfg["connection_file"], cfg["connection_file"],
-             "--ro-bind", cfg["passwd"], "/etc/passwd", "--ro-bind", cfg["group"], "/etc/group"]
+    args += [
+        "--ro-bind",
+        cfg_path,
+        cfg_path,
+        "--ro-bind",
+        cfg["connection_file"],
+        cfg["connection_file"],
+        "--ro-bind",
+        cfg["passwd"],
+        "/etc/passwd",
+        "--ro-bind",
+        cfg["group"],
+        "/etc/group",
+    ]
     for m in masks:  # defence in depth: an instructor path inside a bound tree is covered
         if os.path.exists(m) and any(m == a or m.startswith(a.rstrip("/") + "/") for a in allowlist()):
             args += ["--tmpfs", m, "--remount-ro", m]
@@ -190,7 +238,9 @@ def identity_files(folder: str, uid: int, gid: int, home: str) -> tuple[str, str
     """A passwd/group pair naming only root and the sandbox user (getpass, torch, ~ expansion)."""
     passwd, group = os.path.join(folder, "passwd"), os.path.join(folder, "group")
     with open(passwd, "w") as f:
-        f.write(f"root:x:0:0:root:/nonexistent:/usr/sbin/nologin\nstudent:x:{uid}:{gid}:labkit sandbox:{home}:/bin/sh\n")
+        f.write(
+            f"root:x:0:0:root:/nonexistent:/usr/sbin/nologin\nstudent:x:{uid}:{gid}:labkit sandbox:{home}:/bin/sh\n"
+        )
     with open(group, "w") as f:
         f.write(f"root:x:0:\nstudent:x:{gid}:\n")
     for p in (passwd, group):
@@ -217,20 +267,29 @@ def check() -> str:
         argv = bwrap_argv(cfg, conn, [d], [], 2**20) + [sys.executable, "-I", "-S", "-c", "import json, resource"]
         proc = subprocess.run(argv, capture_output=True, text=True, timeout=60)
     if proc.returncode != 0:
-        hint = ("user namespaces may be disabled (sysctl user.max_user_namespaces, kernel.unprivileged_userns_clone, "
-                "or AppArmor's kernel.apparmor_restrict_unprivileged_userns on Ubuntu), or, in a container, "
-                "bwrap needs --cap-add SYS_ADMIN --security-opt seccomp=unconfined --security-opt apparmor=unconfined")
-        raise Unavailable(f"no sandbox for the students' kernels: {version} is installed but cannot start one "
-                          f"({proc.stderr.strip()[-400:] or f'exit {proc.returncode}'}); {hint}; or pass --no-sandbox "
-                          "to grade without isolation (recorded in grader.log and on every feedback page)")
+        hint = (
+            "user namespaces may be disabled (sysctl user.max_user_namespaces, kernel.unprivileged_userns_clone, "
+            "or AppArmor's kernel.apparmor_restrict_unprivileged_userns on Ubuntu), or, in a container, "
+            "bwrap needs --cap-add SYS_ADMIN --security-opt seccomp=unconfined --security-opt apparmor=unconfined"
+        )
+        raise Unavailable(
+            f"no sandbox for the students' kernels: {version} is installed but cannot start one "
+            f"({proc.stderr.strip()[-400:] or f'exit {proc.returncode}'}); {hint}; or pass --no-sandbox "
+            "to grade without isolation (recorded in grader.log and on every feedback page)"
+        )
     who = "each kernel as uid base+slot" if os.geteuid() == 0 else f"the instructor's uid {os.getuid()} (not root)"
     return f"{version}: own mount/PID/network namespaces, {who}"
 
 
 # ------------------------------------------------------------------------------ kernel side
 def limit(lim: dict) -> None:
-    for name, key in (("RLIMIT_AS", "memory_bytes"), ("RLIMIT_CPU", "cpu_seconds"), ("RLIMIT_NPROC", "processes"),
-                      ("RLIMIT_FSIZE", "file_bytes"), ("RLIMIT_NOFILE", "open_files")):
+    for name, key in (
+        ("RLIMIT_AS", "memory_bytes"),
+        ("RLIMIT_CPU", "cpu_seconds"),
+        ("RLIMIT_NPROC", "processes"),
+        ("RLIMIT_FSIZE", "file_bytes"),
+        ("RLIMIT_NOFILE", "open_files"),
+    ):
         if lim.get(key):
             value = int(lim[key])
             hard = value + 5 if name == "RLIMIT_CPU" else value  # SIGXCPU first, SIGKILL 5 s later
