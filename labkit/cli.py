@@ -307,7 +307,7 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         metavar="N",
         help="at most N mutants of the whole lesson (a seeded "
-        "sample, after --max; CI grades --sample 3 --seed 0 of every lesson)",
+        "sample, after --max; CI grades --sample 1 --seed 0 of every lesson)",
     )
     mu.add_argument("--root", help="course folder (default: the one labkit is installed from)")
     mu.add_argument("--quiet", action="store_true", help="no progress bars")

@@ -53,5 +53,11 @@ def build(folder: Path) -> dict[str, tuple[str, Mistake]]:
 
 
 if __name__ == "__main__":
-    folder = Path(sys.argv[1] if len(sys.argv) > 1 else REPO / "out" / "mistakes")
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument(
+        "folder", nargs="?", default=str(REPO / "out" / "mistakes"), help="where to write (default out/mistakes)"
+    )
+    folder = Path(ap.parse_args().folder)
     print(f"wrote {len(build(folder))} notebooks under {folder}")
