@@ -63,7 +63,7 @@ def test_user_egl_is_dropped_where_mujoco_rejects_it(system):
 @pytest.mark.parametrize("system", ["Darwin", "Windows", "Linux"])
 def test_setup_picks_no_egl_on_macos_windows(system, monkeypatch, capsys):
     """labkit.setup with DISPLAY unset: EGL on a headless Linux only, the platform default elsewhere."""
-    import torch  # noqa: F401  (setup imports it; loaded first, so torch's own platform check sees Linux)
+    import torch  # noqa: F401 — setup imports it; loaded first, so torch's own platform check sees Linux
 
     import labkit
 

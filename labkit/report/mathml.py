@@ -144,7 +144,7 @@ def tex_to_mathml(tex: str, display: bool) -> tuple[str, str | None] | None:
         return None
     try:
         root = convert_to_element(expr, xmlns=MATHML_NS, display="block" if display else "inline")
-    except Exception:  # noqa: BLE001 - the converter raises many types on input it does not know
+    except Exception:  # the converter raises many types on input it does not know
         return None
     if not _fix_tree(root):
         return None

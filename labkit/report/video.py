@@ -114,7 +114,7 @@ def _video(m: re.Match) -> str:
     try:
         data = base64.b64decode(re.sub(r"\s", "", src.group(2)))
         frames, times, duration, poster = _frames_and_poster(_video_frames, data, src.group(1))
-    except Exception as exc:  # noqa: BLE001 - a broken clip must not break the report
+    except Exception as exc:  # a broken clip must not break the report
         return f'<div class="labkit-video">{m.group(0)}{_no_print("The video", exc)}</div>'
     attrs = re.sub(r"\sposter=\"[^\"]*\"", "", attrs)
     player = f'<video{attrs} poster="{poster}">{inner}</video>'
@@ -128,7 +128,7 @@ def _gif(m: re.Match) -> str:
     try:
         data = base64.b64decode(re.sub(r"\s", "", m.group(1)))
         frames, times, duration, poster = _frames_and_poster(_gif_frames, data)
-    except Exception as exc:  # noqa: BLE001
+    except Exception as exc:  # a broken animation must not break the report
         return f'<div class="labkit-video">{m.group(0)}{_no_print("The animation", exc)}</div>'
     if len(frames) < 2:  # a still GIF prints as it is
         return m.group(0)

@@ -17,7 +17,7 @@
 
 from __future__ import annotations
 
-from labkit.grader.records.results import ExerciseStatus, Outcome  # noqa: F401  (Outcome: the verdict this rule fills in)
+from labkit.grader.records.results import ExerciseStatus, Outcome  # noqa: F401 — Outcome: the verdict this rule fills in (score.Outcome)
 
 STATUSES = tuple(s.value for s in ExerciseStatus)
 

@@ -384,7 +384,7 @@ def write(out, results) -> Path | None:
     path = Path(out) / FILE_NAME
     try:
         record.atomic_write(path, render(results))
-    except Exception:  # noqa: BLE001 — the page is a report on the run, never a reason to fail it
+    except Exception:  # the page is a report on the run, never a reason to fail it
         logging.getLogger("labkit.grader").exception("the class page %s could not be written", path)
         return None
     return path
