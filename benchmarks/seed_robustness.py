@@ -113,7 +113,15 @@ def main(argv=None) -> int:
                         counts[key][who] += 0 if passed else 1
                         if not passed:
                             worst.setdefault(key, f"{who}, seed {s}: {message[:160]}")
-        print(f"{stem}: {len(subjects)} notebook(s) × {len(seeds)} seeds in {time.monotonic() - t0:.0f} s", flush=True)
+        mine = {k: by for k, by in counts.items() if k[0] == stem}
+        bad = {k: by for k, by in mine.items() if any(by.values())}
+        print(
+            f"{stem}: {len(subjects)} notebook(s) × {len(seeds)} seeds in {time.monotonic() - t0:.0f} s; "
+            f"{len(mine)} checks, {len(bad)} failed for correct code at least once",
+            flush=True,
+        )
+        for (_, ex, what), by in bad.items():  # as it goes: a long run is readable before it ends
+            print(f"  {ex}: {what}: {dict(by)} — first: {worst.get((stem, ex, what), '')}", flush=True)
     for key, by in counts.items():
         rows.append(
             (*key, by.get("reference", 0), sum(v for w, v in by.items() if w != "reference"), worst.get(key, ""))
