@@ -4,21 +4,27 @@ a planner on pendulum states and in closed-loop MPC (``planner_cases``), the MBR
 distilled pendulum policy on the (θ, θ̇) grid (``distilled_grid``). Each draws its inputs from a numpy Generator and
 returns plain data; spies are the caller's (``watch``). Nothing here plans, fits a model or imitates.
 """
+
 from __future__ import annotations
 
 import contextlib
 
+import gymnasium as gym
 import numpy as np
 import torch
 
-from labkit.mbrl.core import (MUJOCO_TASK, PENDULUM, action_bounds, pendulum_dynamics, pendulum_obs, pendulum_reward,
-                              rollout)
-import gymnasium as gym
-
+from labkit.mbrl.core import (
+    MUJOCO_TASK,
+    PENDULUM,
+    action_bounds,
+    pendulum_dynamics,
+    pendulum_obs,
+    pendulum_reward,
+    rollout,
+)
 from labkit.mbrl.experts import LQRExpert, state_from_obs, toppling_expert
 from labkit_hidden.mbrl_policy_grid import grid_obs
 from labkit_hidden.mbrl_replay import mpc_rollout
-
 
 CEM_WATCH = {"n_candidates": 40, "n_elites": 8, "n_iters": 3, "alpha": 0.2, "horizon": 6}  # planner_cases' spied run
 PRICED = {"n_planning": 10, "alpha": 0.01, "max_episode_steps": 100}  # dyna_cases' run in the priced maze (γ = 0)
@@ -41,9 +47,15 @@ def _short_episodes(steps: int):
     # in the kernel the probe's labkit is a fresh copy: the loop calls the notebook's (labkit_hidden.notebook_modules)
     packages = {id(m): m for m in (package, getattr(labkit_hidden, "notebook_modules", {}).get("labkit.mbrl")) if m}
     originals = {k: m.make_env for k, m in packages.items()}
+
+    def shortened(original):  # ``original`` whose episodes end after ``steps`` steps unless the caller says otherwise
+        def make_env(env_id=PENDULUM, seed=None, **kw):
+            return original(env_id, seed, **{"max_episode_steps": steps, **kw})
+
+        return make_env
+
     for k, m in packages.items():
-        m.make_env = (lambda original: lambda env_id=PENDULUM, seed=None, **kw: original(
-            env_id, seed, **{"max_episode_steps": steps, **kw}))(originals[k])
+        m.make_env = shortened(originals[k])
     try:
         yield
     finally:
@@ -65,18 +77,32 @@ def planner_cases(planner, rng, spy=None, **kwargs) -> dict:
     (``actions``) and on the same batch reversed (``reversed``), and closed-loop MPC for 80 steps from 4 hanging starts
     (``visited``, ``executed``), all with the true dynamics; run k's generator is seeded ``seed + k`` (the batches:
     k = 0, MPC step t: k = t + 1). With ``spy``: once more from the first 3 states with the dynamics
-    ``spy(pendulum_dynamics, starts)`` and the settings ``CEM_WATCH`` (k = 10 000); ``.evidence()`` comes back as ``spy``."""
+    ``spy(pendulum_dynamics, starts)`` and the settings ``CEM_WATCH`` (k = 10 000); ``.evidence()`` comes back as
+    ``spy``."""
     states = pendulum_obs(rng.uniform(-np.pi, np.pi, 12), rng.uniform(-3, 3, 12))
     starts = pendulum_obs(np.pi + rng.uniform(-0.5, 0.5, 4), rng.uniform(-0.5, 0.5, 4))  # hanging: must swing up
-    seed, (low, high) = int(rng.integers(0, 2**31)), action_bounds()
+    seed = int(rng.integers(0, 2**31))
+    low, high = action_bounds()
 
     def run(s, k=0, dyn=pendulum_dynamics, **kw):
-        return planner(torch.as_tensor(s), dyn, pendulum_reward, low=low, high=high,
-                       generator=torch.Generator().manual_seed(seed + k), **{"horizon": 15, **kwargs, **kw})
+        return planner(
+            torch.as_tensor(s),
+            dyn,
+            pendulum_reward,
+            low=low,
+            high=high,
+            generator=torch.Generator().manual_seed(seed + k),
+            **{"horizon": 15, **kwargs, **kw},
+        )
+
+    def planned(s, t):  # MPC step t's plan
+        return run(s.numpy(), t + 1)
+
     out = {"states": states, "starts": starts, "seed": seed}
     with torch.inference_mode():
-        out["actions"], out["reversed"] = run(states), run(states[::-1].copy())
-        out["visited"], out["executed"] = mpc_rollout(lambda s, t: run(s.numpy(), t + 1), starts, 80)
+        out["actions"] = run(states)
+        out["reversed"] = run(states[::-1].copy())
+        out["visited"], out["executed"] = mpc_rollout(planned, starts, 80)
         if spy is not None:
             watched = spy(pendulum_dynamics, torch.as_tensor(states[:3]))
             run(states[:3], 10_000, dyn=watched, **CEM_WATCH)
@@ -94,7 +120,9 @@ def loop_case(mbrl_loop, config, rng, watch=(), note=list) -> dict:
     the resets with seed + 1_000_000 + k happen; run inside the contexts ``watch`` (spies).
     Each planner call records ``[batch size, *note()]`` in ``plans``. Returns D (``obs``, ``actions``, ``next_obs``),
     the returned model's predictions on D (``fit``), its ``id`` (``model``), the curve's steps (``curve_steps``)."""
-    k1, k2, plans = float(rng.uniform(0.5, 2.0)), float(rng.uniform(0.2, 1.0)), []
+    k1 = float(rng.uniform(0.5, 2.0))
+    k2 = float(rng.uniform(0.2, 1.0))
+    plans = []
 
     def feedback(obs, model):  # model-free; notes what ``note`` says about the model when asked
         plans.append([int(len(obs)), *note()])
@@ -102,16 +130,28 @@ def loop_case(mbrl_loop, config, rng, watch=(), note=list) -> dict:
         if len(obs) == 1 and singles % OUT_OF_BOX == 1:
             return torch.full((1, 1), 3.0)  # outside the action box: the loop must clip it
         return (-k1 * obs[:, 1:2] - k2 * obs[:, 2:3]).clamp(-2, 2)
-    n_random, seed = int(rng.choice([k for k in range(15, 30) if k % 10])), int(rng.integers(0, 10_000))
-    cfg = config(n_random=n_random, n_steps=n_random + 40, refit_every=10, fit_steps_first=300, fit_steps=50,
-                 batch_size=64)
+
+    n_random = int(rng.choice([k for k in range(15, 30) if k % 10]))
+    seed = int(rng.integers(0, 10_000))
+    cfg = config(
+        n_random=n_random, n_steps=n_random + 40, refit_every=10, fit_steps_first=300, fit_steps=50, batch_size=64
+    )
     with _entered(watch), _short_episodes(LOOP_EPISODE):
         out = mbrl_loop(feedback, cfg, seed=seed, eval_at=(n_random, n_random + 40), n_eval=2)
     with torch.no_grad():
         fit = out["model"](_f32(out["obs"]), _f32(out["actions"]))
-    return {"gains": [k1, k2], "n_random": n_random, "seed": seed, "obs": out["obs"], "actions": out["actions"],
-            "next_obs": out["next_obs"], "fit": fit, "curve_steps": [int(c[0]) for c in out["curve"]], "plans": plans,
-            "model": id(out["model"])}
+    return {
+        "gains": [k1, k2],
+        "n_random": n_random,
+        "seed": seed,
+        "obs": out["obs"],
+        "actions": out["actions"],
+        "next_obs": out["next_obs"],
+        "fit": fit,
+        "curve_steps": [int(c[0]) for c in out["curve"]],
+        "plans": plans,
+        "model": id(out["model"]),
+    }
 
 
 def dyna_cases(dyna_q, rng) -> dict:
@@ -119,24 +159,41 @@ def dyna_cases(dyna_q, rng) -> dict:
     start cell drawn from ``rng`` (with a drawn alpha and seed): one episode without planning (``Q0``, that alpha),
     2 episodes with 50 planning steps (``Q2``) and 15 (``Q``, ``steps``); then one episode in a ``PricedMazeEnv`` with
     drawn ``prices`` and γ = 0 (settings ``PRICED``): its ``priced_Q``, the real steps ``visits`` [s, a] the env saw
-    and the ``priced_steps`` dyna_q returned; last two episodes with ε = 1, no planning and seed 0, each cut at ``WANDER_STEPS``:
-    the actions the env saw (``wander``)."""
+    and the ``priced_steps`` dyna_q returned; last two episodes with ε = 1, no planning and seed 0, each cut at
+    ``WANDER_STEPS``: the actions the env saw (``wander``)."""
     from labkit.mbrl.dyna import DynaMazeEnv, PricedMazeEnv
 
-    alpha, seed = float(rng.uniform(0.1, 0.5)), int(rng.integers(0, 10_000))
+    alpha = float(rng.uniform(0.1, 0.5))
+    seed = int(rng.integers(0, 10_000))
     start = [(2, 0), (5, 0), (0, 0), (5, 3), (3, 4)][int(rng.integers(0, 5))]
-    run = lambda n_planning, n_episodes, **kw: dyna_q(DynaMazeEnv(start=start), n_planning=n_planning,  # noqa: E731
-                                                      n_episodes=n_episodes, seed=seed, **kw)
-    (Q0, _), (Q2, _), (Q, steps) = run(0, 1, alpha=alpha), run(50, 2), run(50, 15)
+
+    def run(n_planning, n_episodes, **kw):
+        return dyna_q(DynaMazeEnv(start=start), n_planning=n_planning, n_episodes=n_episodes, seed=seed, **kw)
+
+    Q0, _ = run(0, 1, alpha=alpha)
+    Q2, _ = run(50, 2)
+    Q, steps = run(50, 15)
     prices = rng.uniform(1, 2, (DynaMazeEnv().observation_space.n, 4))
     priced = PricedMazeEnv(prices, start=start, max_episode_steps=PRICED["max_episode_steps"])
-    Qp, priced_steps = dyna_q(priced, n_planning=PRICED["n_planning"], n_episodes=1, alpha=PRICED["alpha"], gamma=0.0,
-                              seed=seed)
-    wander = PricedMazeEnv(prices, start=start, max_episode_steps=WANDER_STEPS)   # ε = 1: every action explores
-    dyna_q(wander, n_planning=0, n_episodes=2, epsilon=1.0, seed=0)   # seed 0, fixed: the notebook's first seed
-    return {"start": list(start), "alpha": alpha, "seed": seed, "Q0": Q0, "Q2": Q2, "Q": Q, "steps": steps,
-            "prices": prices, "priced_Q": Qp, "visits": [list(v) for v in priced.visits], "priced_steps": priced_steps,
-            "wander": [int(a) for _, a in wander.visits]}
+    Qp, priced_steps = dyna_q(
+        priced, n_planning=PRICED["n_planning"], n_episodes=1, alpha=PRICED["alpha"], gamma=0.0, seed=seed
+    )
+    wander = PricedMazeEnv(prices, start=start, max_episode_steps=WANDER_STEPS)  # ε = 1: every action explores
+    dyna_q(wander, n_planning=0, n_episodes=2, epsilon=1.0, seed=0)  # seed 0, fixed: the notebook's first seed
+    return {
+        "start": list(start),
+        "alpha": alpha,
+        "seed": seed,
+        "Q0": Q0,
+        "Q2": Q2,
+        "Q": Q,
+        "steps": steps,
+        "prices": prices,
+        "priced_Q": Qp,
+        "visits": [list(v) for v in priced.visits],
+        "priced_steps": priced_steps,
+        "wander": [int(a) for _, a in wander.visits],
+    }
 
 
 def dagger_cases(dagger, rng, watch=()) -> dict:
@@ -150,33 +207,69 @@ def dagger_cases(dagger, rng, watch=()) -> dict:
     and its ``on_round`` calls (``rounds``: [r, labels so far, policy is the one passed]; None when dagger takes no
     on_round)."""
     task = MUJOCO_TASK
-    mlp = lambda h: torch.nn.Sequential(torch.nn.Linear(9, h), torch.nn.Tanh(), torch.nn.Linear(h, 1))  # noqa: E731
-    lqr, seed = LQRExpert(task), int(rng.integers(0, 10_000))
+
+    def mlp(h):
+        return torch.nn.Sequential(torch.nn.Linear(9, h), torch.nn.Tanh(), torch.nn.Linear(h, 1))
+
+    lqr = LQRExpert(task)
+    seed = int(rng.integers(0, 10_000))
     torch.manual_seed(seed)
     net = mlp(32)
     with _entered(watch):
-        out = dagger(lqr, net, task, n_rounds=3, rollouts_per_round=2, rollout_steps=40, beta_rampdown=2,
-                     fit_steps=150, seed=seed)
+        out = dagger(
+            lqr,
+            net,
+            task,
+            n_rounds=3,
+            rollouts_per_round=2,
+            rollout_steps=40,
+            beta_rampdown=2,
+            fit_steps=150,
+            seed=seed,
+        )
     push = float(rng.uniform(0.6, 1.0))
     push_seed = uneven_seed(toppling_expert(push), task, 3, rng.integers(0, 10_000, 20), max_steps=30)
-    rounds, small = [], mlp(8)   # on_round(r, labels so far, policy): what the notebook's section 7 draws its curves with
-    report = lambda *a, **kw: rounds.append([x if isinstance(x, (int, np.integer)) else repr(x)[:40] for x in a[:2]]  # noqa: E731
-                                            + [len(a) > 2 and a[2] is small])
+    rounds = []  # on_round(r, labels so far, policy): what the notebook's section 7 draws its curves with
+    small = mlp(8)
+
+    def report(*a, **kw):
+        rounds.append(
+            [x if isinstance(x, (int, np.integer)) else repr(x)[:40] for x in a[:2]] + [len(a) > 2 and a[2] is small]
+        )
+
+    pushed_run = {
+        "n_rounds": 1,
+        "rollouts_per_round": 3,
+        "rollout_steps": 30,
+        "beta_rampdown": 1,
+        "fit_steps": 2,
+        "seed": push_seed,
+    }
     try:
-        pushed = dagger(toppling_expert(push), small, task, n_rounds=1, rollouts_per_round=3, rollout_steps=30,
-                        beta_rampdown=1, fit_steps=2, seed=push_seed, on_round=report)
-    except TypeError as exc:   # a dagger without the card's on_round argument: judged without it
+        pushed = dagger(toppling_expert(push), small, task, **pushed_run, on_round=report)
+    except TypeError as exc:  # a dagger without the card's on_round argument: judged without it
         if "on_round" not in str(exc):
             raise
-        pushed, rounds = dagger(toppling_expert(push), small, task, n_rounds=1, rollouts_per_round=3, rollout_steps=30,
-                                beta_rampdown=1, fit_steps=2, seed=push_seed), None
+        pushed = dagger(toppling_expert(push), small, task, **pushed_run)
+        rounds = None
     test = rollout(lqr, task, 2, seed=int(rng.integers(0, 10_000)), max_steps=40)
     with torch.no_grad():
         fit = net(torch.as_tensor(np.asarray(out["obs"], dtype=np.float32), dtype=torch.float32))
         on_test = net(torch.as_tensor(test.obs[test.alive]))
-    return {"seed": seed, "obs": out["obs"], "actions": out["actions"], "labels": [int(x) for x in out["labels"]],
-            "push": push, "push_seed": push_seed, "push_obs": pushed["obs"], "rounds": rounds, "fit": fit, "policy": id(net),
-            "test_obs": test.obs[test.alive], "on_test": on_test}
+    return {
+        "seed": seed,
+        "obs": out["obs"],
+        "actions": out["actions"],
+        "labels": [int(x) for x in out["labels"]],
+        "push": push,
+        "push_seed": push_seed,
+        "push_obs": pushed["obs"],
+        "rounds": rounds,
+        "fit": fit,
+        "policy": id(net),
+        "test_obs": test.obs[test.alive],
+        "on_test": on_test,
+    }
 
 
 def distilled_grid(dagger, expert, make_policy, n_rounds: int, fit_steps: int):
@@ -184,8 +277,17 @@ def distilled_grid(dagger, expert, make_policy, n_rounds: int, fit_steps: int):
     50 steps a round, β_rampdown = 2), its policy exported on the grid: ``policy(grid_obs())``, a tensor."""
     torch.manual_seed(0)
     policy = make_policy()
-    dagger(expert, policy, PENDULUM, n_rounds, rollouts_per_round=2, rollout_steps=50, beta_rampdown=2,
-           fit_steps=fit_steps, seed=0)
+    dagger(
+        expert,
+        policy,
+        PENDULUM,
+        n_rounds,
+        rollouts_per_round=2,
+        rollout_steps=50,
+        beta_rampdown=2,
+        fit_steps=fit_steps,
+        seed=0,
+    )
     with torch.no_grad():
         return policy(torch.as_tensor(grid_obs()))
 
@@ -197,11 +299,12 @@ def step_errors(env_id: str, policy, obs: np.ndarray) -> np.ndarray:
     per step, shape (len(obs) − 1,). MuJoCo is deterministic, so it is ~0 exactly where ``policy`` acted."""
     env = gym.make(env_id)
     env.reset(seed=0)
-    nq, errors = env.unwrapped.model.nq, []
+    nq = env.unwrapped.model.nq
+    errors = []
     for t in range(len(obs) - 1):
-        x = state_from_obs(env_id, obs[t:t + 1])[0]
+        x = state_from_obs(env_id, obs[t : t + 1])[0]
         env.unwrapped.set_state(x[:nq], x[nq:])
-        errors.append(float(np.abs(env.step(policy(obs[t:t + 1])[0])[0] - obs[t + 1]).max()))
+        errors.append(float(np.abs(env.step(policy(obs[t : t + 1])[0])[0] - obs[t + 1]).max()))
     env.close()
     return np.asarray(errors)
 

@@ -2,6 +2,7 @@
 interpolates such a table — so a policy can be rolled out where only its table can travel (plain numbers
 out of a sandboxed kernel, a results file), with no torch module or pickled code.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -29,12 +30,19 @@ def grid_policy(actions, shape=GRID) -> Policy:
     thetas, dots = _axes(shape)
 
     def act(obs):  # Python-float bounds keep float32 observations float32 until the divisions
-        th, td = np.arctan2(obs[:, 1], obs[:, 0]), np.clip(obs[:, 2], -PENDULUM_MAX_SPEED, PENDULUM_MAX_SPEED)
-        fi, fj = (th + np.pi) / (thetas[1] - thetas[0]), (td + PENDULUM_MAX_SPEED) / (dots[1] - dots[0])
+        th = np.arctan2(obs[:, 1], obs[:, 0])
+        td = np.clip(obs[:, 2], -PENDULUM_MAX_SPEED, PENDULUM_MAX_SPEED)
+        fi = (th + np.pi) / (thetas[1] - thetas[0])  # fractional grid indices
+        fj = (td + PENDULUM_MAX_SPEED) / (dots[1] - dots[0])
         i = np.clip(np.floor(fi).astype(int), 0, shape[0] - 2)
         j = np.clip(np.floor(fj).astype(int), 0, shape[1] - 2)
         u, v = fi - i, fj - j
-        val = ((1 - u) * (1 - v) * table[i, j] + u * (1 - v) * table[i + 1, j]
-               + (1 - u) * v * table[i, j + 1] + u * v * table[i + 1, j + 1])
+        val = (
+            (1 - u) * (1 - v) * table[i, j]
+            + u * (1 - v) * table[i + 1, j]
+            + (1 - u) * v * table[i, j + 1]
+            + u * v * table[i + 1, j + 1]
+        )
         return val[:, None].astype(np.float32)
+
     return act
