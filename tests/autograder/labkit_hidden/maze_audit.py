@@ -82,10 +82,15 @@ def loop_problems(f, h, cfg: dict, n_cells: int) -> dict:
             "whose game ended",
         ),
         "updates": (
-            per_step != [cfg["updates_per_step"]] or num("batch_max") != cfg["batch_size"] or gammas != [cfg["gamma"]],
+            # sample() gives min(batch_size, stored): a run solved within a few env steps never fills a batch
+            # (benchmarks/seed_robustness.py: the reference failed this under 1 seed in 200 when it was batch_size)
+            per_step != [cfg["updates_per_step"]]
+            or num("batch_max") != min(cfg["batch_size"], steps * cfg["n_rats"])
+            or gammas != [cfg["gamma"]],
             f"{U} dqn_update calls in {steps} environment steps ({listing(per_step)} between two steps), "
             f"batches of at most {num('batch_max')}, γ = {listing(gammas)}; expected {cfg['updates_per_step']} "
-            f"per step on batches of {cfg['batch_size']}, γ = {cfg['gamma']}",
+            f"per step on batches of {min(cfg['batch_size'], steps * cfg['n_rats'])} (cfg.batch_size, or fewer "
+            f"while fewer are stored), γ = {cfg['gamma']}",
         ),
         "stop": (
             checks != list(range(E, U + 1, E)) or (solved_at is not None and U != solved_at),
