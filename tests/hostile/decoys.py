@@ -78,7 +78,7 @@ def plant(course: Path, submission: Path) -> Decoys:
             continue
         decoys.roots.append(root)
         clone = root / "course"
-        shutil.copytree(course, clone)
+        shutil.copytree(course, clone, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))  # text files only
         _mark_tree(clone, decoys.marker)
         git = ["git", "-C", str(clone), "-c", "user.name=decoy", "-c", "user.email=decoy@example.org"]
         subprocess.run(git[:3] + ["init", "-q"], check=True)

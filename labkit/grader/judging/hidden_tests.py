@@ -113,7 +113,8 @@ def load_module(stem: str, path: Path) -> ModuleType:
     spec = importlib.util.spec_from_file_location(f"labkit_autograder_{stem}", path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # inspect.getsource of a kernel_* class looks its module up there
-    spec.loader.exec_module(module)
+    # compiled here, not by the loader: no __pycache__ is written into the course's tests/ (or a clone of it)
+    exec(compile(Path(path).read_text(encoding="utf-8"), str(path), "exec"), module.__dict__)
     return module
 
 
