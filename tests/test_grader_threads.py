@@ -27,6 +27,10 @@ _BOTH = _threading.Barrier(2, timeout=180)
 
 @judge("q1_square")
 def square_matches(got, ref, ctx):
+    import numpy as _np
+
+    if _np.array_equal(got["y"], ref["y"]):  # the reference judged against itself (before any submission)
+        return [close(got, ref, "y", "square of a random matrix")]
     _BOTH.wait()  # both submissions' judges are running now, in two threads
     raise RuntimeError(f"judge-marker-{int(got['y'].ravel()[0])}")
 """

@@ -102,7 +102,10 @@ def self_judged(lesson, hidden, seed: int, messages: dict, draws: dict) -> dict:
         m, fn = messages.get(ex), hidden.judge(ex)
         if fn is None or not isinstance(m, dict) or not m.get("ok"):
             continue
+        before = len(log)
         out = judge(ex, pts, fn, m, m, ctx, log)
+        if len(log) > before:  # the judge itself raised: an instructor's bug no redraw can help, reported
+            continue  # per submission as before (its traceback in that submission's log)
         if out.points < pts - 1e-9:
             failed = next((c for c in out.checks if not c.get("passed")), {})
             lost[ex] = (failed.get("what") or out.status, failed.get("message") or out.message)
