@@ -8,6 +8,9 @@ Release, ``check``, grade and report all go through this module (see ``docs/auth
   injects a cell tagged ``injected-parameters`` right after it.
 * Exercise cells carry ``{"labkit": {"exercise": "q1_name", "points": 2}}``; solution lines sit
   between ``### BEGIN SOLUTION`` and ``### END SOLUTION``.
+* An exercise's card (its docstring) states the method and lists its rules under ``Rules ...:``
+  (``- name: text`` lines); each hidden check names the rule it judges (``rule=``). A recipe hint
+  sits in a markdown cell ``{"labkit": {"hint": "q1_name"}}`` beneath the exercise, collapsed.
 * Written questions are markdown cells with ``{"labkit": {"question": "w1", "points": 2,
   "manual": true}}``; the student answers in the next markdown cell, tagged
   ``{"labkit": {"answer": "w1"}}``.
@@ -158,10 +161,39 @@ def setup_index(nb) -> int | None:
 _BLOCK = re.compile(r"^([ \t]*)" + re.escape(BEGIN) + r"[^\n]*\n.*?^[ \t]*" + re.escape(END) + r"[^\n]*$", re.S | re.M)
 
 
-def strip_solution(source: str, exercise: str, hint: str = "") -> str:
-    """Replace every solution block by ``raise NotImplementedError(...)`` at the same indentation."""
-    msg = f"{exercise}: {hint or 'write your solution here'}"
+def strip_solution(source: str, exercise: str) -> str:
+    """Replace every solution block by ``raise NotImplementedError(...)`` at the same indentation (the
+    message says only that the exercise is unwritten: the method is the card's, the recipe the hint cell's)."""
+    msg = f"{exercise} is not written yet: replace this line with your code"
     return _BLOCK.sub(lambda m: f"{m.group(1)}raise NotImplementedError({msg!r})", source)
+
+
+_RULES_HEAD = re.compile(r"^\s*Rules\b[^\n]*:\s*$")
+_RULE_LINE = re.compile(r"^(\s*)-\s*([a-z][a-z0-9_]*):\s*(\S.*)$")
+
+
+def card_rules(source: str) -> dict[str, str]:
+    """The rules an exercise card lists: the ``- name: text`` lines under a line ``Rules ...:`` of the
+    cell's source (a line indented deeper than its rule continues it), up to the first other line."""
+    rules, name, depth, inside = {}, None, 0, False
+    for line in source.splitlines():
+        if not inside:
+            inside = bool(_RULES_HEAD.match(line))
+            continue
+        m = _RULE_LINE.match(line)
+        if m:
+            depth, name = len(m.group(1)), m.group(2)
+            rules[name] = m.group(3).strip()
+        elif name and line.strip() and len(line) - len(line.lstrip()) > depth:
+            rules[name] += " " + line.strip()
+        else:
+            break
+    return rules
+
+
+def hint_cells(nb) -> dict[str, int]:
+    """exercise -> index of its hint cell (markdown, ``labkit.hint``)."""
+    return {meta(c)["hint"]: i for i, c in enumerate(nb.cells) if c.cell_type == "markdown" and meta(c).get("hint")}
 
 
 def to_student(nb):
@@ -172,7 +204,7 @@ def to_student(nb):
         m = meta(cell)
         if cell.cell_type == "code":
             if BEGIN in cell.source:
-                cell.source = strip_solution(cell.source, m.get("exercise", "exercise"), m.get("hint", ""))
+                cell.source = strip_solution(cell.source, m.get("exercise", "exercise"))
             cell.outputs, cell.execution_count = [], None
         elif cell.cell_type == "markdown" and m.get("answer"):
             cell.source = ANSWER_PLACEHOLDER
@@ -238,6 +270,8 @@ def lint(nb) -> list[str]:
             problems.append(f"{e.name}: the exercise cell defines no function or class")
         if e.points <= 0:
             problems.append(f"{e.name}: points must be > 0")
+        if "hint" in meta(nb.cells[e.index]):
+            problems.append(f"{e.name}: a recipe hint belongs in a hint cell beneath the card, not in metadata")
     for c in nb.cells:
         if c.cell_type == "code" and re.search(r"^\s*check\(", c.source, re.M) and HIDE_TAG not in tags(c):
             problems.append(f"check cell must be tagged remove-cell: {c.source[:40]!r}")

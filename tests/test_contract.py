@@ -16,8 +16,8 @@ from labkit.release import drift, release
 
 def test_strip_solution_keeps_indentation_and_names_the_exercise():
     src = "def f(x):\n    '''card'''\n    ### BEGIN SOLUTION\n    y = x + 1\n    return y\n    ### END SOLUTION\n"
-    out = contract.strip_solution(src, "q1_f", "add one")
-    assert "    raise NotImplementedError('q1_f: add one')" in out
+    out = contract.strip_solution(src, "q1_f")
+    assert "    raise NotImplementedError('q1_f is not written yet: replace this line with your code')" in out
     assert "y = x + 1" not in out and "'''card'''" in out
     compile(out, "cell", "exec")
 
@@ -27,9 +27,25 @@ def test_strip_solution_handles_several_blocks():
         "class A:\n    def a(self):\n        ### BEGIN SOLUTION\n        return 1\n        ### END SOLUTION\n"
         "    def b(self):\n        ### BEGIN SOLUTION\n        return 2\n        ### END SOLUTION\n"
     )
-    out = contract.strip_solution(src, "q2", "")
+    out = contract.strip_solution(src, "q2")
     assert out.count("raise NotImplementedError") == 2 and "return" not in out
     compile(out, "cell", "exec")
+
+
+def test_card_rules_are_the_dash_lines_under_rules():
+    src = (
+        'def f(words):\n    """Sort the words.\n\n    Rules (each one is judged):\n    - order: most frequent first,\n'
+        '      ties alphabetically\n    - empty: [] gives []\n    Judged on random corpora.\n    """\n'
+    )
+    assert contract.card_rules(src) == {"order": "most frequent first, ties alphabetically", "empty": "[] gives []"}
+    assert contract.card_rules('def f():\n    """No rules here.\n    - a: b"""\n') == {}
+
+
+def test_a_recipe_hint_in_exercise_metadata_breaks_the_contract():
+    nb = toy_solution()
+    ex = contract.exercises(nb)[0]
+    nb.cells[ex.index].metadata["labkit"]["hint"] = "use np.sum"
+    assert any("hint cell" in p for p in contract.lint(nb))
 
 
 def test_to_student_blanks_answers_and_outputs():

@@ -63,7 +63,7 @@ from labkit.grader.authoring.spies import (
     swapped,
 )
 from labkit.grader.authoring.spies_training import FirstStepSpy, recorded, training_call
-from labkit.grader.judging.checks import Check, Context, Unusable, array, check, close, fmt, guard
+from labkit.grader.judging.checks import Check, Context, Unusable, array, check, close, fmt, guard, tagged
 
 __all__ = [
     "probe",
@@ -77,6 +77,7 @@ __all__ = [
     "close",
     "fmt",
     "guard",
+    "tagged",
     "value",
     "ints",
     "floats",

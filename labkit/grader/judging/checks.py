@@ -9,7 +9,7 @@ Messages name the case, the student's value and the reference's value — number
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -23,6 +23,7 @@ class Check:
     message: str = ""  # why it failed: the case, your value, the reference's value
     weight: float = 1.0  # share of the exercise's points (relative to the other checks)
     central: bool = False  # the card's central property: failing it caps the exercise at half
+    rule: str = ""  # the card's rule this check judges (its "Rules:" list); a broken rule caps at half too
 
     def to_dict(self) -> dict:
         return {
@@ -31,6 +32,7 @@ class Check:
             "message": self.message,
             "weight": float(self.weight),
             "central": bool(self.central),
+            "rule": self.rule,
         }
 
 
@@ -108,13 +110,14 @@ def close(
     describe=None,
     weight: float = 1.0,
     central: bool = False,
+    rule: str = "",
 ) -> Check:
     """``got[key]`` equals ``ref[key]`` in shape and, within tolerance, in value.
 
     ``case`` names the grader-drawn input in words ("a batch with 3 terminal transitions");
     ``describe(index)`` may name the worst element's case ("the transition with done = 1").
     The failure message gives that case, the student's value and the reference's value there."""
-    c = dict(weight=weight, central=central)
+    c = dict(weight=weight, central=central, rule=rule)
     try:
         r = array(ref, key)
         g = array(got, key, shape=r.shape)
@@ -142,17 +145,25 @@ def close(
     )
 
 
-def check(passed, what: str, hint: str = "", weight: float = 1.0, central: bool = False) -> Check:
+def check(passed, what: str, hint: str = "", weight: float = 1.0, central: bool = False, rule: str = "") -> Check:
     """A boolean property; ``hint`` is shown when it fails (name the case and the values in it)."""
     ok = bool(passed is True or (isinstance(passed, (bool, np.bool_)) and bool(passed)))
-    return Check(ok, what, "" if ok else hint, weight=weight, central=central)
+    return Check(ok, what, "" if ok else hint, weight=weight, central=central, rule=rule)
 
 
-def guard(what: str, fn, weight: float = 1.0, central: bool = False) -> list[Check]:
-    """``fn()`` → a Check or a list of them, always returned as a list; evidence of the wrong type or
-    shape fails this one check (with the given weight) instead of the whole exercise."""
+def guard(what: str, fn, weight: float = 1.0, central: bool = False, rule: str = "") -> list[Check]:
+    """Always a list of checks: ``fn()`` may return one Check or a list of them. Evidence of the wrong
+    type or shape (``Unusable``) fails this one check (with the given weight and rule) instead of the
+    whole exercise. Return it from a judge as a list (``return guard(...)`` or ``checks += guard(...)``)."""
     try:
         result = fn()
     except Unusable as exc:
-        return [Check(False, what, str(exc), weight=weight, central=central)]
-    return result if isinstance(result, list) else [result]
+        return [Check(False, what, str(exc), weight=weight, central=central, rule=rule)]
+    return tagged(rule, result) if rule else (result if isinstance(result, list) else [result])
+
+
+def tagged(rule: str, *checks) -> list[Check]:
+    """The checks (Check objects or lists of them) as one list, each naming the card's ``rule`` it judges
+    (one that already names a rule keeps it). Use it on what a kit helper returns."""
+    flat = [c for x in checks for c in (x if isinstance(x, (list, tuple)) else [x])]
+    return [c if c.rule else replace(c, rule=rule) for c in flat]

@@ -3,8 +3,9 @@
 * An exercise's judge returns a list of weighted checks (weights set by the lesson's author); it
   earns ``points × (weight of the passed checks) / (weight of all checks)``, rounded to 0.01.
 * Some checks are *central*: they test the property that defines the exercise (the card's central
-  property). If any central check fails, the exercise keeps **at most half** its points, however
-  many minor checks (shapes, types, secondary properties) pass.
+  property), or they judge one of the rules the card lists (its ``Rules:`` section; the check names
+  the rule). If any such check fails, the exercise keeps **at most half** its points, however
+  many minor checks pass: a card's rule is a promise, and breaking it costs at least half.
 * An exercise is ``passed`` only when every check that carries weight passes, else ``failed``. A
   failed check of weight 0 is a *note* (e.g. "your notebook's own gait fell; judged on a stand-in"):
   it costs nothing and is shown in the message, after the verdict.
@@ -24,9 +25,14 @@ STATUSES = tuple(s.value for s in ExerciseStatus)
 
 RULE = (
     "Each exercise's hidden checks carry weights; it earns its points times the weight of the passed "
-    "checks over the weight of all its checks. If a check of the exercise's central property fails, it "
-    "keeps at most half its points. A probe that did not finish (error, timeout, not implemented) earns 0."
+    "checks over the weight of all its checks. If a check of the exercise's central property, or of a "
+    "rule its card lists, fails, it keeps at most half its points. A probe that did not finish (error, "
+    "timeout, not implemented) earns 0."
 )
+
+
+def _caps(c) -> bool:
+    return (bool(c.central) or bool(getattr(c, "rule", ""))) and float(c.weight) > 0
 
 
 def points_of(max_points: float, checks: list) -> float:
@@ -35,7 +41,7 @@ def points_of(max_points: float, checks: list) -> float:
     if total <= 0:
         return 0.0
     earned = max_points * sum(max(0.0, float(c.weight)) for c in checks if c.passed) / total
-    if any(c.central and not c.passed for c in checks):
+    if any(_caps(c) and not c.passed for c in checks):
         earned = min(earned, max_points / 2)
     return round(earned, 2)
 
@@ -48,7 +54,7 @@ def from_checks(exercise: str, max_points: float, checks: list) -> Outcome:
     scored = [c for c in checks if c.weight > 0]
     notes = [c for c in checks if c.weight <= 0 and not c.passed]
     passed = sum(bool(c.passed) for c in scored)
-    failed = sorted((c for c in scored if not c.passed), key=lambda c: (not c.central, -c.weight))
+    failed = sorted((c for c in scored if not c.passed), key=lambda c: (not _caps(c), -c.weight))
     status = ExerciseStatus.PASSED if not failed else ExerciseStatus.FAILED
     message = (
         f"all {len(scored)} hidden checks passed"
