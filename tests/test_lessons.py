@@ -5,7 +5,7 @@ and no grader error (grading-mode budgets); the graded solution exports as a lab
 from __future__ import annotations
 
 import pytest
-from conftest import require
+from conftest import REPO, require
 from course_run import lessons
 
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("course")]
@@ -81,3 +81,22 @@ def _report_checks(executed, tmp_path):
         timeout=120,
     )
     assert ink_fraction(shot) > 0.02
+
+
+@pytest.mark.parametrize("lesson", lessons())
+def test_every_card_rule_is_judged_and_every_check_names_a_rule(lesson, course_run):
+    """A card lists its rules (``Rules:``, contract.card_rules); under every run seed the reference's judged
+    checks name only rules of their card, every weighted check names one, and every rule has a check (so the
+    grader always runs it, whatever the draw)."""
+    from labkit import contract
+
+    nb = contract.read(REPO / "solutions" / f"{lesson}.ipynb")
+    cards = {e.name: contract.card_rules(nb.cells[e.index].source) for e in contract.exercises(nb)}
+    assert all(cards.values()), f"cards without rules: {[ex for ex, rules in cards.items() if not rules]}"
+    for seed, outs in course_run.outcomes_by_seed("solutions", lesson).items():
+        for o in outs:
+            rules, checks = cards[o["exercise"]], [c for c in o["checks"] if c["weight"] > 0]
+            unnamed = [c["what"] for c in checks if c.get("rule") not in rules]
+            assert not unnamed, f"seed {seed}, {o['exercise']}: checks naming no rule of {sorted(rules)}: {unnamed}"
+            unjudged = set(rules) - {c["rule"] for c in checks}
+            assert not unjudged, f"seed {seed}, {o['exercise']}: rules no check judges: {sorted(unjudged)}"

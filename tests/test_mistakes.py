@@ -75,3 +75,23 @@ def test_mistake_costs_only_its_exercise(item, course_run, caught):
                 assert o["points"] == o["max_points"], f"cascade ({at}): correct {ex} lost points: {o['message']}"
     if m.public:
         assert caught[sid], f"the public check of {m.broken} does not flag this mistake"
+
+
+def test_public_checks_flag_nine_in_ten_mistakes_of_each_lesson(course_run, caught):
+    """``check()`` flags at least 90 % of each lesson's classic mistakes before submission (the correct
+    rewrites, expected at full marks, left out)."""
+    short = {}
+    for lesson in sorted({les for les, _ in course_run.mistakes.values()}):
+        ids = [sid for sid, (les, _) in course_run.mistakes.items() if les == lesson]
+        broken = [sid for sid in ids if not _correct(course_run, sid)]
+        flagged = sum(caught[sid] for sid in broken)
+        if broken and flagged < 0.9 * len(broken):
+            short[lesson] = f"{flagged}/{len(broken)}: missed {[s for s in broken if not caught[s]]}"
+    assert not short, short
+
+
+def _correct(course_run, sid) -> bool:
+    """A correct rewrite: every exercise it edits is expected at full marks."""
+    lesson, m = course_run.mistakes[sid]
+    full = {o["exercise"]: o["max_points"] for o in course_run.states[(sid, lesson)]["outcomes"]}
+    return all(m.expect.get(ex) == full.get(ex) for ex in m.broken)
