@@ -52,6 +52,19 @@ def penalty_per_model(ns):
 
 
 @public_check("q1_l2_penalty")
+def penalty_of_any_shape(ns):
+    """tensors of any number of dimensions: a bias (K, n) and a 4-D block"""
+    import torch
+
+    got = _tensor_like(ns["l2_penalty"]([torch.ones(1, 3), torch.ones(1, 2, 2, 2)], lam=1.0, m=11), "l2_penalty")
+    expect(
+        tuple(got.shape) == (1,) and abs(float(got[0]) - 0.5) < 1e-6,
+        "a (1, 3) tensor and a (1, 2, 2, 2) tensor of ones, λ = 1, m = 11: 11 squares of 1, so J_L2 = 0.5. "
+        "Sum over every dimension but the first, however many there are.",
+    )
+
+
+@public_check("q1_l2_penalty")
 def penalty_is_differentiable(ns):
     """autograd can differentiate the penalty (needed to train with it)"""
     import torch

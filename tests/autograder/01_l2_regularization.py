@@ -50,6 +50,9 @@ def tensor_case(rng, q):
     c.lam = torch.tensor(rng.uniform(0.0, 5.0, size=k), dtype=torch.float32)
     c.m = c.m or int(rng.integers(5, 400))
     c.shared = float(rng.uniform(0.1, 3.0))
+    if q == 1:  # a bias-like (K, n) and a 4-D tensor: the rule "any shape" in every draw
+        odd = [(k, int(rng.integers(2, 9))), (k, *(int(v) for v in rng.integers(1, 4, size=3)))]
+        c.odd = [torch.tensor(rng.normal(0, 1.5, s), dtype=torch.float32) for s in odd]
     return c
 
 
@@ -129,19 +132,19 @@ def in_model(lam=None):
     return describe
 
 
-def same_models(got, ref, key, what, case, names, weight, central=True):
+def same_models(got, ref, key, what, case, names, weight, rule):
     """The four stacked tensors of every (dataset, λ) model; a failure names the model and the entry."""
 
     def describe(i, name, idx):
         return f"model {int(idx[0])} ({names[idx[0]]}), {name}{at(idx[1:])}"
 
     return same_tensors(
-        got, ref, key, what, case=case, rtol=1e-3, atol=1e-4, weight=weight, central=central, describe=describe
+        got, ref, key, what, case=case, rtol=1e-3, atol=1e-4, weight=weight, rule=rule, describe=describe
     )
 
 
-def per_tensor(got, ref, c, what, returned, tol, shared=2, case=""):
-    """q2/q3: one result per tensor, each with one λ per model (central), the first ``shared`` with a shared λ."""
+def per_tensor(got, ref, c, what, returned, tol, shared=2, case="", per_model_rule="per_model"):
+    """q2/q3: one result per tensor, each with one λ per model, the first ``shared`` with a shared λ."""
 
     def tensor(i):
         return f"tensor {i} of shape {tuple(c.params[i].shape)}, {case}m = {c.m}"
@@ -151,6 +154,7 @@ def per_tensor(got, ref, c, what, returned, tol, shared=2, case=""):
         f"one {returned} per parameter tensor",
         f"params held {ref['n']} tensors, you returned {value(got, 'n')}: return a list of one {returned} per tensor",
         weight=0.5,
+        rule="one_per_tensor",
     )
     per_model = [
         close(
@@ -162,7 +166,7 @@ def per_tensor(got, ref, c, what, returned, tol, shared=2, case=""):
             case=tensor(i),
             describe=in_model(c.lam.tolist()),
             weight=2,
-            central=True,
+            rule=per_model_rule,
         )
         for i in range(len(c.params))
     ]
@@ -175,6 +179,7 @@ def per_tensor(got, ref, c, what, returned, tol, shared=2, case=""):
             **tol,
             describe=in_model(),
             case=f"{tensor(i)}, λ = {c.shared:.3g} for all",
+            rule="shared_lambda",
         )
         for i in range(shared)
     ]
@@ -197,6 +202,7 @@ def penalty_and_its_autograd(ns, rng):
         out["grads"] = list(torch.autograd.grad(pen.sum(), c.params))
     except Exception as exc:  # not differentiable: report it, keep the value checks
         out["grad_error"] = type(exc).__name__
+    out["odd"] = detach(f(c.odd, c.lam, c.m))
     return {**out, "shared": detach(f([p.detach() for p in c.params[:2]], c.shared, c.m))}
 
 
@@ -215,7 +221,17 @@ def penalty_matches(got, ref, ctx):
         case=case,
         describe=in_model(c.lam.tolist()),
         weight=3,
-        central=True,
+        rule="per_model",
+    )
+    odd_shapes = close(
+        got,
+        ref,
+        "odd",
+        "J_L2 of tensors with 1 and 3 dimensions after the model one",
+        **TIGHT,
+        case=f"{k} models, tensors of shapes {', '.join(str(tuple(p.shape)) for p in c.odd)}, m = {c.m}",
+        describe=in_model(c.lam.tolist()),
+        rule="any_shape",
     )
     value_shared = close(
         got,
@@ -225,7 +241,7 @@ def penalty_matches(got, ref, ctx):
         **TIGHT,
         describe=in_model(),
         case=f"{k} models, the first two tensors, λ = {c.shared:.3g} for all, m = {c.m}",
-        central=True,
+        rule="shared_lambda",
     )
     if "grad_error" in got:
         gradient = check(
@@ -234,7 +250,7 @@ def penalty_matches(got, ref, ctx):
             f"{case}: autograd could not differentiate your penalty ({got['grad_error']}): "
             "keep it a torch expression of params",
             weight=2,
-            central=True,
+            rule="differentiable",
         )
     else:
 
@@ -249,10 +265,10 @@ def penalty_matches(got, ref, ctx):
             case=f"{case}, gradient of the summed penalty",
             **TIGHT,
             weight=2,
-            central=True,
             describe=describe,
+            rule="differentiable",
         )
-    return [value_per_model, value_shared, gradient]
+    return [value_per_model, odd_shapes, value_shared, gradient]
 
 
 @probe("q2_l2_penalty_grad", uses=["q1_l2_penalty"])
@@ -294,11 +310,11 @@ def decay_matches(got, ref, ctx):
     ]
     tol = dict(rtol=1e-5, atol=1e-6)
     return [
-        *per_tensor(got, ref, c, "decayed step", "new tensor", tol, 1, f"α = {c.lr:.3g}, "),
+        *per_tensor(got, ref, c, "decayed step", "new tensor", tol, 1, f"α = {c.lr:.3g}, ", "decay"),
         all_of(
             inputs,
             "inputs left unchanged",
-            central=True,
+            rule="no_in_place",
             suffix=" — do not modify params in place (no `p -= ...` or `p.mul_`): build new tensors",
         ),
     ]
@@ -335,19 +351,28 @@ def trains_with_adam_then_a_given_sgd(ns, rng):
 
 
 # q4's recorded steps of the card, judged when seen (a loop calling l2reg.minibatches isn't):
-# (key of the summary, the count that says whether it was seen, what, the hint with your value and the expected one)
+# (key of the summary, the count that says whether it was seen, what, the card's rule, the hint with your value and
+# the expected one)
 Q4_STEPS_SEEN = [
     (
         "pen_m",
         "pen_calls",
         "the penalty's m",
+        "penalty",
         "called l2_penalty with m = {}, expected {} (the number of training examples, not the batch size)",
     ),
-    ("pen_names", "pen_calls", "penalised tensors", "penalised {}, expected {} (model.penalised(include_biases))"),
+    (
+        "pen_names",
+        "pen_calls",
+        "penalised tensors",
+        "penalty",
+        "penalised {}, expected {} (model.penalised(include_biases))",
+    ),
     (
         "shuffling",
         "epochs_seen",
         "one shuffling generator seeded with cfg.shuffle_seed",
+        "shuffle",
         "drew its batches from {0[0]} generator(s) seeded {0[1]}; expected {1[0]} seeded {1[1]}, created once before "
         "the epochs",
     ),
@@ -377,7 +402,7 @@ def trains_like_the_card(got, ref, ctx):
         return f"step {i[0] + 1}, model {i[1]} ({names[i[1]]}), gradient norm"
 
     checks = [
-        same_models(got, ref, "params", "trained parameters", adam, names, weight=3),
+        same_models(got, ref, "params", "trained parameters", adam, names, 3, "trained"),
         close(
             got,
             ref,
@@ -388,14 +413,15 @@ def trains_like_the_card(got, ref, ctx):
             case=adam,
             describe=per_epoch,
             weight=2,
-            central=True,
+            rule="costs",
         ),
-        same_models(got, ref, "sgd_params", "training with the optimizer passed in", sgd, names, weight=2),
+        same_models(got, ref, "sgd_params", "training with the optimizer passed in", sgd, names, 2, "optimizer"),
         check(
             steps == ref["steps"],
             "one step of the given optimizer per mini-batch",
             f"{sgd}: your train() took {steps} steps of the optimizer passed in, expected {ref['steps']} (use "
             "`optimizer` if given)",
+            rule="optimizer",
         ),
     ]
     if steps:
@@ -406,6 +432,7 @@ def trains_like_the_card(got, ref, ctx):
                 f"{sgd}: {stale} of your {steps} steps used "
                 "gradients accumulated over earlier mini-batches (zero them before each backward)",
                 weight=0.5,
+                rule="zero_grad",
             ),
             close(
                 got,
@@ -417,11 +444,12 @@ def trains_like_the_card(got, ref, ctx):
                 case=sgd,
                 weight=0.5,
                 describe=per_step,
+                rule="sum_of_costs",
             ),
         ]
     runs = ((value(got, "watch"), ref["watch"], adam), (value(got, "sgd_watch"), ref["sgd_watch"], sgd))
     for watch, want, case in runs:
-        for key, seen, what, hint in Q4_STEPS_SEEN:
+        for key, seen, what, rule, hint in Q4_STEPS_SEEN:
             if value(watch, seen):
                 checks.append(
                     check(
@@ -429,6 +457,7 @@ def trains_like_the_card(got, ref, ctx):
                         f"{what} ({case})",
                         f"{case}: your train() " + hint.format(value(watch, key), want[key]),
                         weight=0.5,
+                        rule=rule,
                     )
                 )
     return checks
@@ -481,12 +510,14 @@ def experiment_measures_its_models(got, ref, ctx):
     remeasured = {}
     shape = (len(l2reg.LABELLINGS), len(cfg.lams))
     case = f"{cfg.n_train} points per dataset, λ = {', '.join(f'{v:g}' for v in cfg.lams)}, init seed {cfg.init_seed}"
-    trained = same_models(got, ref, "params", "the trained models", f"{case}, a {side}×{side} held-out grid", names, 3)
+    trained = same_models(
+        got, ref, "params", "the trained models", f"{case}, a {side}×{side} held-out grid", names, 3, "trained"
+    )
 
     def model_of(i):
         return f"model {names[i[0] * len(cfg.lams) + i[1]]}"
 
-    def measured(key, what, where, tol, weight):  # what you report vs what your trained weights give
+    def measured(key, what, where, tol, weight, rule):  # what you report vs what your trained weights give
         remeasured.update(remeasured or measurements(got, cfg, shape))  # once, by the first of these checks to get here
         return close(
             got,
@@ -497,18 +528,21 @@ def experiment_measures_its_models(got, ref, ctx):
             atol=tol or 1e-4 * (1 + abs(remeasured[key]).max()),
             case=f"{case}; expected: your trained weights measured {where}",
             weight=weight,
-            central=True,
+            rule=rule,
             describe=model_of,
         )
 
-    measures = [  # (key, what, where the judge measured your trained weights, tolerance (None: the default), weight)
+    measures = [  # (key = the card's rule, what, where the judge measured your trained weights, tolerance (None: the
+        # default), weight)
         ("heldout_accuracy", "held-out accuracy on the clean grid", f"on the {side}×{side} grid", 2.5 / side**2, 2),
         ("train_accuracy", "training accuracy on the noisy points", "on its training points", 1.5 / cfg.n_train, 1),
         ("weight_norm", "weight norm (weights only)", "as √ of the sum of squares of W1 and W2", None, 1),
     ]
     checks = []
     for key, what, where, tol, weight in measures:
-        checks += guard(what, functools.partial(measured, key, what, where, tol, weight), weight=weight, central=True)
+        rule = {"heldout_accuracy": "heldout"}.get(key, key)
+        measure = functools.partial(measured, key, what, where, tol, weight, rule)
+        checks += guard(what, measure, weight=weight, rule=rule)
     if not trained.passed:  # measurements of other models than the experiment's earn nothing (one line)
         checks = [
             check(
@@ -516,6 +550,7 @@ def experiment_measures_its_models(got, ref, ctx):
                 "the measurements",
                 "not scored: your trained models are not the experiment's (see 'the trained models')",
                 weight=sum(c.weight for c in checks),
+                rule="trained",
             )
         ]
     calls = value(got, "train_calls")
@@ -524,6 +559,7 @@ def experiment_measures_its_models(got, ref, ctx):
         "all models trained together by one train() call",
         f"{case}: your run_experiment called train() {calls} time(s), expected once",
         weight=0.5,
+        rule="one_train_call",
     )
     initial = []
     if calls:
@@ -536,7 +572,7 @@ def experiment_measures_its_models(got, ref, ctx):
                 f"{case}, before training",
                 names,
                 1,
-                central=False,
+                "init",
             )
         ]
     return [trained, *checks, once, *initial]

@@ -36,6 +36,19 @@ MISTAKES = [
         why="one sum over every model's weights (the wrong axis): each model pays for all",
     ),
     Mistake(
+        "penalty_sums_three_dimensions_only",
+        {
+            "q1_l2_penalty": [
+                (
+                    "squares = sum(p.pow(2).flatten(1).sum(dim=1) for p in params)",
+                    "squares = sum(p.pow(2).sum(dim=(1, 2)) for p in params if p.dim() == 3)",
+                )
+            ]
+        },
+        case=("dimensions",),
+        why="a sum over dims (1, 2), right only for 3-D weight tensors (biases and other shapes left out)",
+    ),
+    Mistake(
         "penalty_mean_not_sum",
         {"q1_l2_penalty": [("p.pow(2).flatten(1).sum(dim=1)", "p.pow(2).flatten(1).mean(dim=1)")]},
         case=("model",),

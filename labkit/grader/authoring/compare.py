@@ -94,12 +94,12 @@ def first_failure(checks) -> str:
     return next((c.message for c in checks if not c.passed), "")
 
 
-def all_of(checks, what: str, weight: float = 1.0, central: bool = False, suffix: str = "") -> Check:
+def all_of(checks, what: str, weight: float = 1.0, central: bool = False, suffix: str = "", rule: str = "") -> Check:
     """One check that passes when every one of ``checks`` passes; its message is the first failure's
     (plus ``suffix``, e.g. a hint that applies to all of them)."""
     checks = list(checks)
     ok = all(c.passed for c in checks)
-    return check(ok, what, "" if ok else first_failure(checks) + suffix, weight=weight, central=central)
+    return check(ok, what, "" if ok else first_failure(checks) + suffix, weight=weight, central=central, rule=rule)
 
 
 def same_tensors(
@@ -115,6 +115,7 @@ def same_tensors(
     weight: float = 1.0,
     central: bool = False,
     suffix: str = "",
+    rule: str = "",
 ) -> Check:
     """``got[key]`` and ``ref[key]`` hold the same tensors: a list of arrays (e.g. ``params_of(net)``)
     or a dict of them (a state dict). One check; when it fails, its message names the first tensor that
@@ -134,6 +135,7 @@ def same_tensors(
                 f"{listing(sorted(g)) if isinstance(g, dict) else _kind(g)}{suffix}",
                 weight=weight,
                 central=central,
+                rule=rule,
             )
         pairs = [(k, g[k], r[k]) for k in order]
     else:
@@ -145,6 +147,7 @@ def same_tensors(
                 f"{prefix}expected {len(r)} tensors, your result has {n if n is not None else _kind(g)}{suffix}",
                 weight=weight,
                 central=central,
+                rule=rule,
             )
         pairs = [(names[i] if names and i < len(names) else f"tensor {i}", a, b) for i, (a, b) in enumerate(zip(g, r))]
     for i, (name, a, b) in enumerate(pairs):
@@ -158,8 +161,8 @@ def same_tensors(
             msg = c.message
             if not describe and case:
                 msg = f"{case}, {msg}" if np.ndim(b) else f"{case}, {name}: {msg}"
-            return check(False, what, msg + suffix, weight=weight, central=central)
-    return check(True, what, weight=weight, central=central)
+            return check(False, what, msg + suffix, weight=weight, central=central, rule=rule)
+    return check(True, what, weight=weight, central=central, rule=rule)
 
 
 def step_checks(got, ref, case, loss, names, nets, describe=None) -> list[Check]:
