@@ -63,3 +63,34 @@ def test_a_mutant_changes_exactly_its_site():
 
 def test_no_markers_no_mutants():
     assert mutants("q1", "def f(x):\n    return x + 1\n") == []
+
+
+STUDENT = '''def g(counts, power=0.75):
+    """card"""
+    ### BEGIN SOLUTION
+    if len(counts) == 0:
+        return np.array([], dtype=np.int64)
+    p = np.asarray(counts, dtype=np.float64) ** power
+    return torch.as_tensor(p).squeeze(-1).long() if p.ndim else p
+    ### END SOLUTION
+'''
+
+
+def test_students_faults_are_operators_too():
+    """Issue 34: the faults students make (a guard dropped, a dtype dropped, squeeze() for squeeze(-1), a
+    parameter replaced by its default) mutate exactly their site."""
+    made = {(m.operator, m.what): m.source for m in mutants("q2", STUDENT)}
+    assert made[("guard", "guard `if len(counts) == 0:` removed")] == STUDENT.replace(
+        "if len(counts) == 0:\n        return np.array([], dtype=np.int64)", "pass"
+    )
+    assert made[("dtype", "`dtype=np.int64` dropped")] == STUDENT.replace(
+        "np.array([], dtype=np.int64)", "np.array([])"
+    )
+    assert made[("dtype", "`.long(…)` removed")] == STUDENT.replace(".squeeze(-1).long()", ".squeeze(-1)")
+    assert made[("squeeze", "`squeeze(…)` → `squeeze()`")] == STUDENT.replace("squeeze(-1)", "squeeze()")
+    assert made[("default", "parameter `power` replaced by its default `0.75`")] == STUDENT.replace(
+        "** power", "** 0.75"
+    )
+    assert ("guard", "`… if p.ndim else p` → `p`") in made
+    for source in made.values():
+        ast.parse(source)

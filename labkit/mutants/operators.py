@@ -15,7 +15,15 @@ mutation-testing set, plus the deep-learning mistakes students make):
 ``drop``       a statement replaced by ``pass``
 ``autograd``   ``.detach()`` removed, ``with torch.no_grad():`` removed, ``.zero_grad()`` dropped
 ``args``       the first two positional arguments of a call swapped
+``guard``      an edge-case branch dropped: a guard ``if`` (its body returns, raises or skips) removed,
+               ``a if c else b`` → ``b``
+``dtype``      a ``dtype=`` argument dropped, ``.astype(t)`` / ``.long()`` / ``.float()`` removed
+``squeeze``    ``squeeze(d)`` → ``squeeze()``, ``flatten(d)`` → ``flatten()``
+``default``    a parameter replaced by its default value where it is used (``power`` → ``0.75``)
 =============  =============================================================
+
+The last four are the faults students make (taken from the course's own mistake notebooks), where the
+classic operators are the faults a typo makes.
 """
 
 from __future__ import annotations
@@ -162,6 +170,7 @@ class _Sites(ast.NodeVisitor):
             )
 
     def visit_Call(self, node):
+        self._casts(node)
         f = node.func
         if isinstance(f, ast.Attribute):
             end = self.pos(f.end_lineno, f.end_col_offset)
@@ -202,6 +211,81 @@ class _Sites(ast.NodeVisitor):
                     f"arguments `{sa}` and `{sb}` swapped",
                 )
         self.generic_visit(node)
+
+    # ------------------------------------------------------- students' faults
+    def visit_If(self, node):
+        body = node.body
+        guard = len(body) == 1 and isinstance(body[0], (ast.Return, ast.Raise, ast.Continue, ast.Break))
+        if guard and not node.orelse:
+            self.add("guard", node, *self.stmt_span(node), "pass", f"guard `if {self.seg(node.test)}:` removed")
+        self.generic_visit(node)
+
+    def visit_IfExp(self, node):
+        self.add(
+            "guard",
+            node,
+            *self.span(node),
+            self.seg(node.orelse),
+            f"`… if {self.seg(node.test)} else {self.seg(node.orelse)}` → `{self.seg(node.orelse)}`",
+        )
+        self.generic_visit(node)
+
+    def _casts(self, node):
+        f = node.func
+        for kw in node.keywords:
+            if kw.arg == "dtype":
+                self.add("dtype", node, *self.keyword_span(node, kw), "", f"`dtype={self.seg(kw.value)}` dropped")
+        if isinstance(f, ast.Attribute) and (
+            (f.attr == "astype" and len(node.args) == 1) or (f.attr in ("long", "float", "double") and not node.args)
+        ):
+            self.add("dtype", node, *self.span(node), self.seg(f.value), f"`.{f.attr}(…)` removed")
+        if isinstance(f, ast.Attribute) and f.attr in ("squeeze", "flatten") and node.args:
+            end = self.pos(node.end_lineno, node.end_col_offset)
+            self.add(
+                "squeeze",
+                node,
+                end - len(self.seg(node)) + len(self.seg(f)),
+                end,
+                "()",
+                f"`{f.attr}(…)` → `{f.attr}()`",
+            )
+
+    def visit_FunctionDef(self, node):
+        args = node.args.args + node.args.kwonlyargs
+        defaults = dict(
+            zip([a.arg for a in node.args.args[len(node.args.args) - len(node.args.defaults) :]], node.args.defaults)
+        )
+        defaults.update({a.arg: d for a, d in zip(node.args.kwonlyargs, node.args.kw_defaults) if d is not None})
+        plain = {
+            k: self.seg(v)
+            for k, v in defaults.items()
+            if isinstance(v, ast.Constant) and v.value is not None and not isinstance(v.value, bool)
+        }
+        if plain and args:
+            for sub in ast.walk(node):
+                if isinstance(sub, ast.Name) and isinstance(sub.ctx, ast.Load) and sub.id in plain:
+                    self.add(
+                        "default",
+                        sub,
+                        *self.span(sub),
+                        plain[sub.id],
+                        f"parameter `{sub.id}` replaced by its default `{plain[sub.id]}`",
+                    )
+        self.generic_visit(node)
+
+    def span(self, node):
+        return self.pos(node.lineno, node.col_offset), self.pos(node.end_lineno, node.end_col_offset)
+
+    def keyword_span(self, call, kw):
+        """The text of ``, dtype=…`` (or ``dtype=…, `` when it comes first) inside ``call``."""
+        start, end = self.span(kw)
+        before = self.src.rfind(",", self.pos(call.lineno, call.col_offset), start)
+        items = call.args + call.keywords
+        first = all(self.span(x)[0] >= start for x in items)
+        if not first and before >= 0:
+            return before, end
+        after = self.src.find(",", end, self.pos(call.end_lineno, call.end_col_offset))
+        return (start, after + 1 + (self.src[after + 1 : after + 2] == " ")) if after >= 0 else (start, end)
 
     def visit_Slice(self, node):
         for bound in (node.lower, node.upper):
