@@ -4,8 +4,8 @@
 
 For every exercise of every solution notebook: the solution's code lines (between the solution markers,
 comments and blank lines left out) and how many of them stand in the card — the exercise cell outside
-its solution blocks (the docstring, the signature) and the markdown cells between the previous exercise
-and this one. A line "stands" in the card when, spaces removed, a run of at least ``SHARE`` of its text
+its solution blocks and its ``def``/``class`` lines (the docstring; a signature is the interface, not a
+recipe) and the markdown cells between the previous exercise and this one. A line "stands" in the card when, spaces removed, a run of at least ``SHARE`` of its text
 occurs in the card's text (so ``return f(x)`` stands in a card that says "as f(x)"); lines shorter than
 ``MIN_CHARS`` (``return x``, ``else:``) are not counted either way. The hint
 cell beneath a card is not part of it: recipes belong there, collapsed.
@@ -60,6 +60,7 @@ def card_text(nb, index: int, previous: int) -> str:
     from labkit import contract
 
     own = contract.strip_solution(nb.cells[index].source, "x")
+    own = "\n".join(line for line in own.splitlines() if not line.lstrip().startswith(("def ", "class ")))
     prose = [
         c.source
         for c in nb.cells[previous + 1 : index]

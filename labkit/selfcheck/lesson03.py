@@ -347,3 +347,86 @@ def atari_update_modes(ns):
         float(target[2].running_mean.abs().sum()) == 0 and not target.training,
         "the target network must be in eval mode: its running averages stay as they are",
     )
+
+
+@public_check("q1_replay_memory")
+def sample_default_size(ns):
+    """sample() without an argument draws min(50, len(memory)) transitions"""
+    memory = ns["ReplayMemory"](80, 3)
+    memory.remember(*_transitions(0, 70))
+    n = len(memory.sample()[2])
+    expect(n == 50, f"sample() returned {n} transitions from a memory of 70: the default batch_size is 50")
+
+
+@public_check("q3_epsilon_greedy")
+def greedy_ties_take_the_first(ns):
+    """ε = 0 on tied Q-values takes the first maximum (np.argmax)"""
+    import numpy as np
+
+    q = np.array([[0.5, 2.0, 2.0, 0.1], [3.0, 0.0, 3.0, 3.0]])
+    got = np.asarray(ns["epsilon_greedy"](q, 0.0, np.ones((2, 4), dtype=np.int64), np.random.default_rng(0)))
+    expect(
+        got.tolist() == [1, 0],
+        f"rows with tied maxima [0.5, 2, 2, 0.1] and [3, 0, 3, 3]: your actions {got.tolist()}, expected the first "
+        "maximum of each row (what np.argmax returns)",
+    )
+
+
+@public_check("q6_train_dqn")
+def ablations_and_checks(ns):
+    """a few updates with every ablation switched on: the switches, the check schedule and the first rows"""
+    import math
+
+    from labkit.maze import random_maze
+
+    seen = {"capacity": [], "target_is_q": []}
+    memory_cls, update = ns["ReplayMemory"], ns["dqn_update"]
+
+    class Memory(memory_cls):
+        def __init__(self, capacity, obs_size):
+            seen["capacity"].append(capacity)
+            super().__init__(capacity, obs_size)
+
+    def spied_update(q_net, target_net, optimizer, batch, gamma):
+        seen["target_is_q"].append(target_net is q_net)
+        return update(q_net, target_net, optimizer, batch, gamma)
+
+    cfg = ns["DQNConfig"](
+        n_rats=4,
+        hidden=8,
+        batch_size=8,
+        updates_per_step=3,
+        check_every=2,
+        max_updates=6,
+        use_target=False,
+        use_replay=False,
+        raw_input=True,
+    )
+    ns["ReplayMemory"], ns["dqn_update"] = Memory, spied_update
+    try:
+        q_net, history = ns["train_dqn"](random_maze(6, seed=2), cfg, seed=0)
+    finally:
+        ns["ReplayMemory"], ns["dqn_update"] = memory_cls, update
+    expect(
+        seen["capacity"] == [4],
+        f"use_replay = False with 4 rats: the memory holds 4 transitions, yours {seen['capacity']}",
+    )
+    expect(
+        seen["target_is_q"] and all(seen["target_is_q"]),
+        "use_target = False: dqn_update gets q_net itself as its target",
+    )
+    expect(
+        getattr(q_net, "raw_input", None) is True,
+        "raw_input = True: build QNetwork(n_cells, cfg.hidden, cfg.raw_input)",
+    )
+    updates = [row["update"] for row in history["rows"]]
+    expect(
+        updates == [2, 4, 6],
+        f"3 updates per env step, a check every 2 gradient steps, 6 steps: checks after steps {updates}, expected "
+        "[2, 4, 6] (count the gradient steps one by one, also inside an env step)",
+    )
+    rates = [row["win_rate"] for row in history["rows"]]
+    expect(
+        all(isinstance(r, float) and not math.isnan(r) for r in rates),
+        f"win_rate of the rows: {rates}; while no game has finished it is 0.0, never NaN",
+    )

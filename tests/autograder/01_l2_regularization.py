@@ -202,7 +202,10 @@ def penalty_and_its_autograd(ns, rng):
         out["grads"] = list(torch.autograd.grad(pen.sum(), c.params))
     except Exception as exc:  # not differentiable: report it, keep the value checks
         out["grad_error"] = type(exc).__name__
-    out["odd"] = detach(f(c.odd, c.lam, c.m))
+    try:  # one shape rule broken must not cost the other checks
+        out["odd"] = detach(f(c.odd, c.lam, c.m))
+    except Exception as exc:
+        out["odd_error"] = f"{type(exc).__name__}: {exc}"
     return {**out, "shared": detach(f([p.detach() for p in c.params[:2]], c.shared, c.m))}
 
 
@@ -223,16 +226,14 @@ def penalty_matches(got, ref, ctx):
         weight=3,
         rule="per_model",
     )
-    odd_shapes = close(
-        got,
-        ref,
-        "odd",
-        "J_L2 of tensors with 1 and 3 dimensions after the model one",
-        **TIGHT,
-        case=f"{k} models, tensors of shapes {', '.join(str(tuple(p.shape)) for p in c.odd)}, m = {c.m}",
-        describe=in_model(c.lam.tolist()),
-        rule="any_shape",
-    )
+    odd_what = "J_L2 of tensors with 1 and 3 dimensions after the model one"
+    odd_case = f"{k} models, tensors of shapes {', '.join(str(tuple(p.shape)) for p in c.odd)}, m = {c.m}"
+    if "odd_error" in got:
+        odd_shapes = check(False, odd_what, f"{odd_case}: your l2_penalty raised {got['odd_error']}", rule="any_shape")
+    else:
+        odd_shapes = close(
+            got, ref, "odd", odd_what, **TIGHT, case=odd_case, describe=in_model(c.lam.tolist()), rule="any_shape"
+        )
     value_shared = close(
         got,
         ref,

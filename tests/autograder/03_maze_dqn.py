@@ -13,10 +13,12 @@ from labkit.grader.authoring import (
     close,
     draw_weights,
     float_state,
+    guard,
     judge,
     list_or,
     listing,
     probe,
+    ruled,
     sequential_with,
     step_checks,
     table_checks,
@@ -58,9 +60,51 @@ def memory_of_a_stream(ns, rng):
     return memory_stream(ns["ReplayMemory"], rng)
 
 
+# Each exercise's map from its checks' properties to the card's rules (the first words found in a check's name).
+Q1_RULES = {
+    "len(memory)": "length",
+    "sample() draws min": "batch_size",
+    "draws k distinct": "batch_size",
+    "runs past the end": "fifo",
+    "returns exactly the newest": "fifo",
+    "one whole transition": "whole_rows",
+    "documented dtypes": "dtypes",
+    "is uniform over": "uniform",
+    "not full samples only": "uniform",
+    "torch's random generator": "torch_seeded",
+}
+Q3_RULES = {
+    "ε = 0:": "greedy",
+    "valid move": "valid",
+    "uniform among the valid": "valid",
+    "ε = 0.3": "per_row",
+    "only from the rng": "rng_only",
+}
+Q4_RULES = {"with a few random cells": "loops", "a shortest-path policy": "shortest", "random network": "network"}
+Q5_RULES = {"the loss of each step": "loss", "q_net after": "step", "target network is untouched": "target_untouched"}
+Q6_RULES = {
+    "greedy rat wins": "solves",
+    "QNetwork(": "network",
+    "epsilon_greedy's actions": "acting",
+    "final_obs": "terminal",
+    "memory holds": "memory",
+    "dqn_update calls per environment step": "updates",
+    "target network is a copy": "target_sync",
+    "completion check every": "checks",
+    "history reports": "history",
+}
+Q7_RULES = {"layer sizes": "layers", "in eval mode": "eval_mode", "in train mode": "train_mode"}
+Q8_RULES = {
+    "the loss of the step": "loss",
+    "q_net's weights and BatchNorm": "step",
+    "the target network": "target_eval",
+    "left in eval mode": "modes",
+}
+
+
 @judge("q1_replay_memory")
 def memory_keeps_the_newest(got, ref, ctx):
-    return memory_checks(got, ref)
+    return ruled(Q1_RULES, memory_checks(got, ref))
 
 
 # --- q2: the TD target ---------------------------------------------------------------------------------------------
@@ -96,9 +140,10 @@ def transition_of(dones):
 
 @judge("q2_td_target")
 def targets_match(got, ref, ctx):
-    checks = []
+    checks, ended = [], []
     for i, c in enumerate(td_cases(ctx.rng("q2_td_target"))):
         d = c["dones"]
+        ended += [(i, j, c["rewards"][j], len(d)) for j in np.flatnonzero(d == 1)]
         checks.append(
             close(
                 got,
@@ -107,19 +152,33 @@ def targets_match(got, ref, ctx):
                 f"targets of random batch #{i + 1}",
                 rtol=1e-5,
                 atol=1e-6,
-                central=True,
+                rule="target",
                 case=f"batch #{i + 1} ({len(d)} transitions, {int(d.sum())} with done = 1, γ = {c['gamma']:.3f})",
                 describe=transition_of(d),
             )
         )
     no_grad = not any(value(got, f"grad{i}", True) for i in range(3))
+
+    def reward_only():  # where the game ended, y = r exactly: nothing is bootstrapped after the end
+        def y(i, j, b):
+            return float(array(got, f"y{i}", shape=(b,))[j])
+
+        bad = [(i, j, r, b) for i, j, r, b in ended if abs(y(i, j, b) - r) > 1e-5 * (1 + abs(r))]
+        i, j, r, b = bad[0] if bad else (0, 0, 0.0, 0)
+        where = f"batch #{i + 1}, transition {j} (done = 1, r = {r:.4g})"
+        mine = y(i, j, b) if bad else r
+        return check(
+            not bad, "y = r where the game ended", f"{where}: your y {mine:.6g}, expected {r:.6g}", rule="done"
+        )
+
     return checks + [
+        *guard("y = r where the game ended", reward_only, rule="done"),
         check(
             no_grad,
             "the target carries no gradient",
             "batch #1: your y has requires_grad = True, expected False (the target is a constant of the regression)",
-            central=True,
-        )
+            rule="no_gradient",
+        ),
     ]
 
 
@@ -141,7 +200,7 @@ def actions_at_three_epsilons(ns, rng):
 @judge("q3_epsilon_greedy")
 def actions_follow_epsilon(got, ref, ctx):
     q, mask, _, _ = eps_inputs(ctx.rng("q3_epsilon_greedy"))
-    return epsilon_checks(got, q, mask)
+    return ruled(Q3_RULES, epsilon_checks(got, q, mask))
 
 
 # --- q4: the completion check --------------------------------------------------------------------------------------
@@ -193,10 +252,13 @@ def wins_match(got, ref, ctx):
         ("shortest-path policies with a few random cells (loops, wall bumps)", policies("perturbed"), 2),
         ("a random network's policy", policies("network"), 1),
     ]
-    return [
-        check(not bad, f"won / lost per free cell under {words}", "; ".join(bad[:2]), weight=weight, central=True)
-        for words, bad, weight in kinds
-    ]
+    return ruled(
+        Q4_RULES,
+        [
+            check(not bad, f"won / lost per free cell under {words}", "; ".join(bad[:2]), weight=weight)
+            for words, bad, weight in kinds
+        ],
+    )
 
 
 # --- q5 and q8: one DQN step ---------------------------------------------------------------------------------------
@@ -239,23 +301,26 @@ def call_number(i):
 @judge("q5_dqn_update")
 def update_matches(got, ref, ctx):
     case = f"two calls with SGD on random batches of {ref['sizes'][0]} and {ref['sizes'][1]} transitions"
-    return step_checks(
-        got,
-        ref,
-        case,
-        ("the loss of each step (MSE before the step)", 1, True),
-        LAYERS,
-        [
-            (
-                "q_net",
-                "q_net after two update steps (one SGD step per call on the mean squared error between Q(s, a) and "
-                "the TD target)",
-                2,
-                "",
-            ),
-            ("target", "the target network is untouched", 1, ""),
-        ],
-        describe=call_number,
+    return ruled(
+        Q5_RULES,
+        step_checks(
+            got,
+            ref,
+            case,
+            ("the loss of each step (MSE before the step)", 1, True),
+            LAYERS,
+            [
+                (
+                    "q_net",
+                    "q_net after two update steps (one SGD step per call on the mean squared error between Q(s, a) and "
+                    "the TD target)",
+                    2,
+                    "",
+                ),
+                ("target", "the target network is untouched", 1, ""),
+            ],
+            describe=call_number,
+        ),
     )
 
 
@@ -323,7 +388,7 @@ def atari_update_matches(got, ref, ctx):
         f"{case}: after your step (q_net.training, target.training) = {value(got, 'modes')}, expected [False, False]",
         central=True,
     )
-    return steps + [modes]
+    return ruled(Q8_RULES, steps + [modes])
 
 
 # --- q6: the training loop, watched (labkit.maze.TrainingWatch), replayed here ---------------------------------------
@@ -410,7 +475,7 @@ def trained_rat_and_loop(got, ref, ctx):
         value(got, "spy2"), value(got, "history2"), list_or(got, "net2"), edge, MAZE_7X7.size
     ).items():
         problems.setdefault(step, f"{where}: {message}")
-    return checks + table_checks(LOOP, problems)
+    return ruled(Q6_RULES, checks + table_checks(LOOP, problems))
 
 
 # --- q7: the Atari-RAM network -------------------------------------------------------------------------------------
@@ -463,4 +528,4 @@ def atari_net_matches(got, ref, ctx):
         )
         for mode, stats, n in (("eval", "running", 6), ("train", "batch", 9))
     ]
-    return [layers] + q_values
+    return ruled(Q7_RULES, [layers] + q_values)

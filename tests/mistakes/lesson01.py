@@ -41,7 +41,7 @@ MISTAKES = [
             "q1_l2_penalty": [
                 (
                     "squares = sum(p.pow(2).flatten(1).sum(dim=1) for p in params)",
-                    "squares = sum(p.pow(2).sum(dim=(1, 2)) for p in params if p.dim() == 3)",
+                    "squares = sum(p.pow(2).sum(dim=(1, 2)) for p in params)",
                 )
             ]
         },

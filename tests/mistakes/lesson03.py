@@ -116,9 +116,7 @@ MISTAKES = [
     Mistake(
         "sample_default_32",
         {"q1_replay_memory": [("def sample(self, batch_size: int = 50):", "def sample(self, batch_size: int = 32):")]},
-        expect={"q1_replay_memory": 1.91},
-        public=False,
-        why="sample() draws 32, not min(50, len): costs its 0.5-weight check alone, whatever the capacity drawn",
+        why="sample() draws 32, not min(50, len): breaks the card's batch_size rule (at most half since rules cap)",
     ),
     # q2: the TD target
     Mistake(
@@ -211,7 +209,6 @@ MISTAKES = [
             ]
         },
         case=("ε = 0",),
-        public=False,
         why="on a tie the greedy action is the last maximum, not np.argmax's first",
     ),
     # q4: the completion check
@@ -330,7 +327,6 @@ MISTAKES = [
             ]
         },
         case=("a check every 20",),
-        public=False,
         why="checks only after an env step's last update (at 21, 42, … with 3 updates per step): the card says "
         "right after the update whose count is a multiple of check_every",
     ),
@@ -344,9 +340,7 @@ MISTAKES = [
                 )
             ]
         },
-        expect={"q6_train_dqn": 2.88},
-        public=False,
-        why="win_rate is NaN while no game has finished (the card: 0.0); costs the history row (0.5 of 12.5) alone",
+        why="win_rate is NaN while no game has finished (the card: 0.0); breaks the history rule",
     ),
     Mistake(
         "train_win_rate_by_hand_ok",
@@ -370,7 +364,6 @@ MISTAKES = [
             ]
         },
         case=("use_target = False",),
-        public=False,
         why="a separate target network even when cfg.use_target is False",
     ),
     Mistake(
@@ -380,16 +373,12 @@ MISTAKES = [
                 ("cfg.memory_factor * n_cells if cfg.use_replay else cfg.n_rats", "cfg.memory_factor * n_cells")
             ]
         },
-        expect={"q6_train_dqn": 2.88},
-        public=False,
-        why="the full memory even when cfg.use_replay is False: costs the memory row (0.5 of 12.5) alone",
+        why="the full memory even when cfg.use_replay is False: breaks the memory rule",
     ),
     Mistake(
         "train_ignores_raw_input",
         {"q6_train_dqn": [("QNetwork(n_cells, cfg.hidden, cfg.raw_input)", "QNetwork(n_cells, cfg.hidden)")]},
-        expect={"q6_train_dqn": 2.88},
-        public=False,
-        why="q_net never sees the raw observation when cfg.raw_input is True: costs the network row alone",
+        why="q_net never sees the raw observation when cfg.raw_input is True: breaks the network rule",
     ),
     # q7, q8: the Atari-RAM network and its update
     Mistake(

@@ -7,8 +7,9 @@
 
 * :mod:`~labkit.grader.authoring.declare` — ``@probe(exercise, uses=...)``, ``@judge(exercise)``,
   ``@kernel`` (helpers that travel into the student's kernel).
-* :mod:`labkit.grader.judging.checks` — :class:`Check` (weight, central), ``close``, ``check``, ``guard``,
-  ``array``, ``fmt``, :class:`Context` (``ctx.seed``, ``ctx.rng(exercise)``).
+* :mod:`labkit.grader.judging.checks` — :class:`Check` (weight, central, rule), ``close``, ``check``, ``guard``,
+  ``array``, ``fmt``, :class:`Context` (``ctx.seed``, ``ctx.rng(exercise)``); ``tagged(rule, checks)`` and
+  ``ruled({words: rule}, checks)`` name the card's rule of checks a helper made.
 * :mod:`~labkit.grader.authoring.compare` — safe evidence readers (``value``, ``ints``, ``floats``,
   ``number``; ``number_or``/``list_or`` return a default instead of raising), ``same_tensors`` (lists
   of tensors / state dicts, naming the first difference), ``all_of``, ``first_failure``, ``at``,
@@ -63,7 +64,7 @@ from labkit.grader.authoring.spies import (
     swapped,
 )
 from labkit.grader.authoring.spies_training import FirstStepSpy, recorded, training_call
-from labkit.grader.judging.checks import Check, Context, Unusable, array, check, close, fmt, guard, tagged
+from labkit.grader.judging.checks import Check, Context, Unusable, array, check, close, fmt, guard, ruled, tagged
 
 __all__ = [
     "probe",
@@ -78,6 +79,7 @@ __all__ = [
     "fmt",
     "guard",
     "tagged",
+    "ruled",
     "value",
     "ints",
     "floats",

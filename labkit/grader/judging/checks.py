@@ -167,3 +167,15 @@ def tagged(rule: str, *checks) -> list[Check]:
     (one that already names a rule keeps it). Use it on what a kit helper returns."""
     flat = [c for x in checks for c in (x if isinstance(x, (list, tuple)) else [x])]
     return [c if c.rule else replace(c, rule=rule) for c in flat]
+
+
+def ruled(rules: dict[str, str], *checks) -> list[Check]:
+    """The checks as one list, each naming the card rule of the first ``rules`` entry ``{words: rule}``
+    whose words occur in its ``what`` (a check that already names a rule keeps it). For judges whose
+    checks come from a table or a kit helper: one readable map from properties to the card's rules."""
+    flat = [c for x in checks for c in (x if isinstance(x, (list, tuple)) else [x])]
+
+    def rule_of(c):
+        return c.rule or next((r for words, r in rules.items() if words in c.what), "")
+
+    return [replace(c, rule=rule_of(c)) for c in flat]

@@ -51,7 +51,7 @@ def td_cases(rng) -> list[dict]:
                 "params": [rng.normal(0, 0.7, size=s) for s in [(16, n_obs), (16,), (n_actions, 16), (n_actions,)]],
                 "rewards": rng.normal(size=b),
                 "next_obs": rng.normal(size=(b, n_obs)),
-                "dones": (rng.random(b) < 0.3).astype(float),
+                "dones": np.concatenate([[1.0, 0.0], (rng.random(b - 2) < 0.3).astype(float)]),
                 "gamma": float(rng.uniform(0.5, 0.99)),
             }
         )
