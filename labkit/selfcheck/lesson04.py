@@ -452,3 +452,46 @@ def dagger_aggregates_and_skips_padding(ns):
         f"fit_policy saw {fitted} states for labels {list(out['labels'])}: after "
         "every round refit on ALL states labelled so far (aggregation is what makes DAgger work)",
     )
+
+
+@public_check("q1_normalization_stats")
+def eps_on_every_std(ns):
+    """a constant column's std is eps (added to every std, not a floor)"""
+    import torch
+
+    obs = torch.zeros(4, 2)
+    nxt = torch.tensor([[0.0, 0.0], [0.0, 1e-6], [0.0, 0.0], [0.0, 1e-6]])
+    got = ns["normalization_stats"](obs, torch.ones(4, 1), nxt, eps=1e-3)
+    std = got["delta_std"]
+    expect(
+        abs(float(std[0]) - 1e-3) < 1e-7,
+        f"delta_std of a column that never moves, eps = 1e-3: yours {float(std[0]):.3g}, expected eps itself "
+        "(a std of 0 would divide by zero)",
+    )
+    expect(
+        abs(float(std[1]) - (1e-3 + 1e-6 * (1 / 3) ** 0.5)) < 1e-8,
+        "add eps to every std, even one that is not zero (eps is not a lower bound)",
+    )
+
+
+@public_check("q7_dyna_q")
+def steps_count_the_real_steps(ns):
+    """steps[i] is the number of env.step calls of episode i"""
+    from labkit.mbrl.dyna import DynaMazeEnv
+
+    calls = []
+
+    class Counting(DynaMazeEnv):
+        def reset(self, **kw):
+            calls.append(0)
+            return super().reset(**kw)
+
+        def step(self, action):
+            calls[-1] += 1
+            return super().step(action)
+
+    _, steps = ns["dyna_q"](Counting(), n_planning=0, n_episodes=2, alpha=0.3, seed=1)
+    expect(
+        list(map(int, steps)) == calls,
+        f"your steps {list(map(int, steps))}, but the episodes took {calls} env.step calls",
+    )

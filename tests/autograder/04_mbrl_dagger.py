@@ -73,7 +73,11 @@ def stats_of_random_transitions(ns, rng):
     got = ns["normalization_stats"](obs, act, obs + f32(rng.normal(0.3, 0.5, (n, d))))
     still = ns["normalization_stats"](obs, act * 0, obs)  # next_obs = obs, actions 0: those columns' std is eps alone
     still = still if isinstance(still, dict) else {}
+    zero = f32(rng.normal(0, 1, (n, d))) * 0  # observations at 0 that move by about eps / 2: eps is added, not a floor
+    tiny = ns["normalization_stats"](zero, act, zero + f32(rng.normal(0, 5e-7, (n, d))))
+    tiny = tiny if isinstance(tiny, dict) else {}
     return {
+        "tiny": tiny.get("delta_std"),
         "n": n,
         "d": d,
         "a": a,
@@ -92,7 +96,10 @@ def input_column(d):
     return describe
 
 
-@judge("q1_normalization_stats")
+@judge(
+    "q1_normalization_stats",
+    rules={"of the inputs": "input_stats", "of the targets": "delta_stats", "eps added": "eps"},
+)
 def stats_match(got, ref, ctx):
     d = ref["d"]
     of = {"input": "the inputs [obs, actions]", "delta": "the targets next_obs − obs"}
@@ -104,7 +111,6 @@ def stats_match(got, ref, ctx):
             f"{stat} of {of[part]}",
             rtol=1e-5,
             atol=1e-6,
-            central=True,
             case=f"{ref['n']} random transitions ({d}-dim observations, {ref['a']}-dim actions)",
             describe=input_column(d) if part == "input" else None,
         )
@@ -124,7 +130,19 @@ def stats_match(got, ref, ctx):
         )
         for k, name in (("still", "delta_std"), ("still_in", "input_std"))
     ]
-    return stats + [all_of(constant, "eps added to every std (a constant column)", weight=0.5, central=True)]
+    constant.append(
+        close(
+            got,
+            ref,
+            "tiny",
+            "",
+            rtol=1e-3,
+            atol=0,
+            case=f"{ref['n']} transitions whose observations move by about eps / 2 (the std plus eps, not at least "
+            "eps), delta_std",
+        )
+    )
+    return stats + [all_of(constant, "eps added to every std (a constant column)", weight=0.5)]
 
 
 @probe("q2_dynamics_model")
@@ -161,7 +179,10 @@ def transition_and_dimension(idx):
     return f"transition {idx[0]}, dimension {idx[1]}"
 
 
-@judge("q2_dynamics_model")
+@judge(
+    "q2_dynamics_model",
+    rules={"normalized_delta": "normalized", "forward": "forward", "a batch of one": "any_batch", "the loss": "loss"},
+)
 def model_matches(got, ref, ctx):
     case = f"a random {ref['d']}-dim model (random weights and statistics) on {ref['b']} random transitions"
     outputs = (
@@ -214,7 +235,7 @@ def start_and_step(idx):
     return f"start {idx[0]}, " + ("obs0 itself" if idx[1] == 0 else f"predicted state {idx[1]}")
 
 
-@judge("q3_open_loop_rollout")
+@judge("q3_open_loop_rollout", rules={"open-loop rollout": "rollout"})
 def rollouts_match(got, ref, ctx):
     return [
         close(
@@ -292,12 +313,21 @@ def planner_checks(got, ref, what):
     )
 
 
-@judge("q4_random_shooting")
+PLANNER_RULES = {  # the card's rules of q4 and q5 (the checks both planners share)
+    "first action of the best candidate": "best_first_action",
+    "one action per state": "box",
+    "do not depend on the rest": "independent",
+    "closed-loop MPC": "closed_loop",
+}
+CEM_RULES = {**PLANNER_RULES, "first iteration samples": "first_sample", "is refit to the elites": "refit"}
+
+
+@judge("q4_random_shooting", rules=PLANNER_RULES)
 def random_shooting_checks(got, ref, ctx):
     return planner_checks(got, ref, "random shooting")
 
 
-@judge("q5_cem")
+@judge("q5_cem", rules=CEM_RULES)
 def cem_checks(got, ref, ctx):
     from labkit_hidden.mbrl_cases import CEM_WATCH as run
     from labkit_hidden.mbrl_replay import cem_first_actions, sampling_refit
@@ -340,7 +370,18 @@ def loop_with_a_feedback_planner(ns, rng):
     return {**ev, "fits": rec.calls["fit_model"], "norms": norms}
 
 
-@judge("q6_mbrl_loop")
+@judge(
+    "q6_mbrl_loop",
+    rules={
+        "the data set D": "data",
+        "planner's actions are executed": "acting",
+        "ALL the data": "refit_all",
+        "one model, one optimizer": "one_optimizer",
+        "normalisation is recomputed": "normalisation",
+        "model fits": "fits",
+        "the curve": "curve",
+    },
+)
 def loop_checks(got, ref, ctx):
     from labkit_hidden.mbrl_cases import LOOP_EPISODE
     from labkit_hidden.mbrl_diagnose import (
@@ -396,7 +437,17 @@ def dyna_q_runs(ns, rng):
     return dyna_cases(ns["dyna_q"], rng)
 
 
-@judge("q7_dyna_q")
+@judge(
+    "q7_dyna_q",
+    rules={
+        "Q-learning update": "q_update",
+        "planning spreads": "planning",
+        "greedy path": "learns",
+        "planning draws every stored": "uniform_pairs",
+        "steps: the real steps": "steps",
+        "ε-greedy": "exploration",
+    },
+)
 def dyna_q_checks(got, ref, ctx):
     from labkit.grader.authoring.stats import counts_within
     from labkit.mbrl.dyna import DynaMazeEnv, shortest_path_length
@@ -468,7 +519,22 @@ def state_of_round_0(idx):
     return f"state {idx[0]} of round 0, component {idx[1]}"
 
 
-@judge("q8_dagger")
+@judge(
+    "q8_dagger",
+    rules={
+        "round 0": "round0",
+        "roll out with seed": "seeds",
+        "every visited state labelled": "labels",
+        "ALL the data": "aggregate",
+        "one model, one optimizer": "one_optimizer",
+        "round 1 (β = ½)": "beta",
+        "the learner drives": "beta",
+        "on_round(": "callback",
+        "labels: the cumulative": "counts",
+        "policy is fit to the aggregated": "fits",
+        "distils swings up": "distils",
+    },
+)
 def dagger_checks(got, ref, ctx):
     from labkit import mbrl
     from labkit.mbrl.experts import LQRExpert

@@ -89,7 +89,6 @@ MISTAKES = [
             ]
         },
         case=("next_obs = obs",),
-        public=False,
         why="no eps added to the stds: a constant column divides by zero",
     ),
     Mistake(
@@ -363,7 +362,6 @@ MISTAKES = [
         "dyna_steps_from_one",
         {Q7: [("done, n = False, 0", "done, n = False, 1")]},
         case=("real steps",),
-        public=False,
         why="each episode's step counter starts at 1: the returned steps (the learning curve) are one too many",
     ),
     Mistake(

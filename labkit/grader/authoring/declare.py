@@ -13,6 +13,8 @@ from __future__ import annotations
 import ast
 import functools
 
+from labkit.grader.judging.checks import ruled
+
 PROBE, JUDGE, USES, KERNEL = "__labkit_probe__", "__labkit_judge__", "__labkit_uses__", "__labkit_kernel__"
 
 
@@ -32,17 +34,20 @@ def probe(exercise: str, uses=()):
     return mark
 
 
-def judge(exercise: str):
+def judge(exercise: str, rules: dict | None = None):
     """``@judge("q4_train")`` on ``def f(got, ref, ctx) -> list[Check]``, run in the grader's process.
 
     ``got``: the student's evidence (what the probe returned, decoded), ``ref``: the solution's for the
     same inputs; ``got`` is always a dict (evidence that is not one arrives as ``{}``, so every lookup
-    fails as "no value came back" instead of raising)."""
+    fails as "no value came back" instead of raising). ``rules={words: rule}`` names the card's rule of
+    every returned check that names none itself, by the first words found in its property
+    (:func:`labkit.grader.judging.checks.ruled`): one map per exercise, beside its judge."""
 
     def mark(fn):
         @functools.wraps(fn)
         def judged(got, ref, ctx):
-            return fn(got if isinstance(got, dict) else {}, ref, ctx)
+            out = fn(got if isinstance(got, dict) else {}, ref, ctx)
+            return ruled(rules, out) if rules else out
 
         setattr(judged, JUDGE, exercise)
         return judged

@@ -166,7 +166,7 @@ def tagged(rule: str, *checks) -> list[Check]:
     """The checks (Check objects or lists of them) as one list, each naming the card's ``rule`` it judges
     (one that already names a rule keeps it). Use it on what a kit helper returns."""
     flat = [c for x in checks for c in (x if isinstance(x, (list, tuple)) else [x])]
-    return [c if c.rule else replace(c, rule=rule) for c in flat]
+    return [replace(c, rule=rule) if isinstance(c, Check) and not c.rule else c for c in flat]
 
 
 def ruled(rules: dict[str, str], *checks) -> list[Check]:
@@ -178,4 +178,4 @@ def ruled(rules: dict[str, str], *checks) -> list[Check]:
     def rule_of(c):
         return c.rule or next((r for words, r in rules.items() if words in c.what), "")
 
-    return [replace(c, rule=rule_of(c)) for c in flat]
+    return [replace(c, rule=rule_of(c)) if isinstance(c, Check) else c for c in flat]
