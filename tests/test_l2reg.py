@@ -211,3 +211,23 @@ def test_public_checks_pass_on_the_solution_and_see_the_stubs():
         assert run_checks(name, stubs, "01_l2_regularization")[0][1] == "not-implemented", name
     wrong = dict(solved, l2_penalty=lambda params, lam, m: solved["l2_penalty"](params, lam, m) * 2)
     assert "failed" in {r[1] for r in run_checks("q1_l2_penalty", wrong, "01_l2_regularization")}
+
+
+def test_check_cells_say_what_is_wrong_once(capsys):
+    """Issue 36: an unwritten exercise is one line, a missing definition is named once, and no "Fix the first ✗"
+    appears without a ✗."""
+    from labkit.selfcheck import check
+
+    def stub(*args, **kwargs):
+        raise NotImplementedError("q1_l2_penalty is not written yet")
+
+    globals()["l2_penalty"] = stub
+    try:
+        check("q1_l2_penalty", lesson="01_l2_regularization")
+    finally:
+        del globals()["l2_penalty"]
+    out = capsys.readouterr().out.strip().splitlines()
+    assert len(out) == 1 and "not written yet" in out[0] and "✗" not in out[0], out
+    check("q1_l2_penalty", lesson="01_l2_regularization")  # l2_penalty not defined in this module at all
+    out = capsys.readouterr().out.strip().splitlines()
+    assert len(out) == 1 and "`l2_penalty` is not defined" in out[0] and "Fix" not in out[0], out

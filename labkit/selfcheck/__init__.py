@@ -65,13 +65,12 @@ def run_checks(exercise: str, ns: dict, lesson: str) -> list[tuple[str, str, str
         except CheckFailed as exc:
             results.append((title, "failed", str(exc)))
         except KeyError as exc:
-            results.append(
-                (
-                    title,
-                    "error",
-                    f"{exc.args[0]!r} is not defined — run the exercise cell first (and keep its function name)",
-                )
-            )
+            name = exc.args[0] if exc.args else None
+            if isinstance(name, str) and name not in ns:  # a definition the check needs: the others would say the same
+                results.append((title, "undefined", name))
+                break
+            tb = traceback.extract_tb(exc.__traceback__)[-1]
+            results.append((title, "error", f"your code raised KeyError: {exc} (line {tb.lineno})"))
         except Exception as exc:  # the student's code raised: show where, briefly
             tb = traceback.extract_tb(exc.__traceback__)[-1]
             results.append((title, "error", f"your code raised {type(exc).__name__}: {exc} (line {tb.lineno})"))
@@ -94,10 +93,25 @@ def check(exercise: str, lesson: str | None = None) -> None:
     if not results:
         print(f"check({exercise!r}): no public checks with this name in lesson {lesson}.")
         return None
+    last = results[-1]
+    if last[1] == "not-implemented" and len(results) == 1:
+        print(
+            f"{exercise}: not written yet — replace the `raise NotImplementedError` line in its cell, run that cell, "
+            "then run this check again."
+        )
+        return None
+    if last[1] == "undefined":
+        print(f"{exercise}: `{last[2]}` is not defined — run the exercise cell above first (and keep its name).")
+        return None
     mark = {"passed": "✓", "failed": "✗", "error": "✗", "not-implemented": "…"}
-    ok = all(r[1] == "passed" for r in results)
     for title, outcome, detail in results:
         print(f"  {mark[outcome]} {title}" + (f" — {detail}" if detail else ""))
     n = sum(r[1] == "passed" for r in results)
-    tail = "Hidden checks with other inputs run at grading." if ok else "Fix the first ✗ and run the check again."
-    print(f"{exercise}: {n}/{len(results)} public checks passed. {tail}")
+    total = len(checks_for(lesson).get(exercise, []))
+    if n == total:
+        tail = "Hidden checks with other inputs run at grading."
+    elif any(r[1] in ("failed", "error") for r in results):
+        tail = "Fix the first ✗ and run the check again."
+    else:
+        tail = "Finish the exercise (the … line) and run the check again."
+    print(f"{exercise}: {n}/{total} public checks passed. {tail}")
