@@ -74,10 +74,10 @@ Q1_RULES = {
     "torch's random generator": "torch_seeded",
 }
 Q3_RULES = {
+    "ε = 0.3": "per_row",
     "ε = 0:": "greedy",
     "valid move": "valid",
     "uniform among the valid": "valid",
-    "ε = 0.3": "per_row",
     "only from the rng": "rng_only",
 }
 Q4_RULES = {"with a few random cells": "loops", "a shortest-path policy": "shortest", "random network": "network"}
