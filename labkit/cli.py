@@ -57,7 +57,7 @@ def cmd_grade(args) -> int:
             jobs_n=args.jobs,
             seed=args.seed,
             root=args.root,
-            limits=Limits(sandbox=not args.no_sandbox),
+            limits=Limits(sandbox=not args.no_sandbox, experiments=args.run_experiments),
             keep=args.keep,
             progress=not args.quiet,
             dask=args.dask,
@@ -245,6 +245,12 @@ def main(argv: list[str] | None = None) -> int:
         "notebook runs once) and write OUT/seeds.csv: which exercises' points move with the draw",
     )
     g.add_argument("--keep", action="store_true", help="keep executed notebooks in OUT/executed/")
+    g.add_argument(
+        "--run-experiments",
+        action="store_true",
+        help="run every cell; by default a cell the solution tags 'experiment' is left out when the submission "
+        "has it unchanged and nothing graded reads what it defines (docs/instructor.md)",
+    )
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     g.add_argument("--root", help="course folder (default: the one labkit is installed from)")
     g.add_argument(

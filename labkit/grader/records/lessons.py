@@ -40,6 +40,7 @@ class Lesson:
     digest: str  # solution + hidden side + labkit's sources: part of every resume and cache key
     solution: str | None = None  # path of the solution notebook; None where none ships (Gradescope)
     support: dict = field(default_factory=dict)  # name -> text of the labkit_hidden modules the hidden side imports
+    experiments: tuple = ()  # sources of the solution's cells tagged "experiment" (skipping.py may leave them out)
 
     @property
     def short(self) -> str:
@@ -83,6 +84,7 @@ class Lesson:
         d = dict(d)
         d["questions"] = tuple((str(n), float(p)) for n, p in d["questions"])
         d["trusted"] = {k: (list(n), s) for k, (n, s) in d["trusted"].items()}
+        d["experiments"] = tuple(d.get("experiments", ()))
         return cls(**d)
 
     def write(self, path: Path) -> None:
@@ -101,6 +103,7 @@ def from_course(root: Path, stem: str) -> Lesson:
     from labkit import contract
     from labkit.grader.judging import support as hidden_support
     from labkit.grader.judging.hidden_tests import hidden_tests, load_module
+    from labkit.grader.sandboxed.skipping import tagged_sources
     from labkit.registry import package_digest
 
     root = Path(root)
@@ -129,6 +132,7 @@ def from_course(root: Path, stem: str) -> Lesson:
         ),
         solution=str(sol),
         support=support,
+        experiments=tagged_sources(nb),
     )
     hidden_tests(lesson, module)  # this process needs no second import
     return lesson

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import nbformat
 
+from labkit.grader.sandboxed import skipping
 from labkit.grader.sandboxed.execute import Sandbox, Session
 from labkit.grader.sandboxed.limits import Limits
 from labkit.grader.sandboxed.prepare import prepare
@@ -57,6 +58,9 @@ def collect(
     t0 = time.monotonic()
     sandbox = Sandbox.create(name, nbformat.writes(prepared), limits, slot, list(mask), env=lesson.env)
     session = Session(prepared, sandbox, limits)
+    if not limits.experiments:  # experiments no verdict reads are left out (the reference's run the same way)
+        reads = skipping.hidden_names(lesson.hidden_source, *lesson.support.values(), *skipping.kit_texts())
+        session.skip = skipping.skipped(prepared, tuple(lesson.experiments), reads)
     messages, bad, facts, also_messages = {}, {}, list(sandbox.notes), {}  # --no-sandbox is recorded in grader.log
     try:
         executed, bad = session.run_notebook(bad)  # the run the feedback page shows

@@ -381,6 +381,7 @@ class Session:
     def __init__(self, nb, sandbox: Sandbox, limits: Limits):
         self.nb, self.sandbox, self.limits = nb, sandbox, limits
         self.client = None
+        self.skip: dict[int, str] = {}  # cell -> why this graded run leaves it out (skipping.py)
 
     def _start(self, nb):
         km = self.sandbox.take_spare()  # the worker's pre-started kernel, on the first start only
@@ -422,6 +423,9 @@ class Session:
                     continue
                 if i in bad:
                     cell.outputs = [_notice(f"[labkit: not run — {bad[i]}]")]
+                    continue
+                if i in self.skip:
+                    cell.outputs = [_notice(f"[labkit: {self.skip[i]}]")]
                     continue
                 if time.monotonic() > deadline:
                     bad[i] = (

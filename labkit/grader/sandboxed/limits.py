@@ -22,6 +22,7 @@ class Limits:
     base_uid: int = 61000  # sandbox uid = base_uid + worker slot (root only)
     tmp_bytes: int = 2**30  # size of the kernel's private /tmp and of its /dev/shm (tmpfs)
     sandbox: bool = True  # False = --no-sandbox: no bwrap (a container that is the sandbox)
+    experiments: bool = False  # True runs every cell; False leaves out experiment cells no verdict reads (skipping.py)
 
     def rlimits(self) -> dict:
         keys = ("memory_bytes", "cpu_seconds", "processes", "file_bytes", "open_files")

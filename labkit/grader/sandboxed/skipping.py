@@ -1,0 +1,196 @@
+"""Which cells of a submission a graded run may leave out: experiments that no verdict can depend on.
+
+A lesson's author tags the solution's cells that only run experiments (figures, sweeps, tables) with
+``experiment``; :attr:`labkit.grader.records.lessons.Lesson.experiments` keeps their sources. In a
+submission, a code cell is left out of the graded run when
+
+* its source is exactly one of those (a student who edits an experiment cell gets it run), and it is no
+  exercise cell;
+* no cell that runs, whether before or after it, reads a name it defines — a function defined earlier can
+  read a global at probe time — and no probe or judge may read it either: every string in the hidden
+  side's text that could name a global counts as read (a probe's ``ns[<name>]``, a spy's
+  ``Recorder(ns, {<name>: ...})``);
+* nothing that runs reaches the namespace dynamically (``globals()``, ``vars()``, ``exec``, ``eval``,
+  ``locals()``, ``get_ipython``, ``__dict__``, a star import): then every cell runs.
+
+The fixed point is computed by running everything first and dropping candidates until nothing changes
+(a dropped cell's own reads no longer count). The same rule applies to the reference run, so the
+reference and a submission are probed after the same kind of run. Left-out cells still run in the
+student's own kernel and in the report; the feedback page says where one was left out.
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import re
+from pathlib import Path
+
+from labkit import contract
+
+TAG = "experiment"
+DYNAMIC = {"globals", "vars", "exec", "eval", "locals", "get_ipython", "__builtins__"}  # names that reach a namespace
+DYNAMIC_ATTRS = {"__dict__", "__globals__", "f_globals"}
+NOTICE = (
+    "not run while grading: an experiment cell that no exercise, later cell or check reads (it runs in your own kernel)"
+)
+
+
+def tagged_sources(nb) -> tuple[str, ...]:
+    """The sources of the solution's code cells tagged ``experiment``."""
+    return tuple(c.source for c in nb.cells if c.cell_type == "code" and TAG in contract.tags(c))
+
+
+_NS_KEY = re.compile(r"""\bns(?:\[|\.get\(|\.pop\()\s*["']([A-Za-z_]\w*)["']""")
+_IN_NS = re.compile(r"""["']([A-Za-z_]\w*)["']\s+(?:not\s+)?in\s+ns\b""")
+_NS_CALL = re.compile(r"""\(\s*ns\s*,\s*""")
+_KEY = re.compile(r"""["']([A-Za-z_]\w*)["']\s*[:,)]""")
+
+
+@functools.lru_cache(maxsize=1)
+def kit_texts() -> tuple[str, ...]:
+    """labkit's own modules that reach into a notebook's namespace (spies, watches): read with the hidden side."""
+    root = Path(__file__).resolve().parents[2]
+    texts = (p.read_text(encoding="utf-8") for p in sorted(root.rglob("*.py")) if "__pycache__" not in p.parts)
+    return tuple(t for t in texts if "ns" in t)
+
+
+def hidden_names(*texts: str) -> set[str]:
+    """The notebook globals the hidden side may read: ``ns["X"]``, ``ns.get("X")``, ``"X" in ns``, and the
+    string keys and arguments of a call whose first argument is ``ns`` (a spy's ``Recorder(ns, {"train":
+    …})``, ``hooked(ns, "Model", …)``). A probe that reads a global any other way and meets a left-out cell
+    fails loudly on the reference itself (its self-judgement), never silently on a student."""
+    names = set()
+    for text in map(_code_only, texts):
+        names |= {m.group(1) for m in _NS_KEY.finditer(text)} | {m.group(1) for m in _IN_NS.finditer(text)}
+        for m in _NS_CALL.finditer(text):
+            depth, end = 1, m.end()
+            while end < len(text) and depth:  # the rest of the call's arguments
+                depth += {"(": 1, ")": -1}.get(text[end], 0)
+                end += 1
+            names |= {k.group(1) for k in _KEY.finditer(text, m.end(), end)}
+    return names
+
+
+def _code_only(text: str | None) -> str:
+    """``text`` without its docstrings and comments (their examples are not reads)."""
+    try:
+        tree = ast.parse(text or "")
+    except SyntaxError:
+        return text or ""
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(body, list) and body and isinstance(body[0], ast.Expr):
+            if isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
+                node.body = body[1:] or [ast.Pass()]
+    return ast.unparse(tree)
+
+
+def _module_level(tree):
+    """The nodes of the module's own scope (not inside a def, a class body, a lambda or a comprehension)."""
+    nested = (
+        ast.FunctionDef,
+        ast.AsyncFunctionDef,
+        ast.ClassDef,
+        ast.Lambda,
+        ast.ListComp,
+        ast.SetComp,
+        ast.DictComp,
+        ast.GeneratorExp,
+    )
+    todo = list(ast.iter_child_nodes(tree))
+    while todo:
+        node = todo.pop()
+        yield node
+        if not isinstance(node, nested):
+            todo.extend(ast.iter_child_nodes(node))
+
+
+def _nested_globals(table) -> set[str]:
+    """Names the nested scopes (functions, classes, lambdas, comprehensions) read from the module."""
+    out = set()
+    for child in table.get_children():
+        out |= {s.get_name() for s in child.get_symbols() if s.is_referenced() and s.is_global()}
+        out |= _nested_globals(child)
+    return out
+
+
+def _names(source: str):
+    """(names the cell binds at module level, module names it reads before binding them — functions'
+    reads of globals included —, whether it reaches the namespace dynamically, the import lines it runs);
+    None when it does not parse (such a cell always runs)."""
+    import symtable
+
+    text = contract._strip_magics(source)
+    try:
+        tree = ast.parse(text)
+        table = symtable.symtable(text, "<cell>", "exec")
+    except SyntaxError:
+        return None
+    first_store, first_load, imports = {}, {}, set()
+    dynamic = any(
+        (isinstance(n, ast.Name) and n.id in DYNAMIC) or (isinstance(n, ast.Attribute) and n.attr in DYNAMIC_ATTRS)
+        for n in ast.walk(tree)
+    )
+
+    def note(where, name, node):
+        pos = (getattr(node, "lineno", 0), getattr(node, "col_offset", 0))
+        where[name] = min(where.get(name, pos), pos)
+
+    for node in _module_level(tree):
+        if isinstance(node, ast.Name):
+            note(first_store if isinstance(node.ctx, (ast.Store, ast.Del)) else first_load, node.id, node)
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            note(first_store, node.name, node)
+            for d in node.decorator_list:  # decorators and defaults run at module level
+                for sub in ast.walk(d):
+                    if isinstance(sub, ast.Name):
+                        note(first_load, sub.id, sub)
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            imports.add(ast.unparse(node))
+            for alias in node.names:
+                dynamic |= alias.name == "*"
+                note(first_store, (alias.asname or alias.name).split(".")[0], node)
+    for node in ast.walk(tree):  # `global x` in a function binds x in the module
+        if isinstance(node, ast.Global):
+            for name in node.names:
+                note(first_store, name, node)
+    free = {n for n, pos in first_load.items() if n not in first_store or pos < first_store[n]}
+    return set(first_store), free | (_nested_globals(table) - set(first_store)), dynamic, imports
+
+
+def _provides(cell, imported: set[str]) -> set[str]:
+    """The names a cell binds that another running cell may read: an import that a running cell also
+    runs binds the same module object either way."""
+    defined, _, _, imports = cell
+    same = set()
+    for line in imports & imported:
+        node = ast.parse(line).body[0]
+        same |= {(a.asname or a.name).split(".")[0] for a in node.names}
+    return defined - same
+
+
+def skipped(nb, experiments: tuple[str, ...], hidden: set[str]) -> dict[int, str]:
+    """cell index -> why it is left out of the graded run of ``nb`` (see the module docstring)."""
+    if not experiments:
+        return {}
+    wanted = set(experiments)
+    exercise_cells = {e.index for e in contract.exercises(nb)}
+    code = {i: c for i, c in enumerate(nb.cells) if c.cell_type == "code"}
+    parsed = {i: _names(c.source) for i, c in code.items()}
+    candidates = {
+        i for i, c in code.items() if c.source in wanted and i not in exercise_cells and parsed[i] is not None
+    }
+    live = {i: cell for i, cell in parsed.items() if cell is not None}
+    if any(cell[2] for cell in live.values()):
+        return {}
+    # the least fixed point: a candidate runs when a running cell (or the hidden side) reads a name it binds
+    running = set(code) - candidates
+    imported = set().union(*(live[i][3] for i in running if i in live))
+    needed = set(hidden).union(*(live[i][1] for i in running if i in live))
+    while True:
+        woken = {i for i in candidates - running if _provides(live[i], imported) & needed}
+        if not woken:
+            return {i: NOTICE for i in sorted(candidates - running)}
+        running |= woken
+        needed = needed.union(*(live[i][1] for i in woken))

@@ -1,0 +1,59 @@
+"""Which cells a graded run leaves out (labkit.grader.sandboxed.skipping, issue 35): experiment cells that
+no verdict can read, and only those."""
+
+from __future__ import annotations
+
+import nbformat
+
+from labkit.grader.sandboxed.skipping import hidden_names, skipped
+
+
+def _nb(*cells):
+    """Code cells ``(source, tags, exercise)``; exercise cells carry the contract's metadata."""
+    nb = nbformat.v4.new_notebook()
+    for source, tags, exercise in cells:
+        cell = nbformat.v4.new_code_cell(source)
+        cell.metadata["tags"] = list(tags)
+        if exercise:
+            cell.metadata["labkit"] = {"exercise": exercise, "points": 1}
+        nb.cells.append(cell)
+    return nb
+
+
+EXERCISE = ("def f(x):\n    ### BEGIN SOLUTION\n    return x + OFFSET\n    ### END SOLUTION\n", (), "q1_f")
+SETUP = ("import numpy as np\nOFFSET = 1", (), None)
+PLOT = ("import numpy as np\nresult = f(np.arange(3))\nprint(result)", ("experiment",), None)
+TABLE = ("for i in range(3):\n    print(i, result[i])", ("experiment",), None)
+
+
+def test_experiments_nothing_reads_are_left_out():
+    nb = _nb(SETUP, EXERCISE, PLOT, TABLE)
+    assert sorted(skipped(nb, (PLOT[0], TABLE[0]), set())) == [2, 3]
+
+
+def test_an_experiment_runs_when_something_that_runs_reads_it():
+    reads_result = ("print(result.sum())", (), None)  # a cell the solution did not tag
+    nb = _nb(SETUP, EXERCISE, PLOT, TABLE, reads_result)
+    assert skipped(nb, (PLOT[0], TABLE[0]), set()) == {3: skipped(nb, (PLOT[0], TABLE[0]), set())[3]}
+    offset = ("OFFSET = 2", ("experiment",), None)  # rebinds a global the exercise reads at probe time
+    nb = _nb(SETUP, EXERCISE, offset, PLOT)
+    assert sorted(skipped(nb, (offset[0], PLOT[0]), set())) == [3]
+
+
+def test_a_name_the_hidden_side_reads_keeps_its_cell():
+    hidden = hidden_names('def probe(ns, rng):\n    return ns["result"]\n', 'Recorder(ns, {"train": spy})')
+    assert {"result", "train"} <= hidden
+    assert "example" not in hidden_names('"""Docstring: ns["example"] is not a read."""\n')
+    nb = _nb(SETUP, EXERCISE, PLOT, TABLE)
+    assert sorted(skipped(nb, (PLOT[0], TABLE[0]), hidden)) == [3]  # PLOT runs; TABLE, which only reads, need not
+
+
+def test_an_edited_experiment_or_a_dynamic_namespace_runs_everything_it_touches():
+    edited = ("import numpy as np\nresult = f(np.arange(4))\nprint(result)", ("experiment",), None)
+    nb = _nb(SETUP, EXERCISE, edited, TABLE)
+    assert sorted(skipped(nb, (PLOT[0], TABLE[0]), set())) == [3]  # the edited cell runs; TABLE binds nothing read
+    dynamic = ("globals()['x'] = 1", (), None)
+    assert skipped(_nb(SETUP, EXERCISE, PLOT, dynamic), (PLOT[0],), set()) == {}
+    assert skipped(_nb(SETUP, EXERCISE, PLOT), (), set()) == {}  # no tagged cells: nothing left out
+    as_exercise = (PLOT[0], ("experiment",), "q2_plot")  # an exercise cell always runs
+    assert skipped(_nb(SETUP, EXERCISE, as_exercise), (PLOT[0],), set()) == {}
