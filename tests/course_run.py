@@ -82,6 +82,7 @@ def grade_course(tmp: Path) -> CourseRun:
         progress=False,
         keep=True,
         also_only=lambda student, lesson: edited.get(student),
+        pages=lambda student, lesson: student in ("solutions", "lessons"),  # no test reads a variant's page
     )
     with open(out / "grades.csv", newline="") as f:
         rows = {(r["student"], r["lesson"]): r for r in csv.DictReader(f)}

@@ -70,6 +70,7 @@ class Run:
     hide_names: bool = False
     also_seeds: tuple = ()  # further run seeds the probes are redrawn and judged under
     also_only: object = None  # (student, lesson) -> exercises those seeds redraw; None: all
+    pages: object = None  # (student, lesson) -> whether to write its feedback page; None: every page
     seed_fixed: bool = False  # --seed given: a reference that loses points refuses, no redraw
     earlier: dict = field(default_factory=dict)  # key -> Scored: state records of earlier runs in OUT
     found: list = field(default_factory=list)  # Found, in discovery order
@@ -280,6 +281,7 @@ def grade_records(
     hide_names: bool = False,
     also_seeds=(),
     also_only=None,
+    pages=None,
 ) -> list[Scored]:
     """Grade ``paths`` (files, folders, LMS zips) into ``out``: every stage of :data:`STAGES` in turn.
     ``dask``: a Dask scheduler's address, or ``local:N``, to run the jobs on instead of ``jobs_n`` processes;
@@ -287,7 +289,8 @@ def grade_records(
     ``also_seeds``: further run seeds each notebook's probes are redrawn and judged under, in the same
     executed kernel (OUT/seeds.csv: the points per exercise under each seed; grades.csv is the run seed's);
     ``also_only``: (student, lesson) -> the exercises those seeds redraw, None for all (the course's own
-    tests redraw only the exercise a planted mistake edits, to keep CI's time).
+    tests redraw only the exercise a planted mistake edits, to keep CI's time); ``pages``: (student, lesson) ->
+    whether to render its feedback page, None for all (the tests render none for planted mistakes).
     Returns every submission's record, manual scores merged, sorted by student and lesson."""
     run = Run(
         list(paths),
@@ -302,6 +305,7 @@ def grade_records(
         hide_names,
         tuple(int(s) for s in also_seeds if int(s) != seed),
         also_only,
+        pages,
     )
     for stage in STAGES:
         stage(run)
@@ -387,6 +391,7 @@ def _job(run: Run, f: Found, refs: dict, mask: list) -> Job:
         True,
         tuple((s, refs.get(s, {})) for s in run.also_seeds),
         _also_only(run, f),
+        run.pages is None or bool(run.pages(f.student, f.stem)),
     )
 
 

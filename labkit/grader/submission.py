@@ -177,7 +177,7 @@ def _grade(loaded, job: Job, limits: Limits, slot: int, log: list, ev=None) -> G
         also=also,
         draws=FrozenMap(draws[job.seed]),
     )
-    page = feedback_html(ev.executed, Scored(Result.of(g, job.student, job.name, "", None)))
+    page = feedback_html(ev.executed, Scored(Result.of(g, job.student, job.name, "", None))) if job.page else None
     executed = None
     if job.keep:
         import nbformat

@@ -140,6 +140,7 @@ class Job:
     keep: bool = False
     also: tuple = ()  # (seed, reference) pairs: the probes redrawn and judged under further run seeds too
     also_only: tuple | None = None  # the exercises redrawn under ``also`` (None: every exercise)
+    page: bool = True  # render the feedback page (a test suite's planted mistakes need none)
 
 
 @dataclass(frozen=True)
