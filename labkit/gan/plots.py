@@ -25,6 +25,23 @@ def plot_grid(grid, ax=None, title: str | None = None, block: int = 8):
     return ax
 
 
+def plot_digits(images, cols: int = 10, title: str | None = None, size: float = 0.4):
+    """Images (N, 8, 8) in pixels 0–16, one small panel each, ``cols`` panels to a row (the real digits of
+    section 3; the lesson's own tiling of a grid into one image is exercise 5)."""
+    import matplotlib.pyplot as plt
+
+    images = np.asarray(images)
+    rows = -(-len(images) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(size * cols, size * rows), squeeze=False)
+    for k, ax in enumerate(axes.ravel()):
+        if k < len(images):
+            ax.imshow(images[k], cmap="gray_r", vmin=0, vmax=16, interpolation="nearest")
+        ax.set_axis_off()
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return axes
+
+
 def plot_losses(history: dict, axes=None, title: str = ""):
     """Left: the two losses per step (smoothed); right: D's mean output on real and on generated images."""
     import matplotlib.pyplot as plt

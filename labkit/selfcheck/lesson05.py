@@ -43,7 +43,7 @@ def network_shapes(ns):
 
 @public_check("q1_networks")
 def network_outputs(ns):
-    """the outputs follow the card's layers: tanh images from G, raw logits (B,) from D"""
+    """the outputs follow the card's layers: tanh images from G, raw logits (B,) from D, B = 1 included"""
     import torch
 
     G, D = ns["Generator"](4, 6), ns["Discriminator"](6)
@@ -65,6 +65,13 @@ def network_outputs(ns):
         "LeakyReLU(0.2) → Linear → Tanh with its own parameters",
     )
     expect(tuple(logits.shape) == (5,), f"D of 5 images should return 5 logits, shape (5,), got {tuple(logits.shape)}")
+    with torch.no_grad():
+        one = D(torch.zeros(1, 64))
+    expect(
+        tuple(one.shape) == (1,),
+        f"D of a batch of ONE image should return shape (1,), got {tuple(one.shape)}: drop only the last dimension "
+        "(squeeze() drops the batch dimension too when B = 1)",
+    )
     expect(
         torch.allclose(logits, want_d, atol=1e-5),
         "D's logits differ from Linear → LeakyReLU(0.2) → Linear → "
@@ -156,35 +163,49 @@ def one_adam_per_player(ns):
         )
 
 
-def _grad_sum(net):
-    return sum(float(p.grad.double().abs().sum()) for p in net.parameters() if p.grad is not None)
-
-
 class _Spy:
-    """An optimiser that counts steps, notes steps whose gradients were not zeroed, and records the other
-    network's summed |gradient| at each step."""
+    """An optimiser that logs each step into a list shared by both players: who stepped, copies of its own
+    gradients, the other network's parameters and summed |gradient| then, and a copy of its own network after."""
 
-    def __init__(self, opt, other):
-        self.opt, self.other, self.steps, self.zeroed, self.unzeroed, self.other_grad = opt, other, 0, True, 0, []
+    def __init__(self, opt, who, own, other, log):
+        self.opt, self.who, self.own, self.other, self.log = opt, who, own, other, log
 
     def zero_grad(self, set_to_none=True):
-        self.zeroed = True
         self.opt.zero_grad(set_to_none=set_to_none)
 
     def step(self, closure=None):
-        self.unzeroed += not self.zeroed
-        self.zeroed = False
-        self.steps += 1
-        self.other_grad.append(_grad_sum(self.other))
-        return self.opt.step()
+        import copy
+
+        import torch
+
+        entry = {
+            "who": self.who,
+            "grads": [torch.zeros_like(p) if p.grad is None else p.grad.clone() for p in self.own.parameters()],
+            "other": [p.detach().clone() for p in self.other.parameters()],
+            "other_grad": _grad_sum(self.other),
+        }
+        out = self.opt.step()
+        entry["after"] = copy.deepcopy(self.own)
+        self.log.append(entry)
+        return out
 
     def __getattr__(self, name):
         return getattr(self.__dict__["opt"], name)
 
 
+def _grad_sum(net):
+    return sum(float(p.grad.double().abs().sum()) for p in net.parameters() if p.grad is not None)
+
+
+def _same(xs, ys, atol=0.0):
+    import torch
+
+    return all(torch.allclose(x, y, rtol=0, atol=atol) if atol else torch.equal(x, y) for x, y in zip(xs, ys))
+
+
 @public_check("q4_gan_step")
 def step_follows_the_card(ns):
-    """two calls (the second saturating): each optimiser zeroed and stepped once per call, fake detached, G's loss through the updated D"""  # noqa: E501 — the first docstring line is the check's title (labkit.selfcheck)
+    """two calls (the second saturating): D steps first on its own loss's gradient, leaving G alone; then G through the updated D, leaving D alone; the returned numbers"""  # noqa: E501 — the first docstring line is the check's title (labkit.selfcheck)
     import copy
 
     import torch
@@ -192,48 +213,64 @@ def step_follows_the_card(ns):
     torch.manual_seed(0)
     G = torch.nn.Sequential(torch.nn.Linear(3, 16), torch.nn.Tanh(), torch.nn.Linear(16, 64), torch.nn.Tanh())
     D = torch.nn.Sequential(torch.nn.Linear(64, 16), torch.nn.Tanh(), torch.nn.Linear(16, 1), torch.nn.Flatten(0))
-    opt_g = _Spy(torch.optim.SGD(G.parameters(), lr=0.1), D)
-    opt_d = _Spy(torch.optim.SGD(D.parameters(), lr=0.1), G)
-    real = torch.rand(8, 64, generator=torch.Generator().manual_seed(1)) * 2 - 1
-    gen = torch.Generator().manual_seed(5)
-    ns["gan_step"](G, D, opt_g, opt_d, real, 3, gen)
-    left = _grad_sum(G)  # what G's own step left in its .grad
-    g0, twin = copy.deepcopy(G), torch.Generator().manual_seed(0)
-    twin.set_state(gen.get_state())
-    out = ns["gan_step"](G, D, opt_g, opt_d, real, 3, gen, saturating=True)
-    expect(
-        isinstance(out, dict) and all(isinstance(out.get(k), float) for k in ("d_loss", "g_loss", "d_real", "d_fake")),
-        "return a dict of Python floats with keys d_loss, g_loss, d_real, d_fake",
-    )
-    expect(
-        opt_d.steps == 2 and opt_g.steps == 2,
-        f"two calls stepped opt_d {opt_d.steps} and opt_g {opt_g.steps} times: one step of each per call",
-    )
-    expect(
-        opt_d.unzeroed == 0 and opt_g.unzeroed == 0,
-        "zero each optimiser's gradients before its backward "
-        "(the second call's steps used gradients left from the first)",
-    )
-    expect(
-        opt_d.other_grad[-1] in (0.0, left),
-        "D's loss put gradients into G (at D's step G's .grad had changed): "
-        "detach the generated images for D's loss (fake.detach())",
-    )
-    with torch.no_grad():
-        fake = g0(torch.randn(len(real), 3, generator=twin))
-        want = float(ns["generator_loss"](D(fake), saturating=True))
-    expect(
-        abs(out["g_loss"] - want) < 1e-5,
-        f"with saturating=True, g_loss {out['g_loss']:.5f} is not generator_loss(D(fake), "
-        f"saturating=True) with D after its step ({want:.5f}): draw z with the "
-        "generator argument, step D first, then compute G's loss (passing saturating "
-        "on) through the updated D",
-    )
+    log = []
+    opt_g = _Spy(torch.optim.SGD(G.parameters(), lr=0.1), "G", G, D, log)
+    opt_d = _Spy(torch.optim.SGD(D.parameters(), lr=0.1), "D", D, G, log)
+    gen = torch.Generator().manual_seed(1)
+    d_loss, g_loss = ns["discriminator_loss"], ns["generator_loss"]  # your own losses: judged in exercise 2
+    for call, saturating in ((1, False), (2, True)):
+        real, z = torch.rand(8, 64, generator=gen) * 2 - 1, torch.randn(8, 3, generator=gen)
+        g0, d0, left = copy.deepcopy(G), copy.deepcopy(D), _grad_sum(G)
+        del log[:]
+        out = ns["gan_step"](G, D, opt_g, opt_d, real, z, saturating=saturating)
+        at = f"call {call} (saturating={saturating})"
+        who = [e["who"] for e in log]
+        expect(
+            who == ["D", "G"],
+            f"{at}: the optimisers stepped in the order {who}; expected one step of opt_d, then one of opt_g",
+        )
+        at_d, at_g = log
+        expect(
+            _same(at_d["other"], g0.parameters()) and at_d["other_grad"] in (0.0, left),
+            f"{at}: when opt_d stepped, G's .grad (or G itself) had changed since the call began — D's loss reached "
+            "G: give D the generated images detached from G's graph",
+        )
+        want = torch.autograd.grad(d_loss(d0(real), d0(g0(z).detach())), list(d0.parameters()))
+        expect(
+            _same(at_d["grads"], want, atol=1e-5),
+            f"{at}: the gradient opt_d stepped on is not that of discriminator_loss(D(real), D(G(z))) in this call "
+            "— zero D's gradients before its backward (G's backward also writes into D's .grad)",
+        )
+        expect(
+            _same(at_g["other"], at_d["after"].parameters()),
+            f"{at}: D changed between its own step and G's step: G's step must not update D",
+        )
+        d1 = at_d["after"]
+        want = torch.autograd.grad(g_loss(d1(g0(z)), saturating=saturating), list(g0.parameters()))
+        expect(
+            _same(at_g["grads"], want, atol=1e-5),
+            f"{at}: the gradient opt_g stepped on is not that of generator_loss(D(G(z)), saturating={saturating}) "
+            "through the UPDATED D, with the z given, in this call only",
+        )
+        expect(
+            isinstance(out, dict) and all(type(out.get(k)) is float for k in ("d_loss", "g_loss", "d_real", "d_fake")),
+            "return a dict of Python floats with keys d_loss, g_loss, d_real, d_fake",
+        )
+        with torch.no_grad():
+            d_real, d_fake = torch.sigmoid(d0(real)).mean(), torch.sigmoid(d0(g0(z))).mean()
+            want_d, want_g = d_loss(d0(real), d0(g0(z))), g_loss(d1(g0(z)), saturating=saturating)
+        got = [out[k] for k in ("d_loss", "g_loss", "d_real", "d_fake")]
+        expect(
+            all(abs(g - float(w)) < 1e-5 for g, w in zip(got, (want_d, want_g, d_real, d_fake))),
+            f"{at}: you returned d_loss, g_loss, d_real, d_fake = {[round(g, 5) for g in got]}, expected "
+            f"{[round(float(w), 5) for w in (want_d, want_g, d_real, d_fake)]} (d_real and d_fake as D saw the "
+            "batch in its step, before its update)",
+        )
 
 
 @public_check("q5_sample_grid")
 def grid_of_the_samples(ns):
-    """images are to_pixels(G(z)) for z from the generator; block (r, c) holds sample r·cols + c"""
+    """images are to_pixels(G(z)); block (r, c) holds sample r·cols + c; both float32 numpy arrays"""
     import numpy as np
     import torch
 
@@ -242,18 +279,21 @@ def grid_of_the_samples(ns):
     torch.manual_seed(0)
     G = torch.nn.Sequential(torch.nn.Linear(2, 64), torch.nn.Tanh())
     before = [p.detach().clone() for p in G.parameters()]
-    images, grid = ns["sample_grid"](G, 2, 3, 2, torch.Generator().manual_seed(4))
+    z = torch.randn(6, 2, generator=torch.Generator().manual_seed(4))
+    images, grid = ns["sample_grid"](G, z, 2, 3)
     with torch.no_grad():
-        want = to_pixels(G(torch.randn(6, 2, generator=torch.Generator().manual_seed(4))))
+        want = to_pixels(G(z))
+    expect(
+        all(isinstance(x, np.ndarray) and x.dtype == np.float32 for x in (images, grid)),
+        f"images and grid should be float32 numpy arrays, got {type(images).__name__} "
+        f"{getattr(images, 'dtype', '')} and {type(grid).__name__} {getattr(grid, 'dtype', '')}",
+    )
     images, grid = np.asarray(images), np.asarray(grid)
     expect(
         images.shape == (6, 8, 8) and grid.shape == (16, 24),
         f"2 rows × 3 cols: images (6, 8, 8) and grid (16, 24); got {images.shape} and {grid.shape}",
     )
-    expect(
-        np.allclose(images, want, atol=1e-4),
-        "images should be to_pixels(G(z)) with z = torch.randn(rows·cols, z_dim, generator=generator)",
-    )
+    expect(np.allclose(images, want, atol=1e-4), "images should be to_pixels(G(z)) of the z given, in its order")
     expect(
         all(
             np.allclose(grid[r * 8 : (r + 1) * 8, c * 8 : (c + 1) * 8], images[r * 3 + c])
@@ -267,7 +307,7 @@ def grid_of_the_samples(ns):
 
 @public_check("q6_sample_quality")
 def frechet_of_known_clouds(ns):
-    """d_F = 0 for a set against itself, ‖shift‖² for a shifted copy, tr Σ + ‖μ‖² for a copy scaled by 2"""
+    """d_F: 0 for a set against itself, ‖shift‖² for a shifted copy, tr Σ + ‖μ‖² against 2·f; a collapsed set"""
     import numpy as np
 
     f = np.random.default_rng(0).normal(size=(40, 3)) + [1.0, 0.0, -2.0]
@@ -284,6 +324,16 @@ def frechet_of_known_clouds(ns):
         abs(scaled - want) < 1e-6 * want,
         f"f against 2·f should give tr Σ + ‖μ‖² = {want:.6g} (Σ with np.cov: N − 1), got {scaled:.6g}",
     )
+    few = np.repeat(np.random.default_rng(0).normal(size=(2, 6)), 20, axis=0)  # collapsed: a singular covariance
+    g = np.random.default_rng(1).normal(size=(40, 6))
+    with np.errstate(all="ignore"):
+        moved, there, back = fd(few, few + [3.0, 0, 4.0, 0, 0, 0]), fd(few, g), fd(g, few)
+    expect(
+        abs(moved - 25.0) < 1e-5 and np.isfinite(there) and abs(there - back) < 1e-6 * (1 + abs(there)),
+        f"a collapsed set (2 points repeated in 6 dimensions: a singular covariance): against its copy shifted by "
+        f"(3, 0, 4, 0, 0, 0) you gave {moved:.6g} (expected 25), against other points {there:.6g} and {back:.6g} "
+        "the other way round — round-off makes zero eigenvalues slightly negative: clip them to 0",
+    )
 
 
 @public_check("q6_sample_quality")
@@ -299,7 +349,15 @@ def coverage_of_real_digits(ns):
     pick = np.concatenate([np.flatnonzero(right & (labels == d))[:n] for d, n in ((0, 94), (1, 5), (2, 1))])
     q = ns["sample_quality"](images[pick], clf.features(images[:500]), clf)
     shares = np.asarray(q["shares"], dtype=float)
-    expect(shares.shape == (10,) and abs(shares.sum() - 1) < 1e-9, "shares: 10 numbers that sum to 1")
+    expect(
+        isinstance(q["shares"], np.ndarray) and q["shares"].dtype == np.float64,
+        f"shares should be a float64 numpy array, got {type(q['shares']).__name__}",
+    )
+    expect(
+        shares.shape == (10,) and abs(shares.sum() - 1) < 1e-9,
+        f"shares: 10 numbers (every class, absent ones too) that sum to 1; got shape {shares.shape}",
+    )
+    expect(type(q["coverage"]) is int, f"coverage should be a Python int, got {type(q['coverage']).__name__}")
     expect(
         np.allclose(shares[:3], [0.94, 0.05, 0.01]),
         f"94 zeros, 5 ones, 1 two: shares should start 0.94, 0.05, 0.01, got {shares[:3]}",
@@ -309,6 +367,8 @@ def coverage_of_real_digits(ns):
         f"coverage should be 2: a share of exactly min_share = 0.05 counts, a share of 0.01 does "
         f"not; got {q['coverage']}",
     )
+    strict = ns["sample_quality"](images[pick], clf.features(images[:500]), clf, min_share=0.5)["coverage"]
+    expect(strict == 1, f"with min_share=0.5 the coverage should be 1 (only the zeros' 0.94), got {strict}")
     want = ns["frechet_distance"](clf.features(images[pick]), clf.features(images[:500]))
     expect(
         abs(q["fid"] - want) < 1e-6 * (1 + want),

@@ -18,7 +18,6 @@ _D_STEP = (
 _G_STEP = (
     "    opt_g.zero_grad()\n    loss_g = generator_loss(D(fake), saturating)\n    loss_g.backward()\n    opt_g.step()\n"
 )
-_Z = "z = torch.randn(len(real), z_dim, generator=generator)\n    fake = G(z)"
 _GRID = "grid = images.reshape(rows, cols, 8, 8).transpose(0, 2, 1, 3).reshape(rows * 8, cols * 8)"
 _COV = "s1, s2 = np.cov(f1, rowvar=False), np.cov(f2, rowvar=False)"
 _ROOT = (
@@ -69,6 +68,31 @@ MISTAKES = [
         why="logits of shape (B, 1), not (B,)",
     ),
     Mistake(
+        "d_squeeze_all",
+        {"q1_networks": [("return self.net(x).squeeze(-1)", "return self.net(x).squeeze()")]},
+        case=("B = 1",),
+        why="squeeze() drops the batch dimension too: a 0-dim tensor for a batch of one image",
+    ),
+    Mistake(
+        "g_layers_created_out_of_order",
+        {
+            "q1_networks": [
+                (
+                    _G_NET,
+                    "self.out = nn.Linear(hidden, 64)\n        self.fc1, self.fc2 = nn.Linear(z_dim, hidden), "
+                    "nn.Linear(hidden, hidden)",
+                ),
+                (
+                    "    def forward(self, z):\n        ### BEGIN SOLUTION\n        return self.net(z)",
+                    "    def forward(self, z):\n        ### BEGIN SOLUTION\n"
+                    "        return torch.tanh(self.out(F.leaky_relu(self.fc2(F.leaky_relu(self.fc1(z), 0.2)), 0.2)))",
+                ),
+            ]
+        },
+        case=("parameters() order",),
+        why="the output layer created first: parameters() lists it first, so weights set by order land elsewhere",
+    ),
+    Mistake(
         "networks_as_attributes",
         {
             "q1_networks": [
@@ -100,6 +124,16 @@ MISTAKES = [
         {"q2_gan_losses": [("    if saturating:\n", "    if not saturating:\n")]},
         case=("non-saturating",),
         why="G trained on log(1 - D(G(z))) by default",
+    ),
+    Mistake(
+        "saturating_sign_flipped",
+        {
+            "q2_gan_losses": [
+                ("        return -F.softplus(fake_logits).mean()", "        return F.softplus(fake_logits).mean()")
+            ]
+        },
+        case=("saturating",),
+        why="the saturating loss without its minus: log(1 − σ) is −softplus",
     ),
     Mistake(
         "sigmoid_twice",
@@ -180,6 +214,47 @@ MISTAKES = [
         case=("betas",),
         why="Adam's default betas, not the config's",
     ),
+    Mistake(
+        "learning_rates_swapped",
+        {
+            "q3_optimizers": [
+                (
+                    _OPTS,
+                    _OPTS.replace("lr=cfg.lr_g", "lr=LR_D")
+                    .replace("lr=cfg.lr_d", "lr=cfg.lr_g")
+                    .replace("LR_D", "cfg.lr_d"),
+                )
+            ]
+        },
+        case=("lr",),
+        why="G's optimiser gets D's learning rate and D's gets G's",
+    ),
+    Mistake(
+        "sgd_not_adam",
+        {
+            "q3_optimizers": [
+                (_OPTS, _OPTS.replace("torch.optim.Adam", "torch.optim.SGD").replace(", betas=tuple(cfg.betas)", ""))
+            ]
+        },
+        case=("Adam",),
+        why="plain SGD where the card asks for Adam",
+    ),
+    Mistake(
+        "optimizers_over_parameter_lists",
+        {
+            "q3_optimizers": [
+                (
+                    _OPTS,
+                    "opt_g = torch.optim.Adam([{'params': list(G.parameters())}], lr=cfg.lr_g, betas=cfg.betas)\n"
+                    "    opt_d = torch.optim.Adam(params=[p for p in D.parameters()], betas=cfg.betas, lr=cfg.lr_d)\n"
+                    "    return opt_g, opt_d",
+                )
+            ]
+        },
+        public=False,
+        expect=FULL,
+        why="correct: a parameter group and a list of parameters, keywords in another order",
+    ),
     # q4: the alternating step
     Mistake(
         "fake_not_detached",
@@ -199,7 +274,7 @@ MISTAKES = [
                 (_G_STEP, _G_STEP.replace("    opt_g.zero_grad()\n", "")),
             ]
         },
-        case=("fake detached",),
+        case=("G's .grad",),
         why="retain_graph hides the error: G steps on ∇L_G + ∇L_D",
     ),
     Mistake(
@@ -209,21 +284,49 @@ MISTAKES = [
         why="D is stepped again on G's loss gradients",
     ),
     Mistake(
+        "g_steps_first",
+        {
+            "q4_gan_step": [
+                (_D_STEP + "    opt_d.step()\n\n" + _G_STEP, _G_STEP + "\n" + _D_STEP + "    opt_d.step()\n")
+            ]
+        },
+        case=("order",),
+        why="G's step before D's: Algorithm 1 updates D first and G through the updated D",
+    ),
+    Mistake(
         "d_never_zeroed",
         {"q4_gan_step": [("    opt_d.zero_grad()\n", "")]},
-        case=("opt_d",),
+        case=("opt_d's step",),
         why="D's gradients accumulate, including those G's loss left in D",
+    ),
+    Mistake(
+        "d_loss_arguments_swapped",
+        {
+            "q4_gan_step": [
+                ("discriminator_loss(real_logits, fake_logits)", "discriminator_loss(fake_logits, real_logits)")
+            ]
+        },
+        case=("D's steps",),
+        why="D trained to call the generated images real and the real ones generated",
     ),
     Mistake(
         "saturating_not_passed",
         {"q4_gan_step": [("loss_g = generator_loss(D(fake), saturating)", "loss_g = generator_loss(D(fake))")]},
-        case=("generator",),
+        case=("saturating = True",),
         why="the saturating argument is ignored",
     ),
     Mistake(
-        "z_from_global_rng",
-        {"q4_gan_step": [(_Z, "z = torch.randn(len(real), z_dim)\n    fake = G(z)")]},
-        why="z from torch's global generator, not the generator argument",
+        "g_step_on_fresh_noise",
+        {
+            "q4_gan_step": [
+                (
+                    "loss_g = generator_loss(D(fake), saturating)",
+                    "loss_g = generator_loss(D(G(torch.randn_like(z))), saturating)",
+                )
+            ]
+        },
+        case=("generator",),
+        why="G's step on latent vectors it draws itself, not the z given",
     ),
     Mistake(
         "stats_after_update",
@@ -233,8 +336,20 @@ MISTAKES = [
             ]
         },
         case=("d_real",),
-        public=False,
         why="D(x) reported after D's update, not from D's step",
+    ),
+    Mistake(
+        "losses_returned_as_tensors",
+        {
+            "q4_gan_step": [
+                (
+                    '{"d_loss": loss_d.item(), "g_loss": loss_g.item(),',
+                    '{"d_loss": loss_d.detach(), "g_loss": loss_g.detach(),',
+                )
+            ]
+        },
+        case=("Python floats",),
+        why="0-dim tensors returned where the card asks for Python floats",
     ),
     Mistake(
         "zero_both_at_top",
@@ -263,6 +378,35 @@ MISTAKES = [
         public=False,
         expect=FULL,
         why="correct: G's loss on a recomputed G(z) through a frozen D",
+    ),
+    Mistake(
+        "modules_zeroed_one_pass_through_d",
+        {
+            "q4_gan_step": [
+                (
+                    _D_STEP,
+                    "    D.zero_grad()\n    both = D(torch.cat([real, fake.detach()]))\n"
+                    "    real_logits, fake_logits = both[: len(real)], both[len(real) :]\n"
+                    "    loss_d = discriminator_loss(real_logits, fake_logits)\n    loss_d.backward()\n",
+                ),
+                (_G_STEP, _G_STEP.replace("    opt_g.zero_grad()\n", "    G.zero_grad(set_to_none=False)\n")),
+            ]
+        },
+        public=False,
+        expect=FULL,
+        why="correct: gradients cleared through the modules, D run once on real and generated images together",
+    ),
+    Mistake(
+        "no_grad_images_for_d",
+        {
+            "q4_gan_step": [
+                ("    fake = G(z)\n", "    with torch.no_grad():\n        fake = G(z)\n"),
+                ("loss_g = generator_loss(D(fake), saturating)", "loss_g = generator_loss(D(G(z)), saturating)"),
+            ]
+        },
+        public=False,
+        expect=FULL,
+        why="correct: D's images made without a graph, G's own pass for its step",
     ),
     # q5: the grid
     Mistake(
@@ -293,13 +437,44 @@ MISTAKES = [
         {
             "q5_sample_grid": [
                 (
-                    "images = to_pixels(G(torch.randn(rows * cols, z_dim, generator=generator)))",
-                    "images = G(torch.randn(rows * cols, z_dim, generator=generator)).numpy().reshape(-1, 8, 8)",
+                    "images = to_pixels(G(z))",
+                    "images = G(z).numpy().reshape(-1, 8, 8)",
                 )
             ]
         },
         case=("pixels",),
         why="G's [-1, 1] output not mapped to pixels [0, 16]",
+    ),
+    Mistake(
+        "grid_filled_in_a_float64_array",
+        {
+            "q5_sample_grid": [
+                (
+                    _GRID,
+                    "grid = np.zeros((rows * 8, cols * 8))\n    for k in range(rows * cols):\n"
+                    "        r, c = divmod(k, cols)\n"
+                    "        grid[r * 8 : (r + 1) * 8, c * 8 : (c + 1) * 8] = images[k]",
+                ),
+                ("return images, grid.astype(np.float32)", "return images, grid"),
+            ]
+        },
+        case=("float32",),
+        why="np.zeros makes float64: the grid is returned in the wrong dtype",
+    ),
+    Mistake(
+        "grid_by_concatenation",
+        {
+            "q5_sample_grid": [
+                (
+                    _GRID,
+                    "grid = np.concatenate([np.concatenate(list(images[r * cols : (r + 1) * cols]), axis=1) "
+                    "for r in range(rows)])",
+                ),
+            ]
+        },
+        public=False,
+        expect=FULL,
+        why="correct: each block-row concatenated left to right, the rows stacked",
     ),
     # q6: quality and diversity
     Mistake(
@@ -333,6 +508,44 @@ MISTAKES = [
         {"q6_sample_quality": [("int((shares >= min_share).sum())", "int((shares > 0).sum())")]},
         case=("coverage",),
         why="counts every digit that appears once",
+    ),
+    Mistake(
+        "eigenvalues_not_clipped",
+        {
+            "q6_sample_quality": [
+                ("root1 = (v * np.sqrt(np.clip(w, 0, None))) @ v.T", "root1 = (v * np.sqrt(w)) @ v.T"),
+                ("cross = np.sqrt(np.clip(lam, 0, None)).sum()", "cross = np.sqrt(lam).sum()"),
+            ]
+        },
+        why="round-off below 0 on a singular covariance: sqrt gives NaN (or eigvalsh fails)",
+    ),
+    Mistake(
+        "shares_without_minlength",
+        {
+            "q6_sample_quality": [
+                ("np.bincount(classifier.predict(images), minlength=10)", "np.bincount(classifier.predict(images))")
+            ]
+        },
+        case=("shares",),
+        why="classes above the largest predicted one get no share: fewer than 10 numbers",
+    ),
+    Mistake(
+        "coverage_threshold_hard_coded",
+        {"q6_sample_quality": [("int((shares >= min_share).sum())", "int((shares >= 0.05).sum())")]},
+        case=("min_share = 0.4",),
+        why="the card's default 0.05 used whatever min_share is passed",
+    ),
+    Mistake(
+        "fid_on_pixels",
+        {
+            "q6_sample_quality": [
+                (
+                    "fid = frechet_distance(classifier.features(images), real_features)",
+                    "fid = frechet_distance(np.reshape(images, (len(images), -1)), real_features)",
+                )
+            ]
+        },
+        why="the distance between raw pixels and the real features, not between two feature sets",
     ),
     Mistake(
         "frechet_with_sqrtm",
