@@ -7,7 +7,9 @@ from labkit.w2v.core import (
     analogy_questions,
     data_path,
     lee_sentences,
+    minibatches,
     tokenize,
     toy_corpus,
+    word_similarity_pairs,
 )
 from labkit.w2v.plots import plot_losses, plot_map, table_html

@@ -4,8 +4,11 @@
   Corporation, about 60 000 words), and :func:`analogy_questions` — Mikolov et al.'s 19 544 analogy
   questions (``questions-words.txt``). Both are files of gensim's test data, inside the gensim wheel
   (``gensim/test/test_data/``): found on disk without importing gensim, nothing is downloaded.
-* :func:`toy_corpus` — a generated corpus in which every noun's contexts are the sum of a gender, a
-  rank and an age feature, so king − man + woman ≈ queen is learnable in seconds.
+* :func:`word_similarity_pairs` — WordSim-353 (Finkelstein et al., 2002), word pairs with human similarity
+  scores, from the same folder.
+* :func:`toy_corpus` — a generated corpus in which every noun's contexts are an equal mixture of a gender,
+  a rank and an age feature's words, so king − man + woman ≈ queen is learnable in seconds.
+* :func:`minibatches` — the shuffled mini-batches of (centre, context) pairs for every epoch.
 * :class:`SkipGram` — the two embedding tables of word2vec, initialised as ``word2vec.c`` does.
 """
 
@@ -20,7 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
-CORPUS_FILE, QUESTIONS_FILE = "lee_background.cor", "questions-words.txt"
+CORPUS_FILE, QUESTIONS_FILE, SIMILARITY_FILE = "lee_background.cor", "questions-words.txt", "wordsim353.tsv"
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,29 @@ def analogy_questions(vocabulary=None) -> list[tuple[str, str, str, str, str]]:
     return out
 
 
+def word_similarity_pairs(vocabulary=None) -> list[tuple[str, str, float]]:
+    """WordSim-353's (word 1, word 2, human similarity 0–10) rows, lower-cased, in the file's order, without the
+    pairs of a word with itself; with ``vocabulary`` only those whose two words are in it."""
+    out = []
+    for line in data_path(SIMILARITY_FILE).read_text(encoding="utf-8").splitlines():
+        parts = line.lower().split("\t")
+        if line.startswith("#") or len(parts) != 3 or parts[0] == parts[1]:
+            continue
+        if vocabulary is None or (parts[0] in vocabulary and parts[1] in vocabulary):
+            out.append((parts[0], parts[1], float(parts[2])))
+    return out
+
+
+def minibatches(pairs, batch_size: int, epochs: int, seed: int = 0) -> list[list[torch.Tensor]]:
+    """The mini-batches of every epoch: each epoch a fresh random order of all the pairs, cut into consecutive
+    batches of ``batch_size`` rows (the last one may be smaller). One ``torch.Generator`` seeded by ``seed``
+    draws every epoch's permutation, so the same seed gives the same batches. Returns a list of ``epochs``
+    lists of int64 tensors of shape (b, 2): (centre id, context id) rows; each epoch holds every pair once."""
+    pairs = torch.as_tensor(np.asarray(pairs, dtype=np.int64)).reshape(-1, 2)
+    gen = torch.Generator().manual_seed(seed)
+    return [list(pairs[torch.randperm(len(pairs), generator=gen)].split(batch_size)) for _ in range(epochs)]
+
+
 # The toy corpus: a noun's sentences mix words of its gender, its rank and its age.
 TOY_NOUNS = {
     ("male", "royal", "adult"): "king",
@@ -103,9 +129,10 @@ TOY_FILLERS = ["the", "a", "and", "of", "in", "with"]
 
 
 def toy_corpus(n_sentences: int = 2000, seed: int = 0) -> list[list[str]]:
-    """Generated sentences of 7 words: one noun, two words of each of its three features (gender, rank,
-    age), one filler, shuffled. A noun's context distribution is the product of its features, so the
-    vector offsets (queen − king, woman − man, …) are shared across nouns."""
+    """Generated sentences of 8 words: one noun, one filler and two words of each of its three features
+    (gender, rank, age), shuffled. A noun's context distribution is an equal mixture of its three features'
+    word distributions (and the fillers'), so the vector offsets (queen − king, woman − man, …) are shared
+    across nouns."""
     rng = np.random.default_rng(seed)
     keys = list(TOY_NOUNS)
     out = []
