@@ -431,8 +431,9 @@ def man_king_woman(ns):
             woman + royal,
             royal * 0.1 + man * 0.05,  # man king woman
             torch.tensor([0.0, 3.0, 4.0]),
+            woman - royal,
         ]
-    )  # queen crown, and a long 'her' that only the dot product prefers
+    )  # queen crown, a long 'her' that only the dot product prefers, and a 'peasant' that only a − b + c prefers
     got = ns["analogy"](E, torch.tensor([0]), torch.tensor([1]), torch.tensor([2]), 3)
     expect(tuple(got.shape) == (1, 3), f"return shape (Q, k) = (1, 3), got {tuple(got.shape)}")
     expect(

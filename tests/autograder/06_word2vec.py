@@ -352,7 +352,7 @@ def sampler_matches(got, ref, ctx):
         close(got, ref, "one", "probs with power = 1", rtol=1e-6, case=case, describe=word, rule="power"),
         check(
             value(got, "shapes") == ref["shapes"],
-            "sample(n, k) returns an int64 (n, k) tensor",
+            "sample(n, k) returns an int64 tensor of shape (n, k)",
             f"{case}: sample(5, 4), sample(1, 1), sample(3, 1) returned {value(got, 'shapes')}; expected "
             f"{ref['shapes']}",
             rule="shape",

@@ -368,7 +368,7 @@ MISTAKES = [
     Mistake(
         "train_never_zeroes",
         {"q7_train_sgns": [("            opt.zero_grad()\n", "")]},
-        case=("accumulated",),
+        case=("gradient",),
         why="gradients accumulate over batches (rule fresh)",
     ),
     Mistake(
