@@ -3,7 +3,8 @@
 Walkers (every one walked under the same 20 test pushes, up to 10 N for 0.1 s, drawn from a seed
 that no training walk uses):
   - time-indexed: the expert's gait cycle replayed by phase (open loop; the lab's 125 labels);
-  - BC, clean:    a clone of the stabilised expert from n clean expert walks;
+  - BC, clean:    a clone of the stabilised expert from n clean expert walks (the expert executes its
+                  targets plus N(0, noise²), so the walks differ; labels are its noise-free targets);
   - BC, pushed:   a clone from n expert walks, each pushed once by a training push;
   - DAgger:       round 0 = one clean expert walk, then each round the *learner* alone walks
                   `dagger_walks` training pushes, every state it visits is labelled by the stabilised
@@ -12,7 +13,7 @@ that no training walk uses):
 The clone: phase features (3 harmonics) + scaled torso attitude and rates -> the lab's network,
 normalised targets, full-batch Adam with a cosine schedule (lesson 02's recipe).
 
-    python benchmarks/push_survival.py [--seeds 0 1 2]
+    python benchmarks/push_survival.py [--seeds 0 1 2] [--test-pushes 40] [--noise 0.002]
 Last line: one JSON object with every curve.
 """
 
@@ -86,11 +87,11 @@ def curves_for(seed: int, args, sim) -> dict:
         "DAgger": [],
     }
     for n in args.bc_walks:
-        _, o, a = demonstrations(n, None, stab, sim, config)
+        _, o, a = demonstrations(n, None, stab, sim, config, noise=args.noise, seed=seed)
         curves["BC, clean demos"].append((len(o), clone(o, a, args.epochs, seed)))
         _, o, a = demonstrations(n, train[:32], stab, sim, config)  # the first n the expert survives
         curves["BC, pushed demos"].append((len(o), clone(o, a, args.epochs, seed)))
-    _, o, a = demonstrations(1, None, stab, sim, config)  # round 0: the expert's clean walk
+    _, o, a = demonstrations(1, None, stab, sim, config, noise=args.noise, seed=seed)  # round 0: a clean walk
     obs, labels = [o], [a]
     policy = clone(o, a, args.epochs, seed)
     curves["DAgger"].append((len(o), policy))
@@ -112,11 +113,13 @@ def main():
     ap.add_argument("--dagger-walks", type=int, default=2)
     ap.add_argument("--epochs", type=int, default=300)
     ap.add_argument("--test-seed", type=int, default=7)
+    ap.add_argument("--test-pushes", type=int, default=40)
+    ap.add_argument("--noise", type=float, default=0.002, help="the clean demonstrations' execution noise (rad)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     stab = _default_expert()
     sim = Simulator(stab.expert.robot)
-    test = push_set(args.test_seed)
+    test = push_set(args.test_seed, n=args.test_pushes)
     out, start = {}, time.perf_counter()
     for seed in args.seeds:
         t0 = time.perf_counter()
@@ -128,6 +131,14 @@ def main():
         for name, points in table.items():
             print(f"  {name:18s} " + "  ".join(f"{n:>5d}: {s:4.0%}" for n, s in points))
     print(f"{len(test)} test pushes (seed {args.test_seed}), {time.perf_counter() - start:.0f} s in all")
+    for name in out[args.seeds[0]]["table"]:
+        rates = np.array([[s for _, s in out[seed]["table"][name]] for seed in args.seeds])
+        labels = np.array([[n for n, _ in out[seed]["table"][name]] for seed in args.seeds]).mean(0)
+        se = rates.std(0, ddof=1) / np.sqrt(len(args.seeds)) if len(args.seeds) > 1 else 0 * rates[0]
+        print(
+            f"  {name:18s} "
+            + "  ".join(f"{n:>6.0f}: {m:4.0%} ± {e:3.0%}" for n, m, e in zip(labels, rates.mean(0), se))
+        )
     print(json.dumps({"seeds": out, "args": vars(args)}))
 
 

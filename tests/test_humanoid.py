@@ -222,10 +222,42 @@ def test_grading_mode_keeps_w2s_effect(tmp_path, monkeypatch):
         exec(compile(cell.source, "solution cell", "exec"), ns)
         if "parameters" in cell.metadata.get("tags", []):
             ns.update(hidden.GRADING_PARAMETERS)
-    survived = {name: points[-1][1] for name, points in ns["table"].items()}
-    expert = survived["stabilised expert"]
-    assert survived["time-indexed (expert cycle)"] < expert and survived["BC, clean demos"] < expert
+    survived = {name: points[-1][1] for name, points in ns["tables"][0].items()}
+    expert, open_loop = (
+        ns["ceilings"]["stabilised expert (the labeller)"],
+        ns["ceilings"]["time-indexed cycle (open loop)"],
+    )
+    assert open_loop < expert and survived["BC, clean demos"] < expert
     assert survived["DAgger"] > survived["BC, clean demos"]
+
+
+def test_clean_demonstrations_differ_only_with_the_experts_noise():
+    """The simulator is deterministic: two clean expert walks are the same walk. With execution noise they
+    differ, their labels stay the expert's noise-free targets in the visited states, and a seed repeats them."""
+    from labkit.humanoid.pushes import _default_expert, demonstrations, expert_labels
+
+    stab = _default_expert()
+    steps, obs, labels = demonstrations(2, None, stab)
+    half = len(obs) // 2
+    np.testing.assert_array_equal(obs[:half], obs[half:])
+    steps, obs, labels = demonstrations(2, None, stab, noise=0.002, seed=3)
+    assert not np.allclose(obs[:half], obs[half:])
+    np.testing.assert_allclose(labels, expert_labels(steps, obs, stab), atol=1e-12)
+    np.testing.assert_array_equal(obs, demonstrations(2, None, stab, noise=0.002, seed=3)[1])
+    assert not np.array_equal(obs, demonstrations(2, None, stab, noise=0.002, seed=4)[1])
+    assert np.abs(obs[:, 1:3]).max() < 0.1  # still clean: tilts of a few hundredths of a rad
+
+
+def test_the_toy_shows_covariate_shift():
+    """§5's toy: the clone of clean runs falls after most kicks however many runs it has; DAgger's clone
+    survives almost all of them within a few rounds; the expert survives every one."""
+    from labkit.humanoid import toy
+
+    test = toy.kicks(np.random.default_rng(123), 200)
+    assert toy.survival(toy.expert, test) == 1.0
+    for seed in range(3):
+        assert max(s for _, s in toy.bc_curve(8, test, seed)) < 0.2
+        assert toy.dagger_curve(7, test, seed)[-1][1] >= 0.95
 
 
 def test_push_set_is_a_pure_function_of_its_seed():

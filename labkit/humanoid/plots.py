@@ -87,3 +87,39 @@ def plot_survival(table: dict, n_pushes: int, title: str = "Survival under rando
     ax.set_title(title)
     fig.tight_layout()
     return fig
+
+
+def plot_survival_seeds(tables: list, ceilings: dict, n_pushes: int, title: str = "Survival under random pushes"):
+    """Survival against expert labels, mean ± standard error over seeds: tables = one
+    {walker: [(labels, share), ...]} per seed (same walkers, same points); ceilings = {name: share} of
+    the walkers that do not learn (the stabilised expert, the time-indexed cycle), drawn as lines."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for name, (labels, mean, se) in survival_stats(tables).items():
+        ax.errorbar(
+            np.maximum(labels, 1), mean, yerr=se, fmt="o-", capsize=3, label=f"{name} (± s.e., {len(tables)} seeds)"
+        )
+    for (name, share), ls in zip(ceilings.items(), ("--", ":", "-.")):
+        ax.axhline(share, color="gray", ls=ls, lw=1.2, label=f"{name}: {share:.0%}")
+    ax.set_xscale("log")
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_xlabel("expert labels (state, action pairs)")
+    ax.set_ylabel(f"survival ({n_pushes} test pushes)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def survival_stats(tables: list) -> dict:
+    """{walker: (mean labels, mean survival, standard error over seeds)} of per-seed survival tables
+    (the standard error is 0 for one seed)."""
+    out = {}
+    for name in tables[0]:
+        labels = np.array([[n for n, _ in t[name]] for t in tables], float)
+        rates = np.array([[s for _, s in t[name]] for t in tables], float)
+        se = rates.std(0, ddof=1) / np.sqrt(len(tables)) if len(tables) > 1 else np.zeros(rates.shape[1])
+        out[name] = (labels.mean(0), rates.mean(0), se)
+    return out

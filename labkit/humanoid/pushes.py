@@ -94,9 +94,16 @@ def walk(
     config: PushConfig = PushConfig(),
     render_every: int = 0,
     n_steps: int | None = None,
+    noise: float = 0.0,
+    noise_seed: int = 0,
 ) -> Walk:
     """One walk: the stabilised expert starts it, `policy` (None: the expert) drives the steady-state
-    steps, cut `config.settle` s after the push. Records every state the policy drove in."""
+    steps, cut `config.settle` s after the push. Records every state the policy drove in.
+
+    noise > 0 (rad) adds N(0, noise²) to every joint target the driver sends in the steady state, drawn
+    from `noise_seed`: the *executed* targets are noisy (the robot's states differ from walk to walk,
+    as a human demonstrator's would); `Walk.action` records them as executed."""
+    rng = np.random.default_rng(noise_seed) if noise > 0 else None
     stabilized = stabilized or _default_expert()
     sim = simulator or Simulator(stabilized.expert.robot)
     dt = stabilized.control_dt
@@ -112,6 +119,8 @@ def walk(
             action = stabilized.act(k, obs)
         else:
             action = np.asarray(policy(obs), float).reshape(-1)
+        if rng is not None and k >= stabilized.k_begin:
+            action = action + rng.normal(0.0, noise, action.shape)
         if k >= stabilized.k_begin:
             log["k"].append(k)
             log["obs"].append(obs)
@@ -182,10 +191,16 @@ def demonstrations(
     stabilized: StabilizedExpert | None = None,
     simulator: Simulator | None = None,
     config: PushConfig = PushConfig(),
+    noise: float = 0.0,
+    seed: int = 0,
 ):
     """(steps (M,), obs (M, 5), expert labels (M, 20)) of `n_walks` expert walks that stayed upright:
     clean walks of 8 s of steady state (pushes None), or walks pushed by pushes[0], pushes[1], ... in
-    order, skipping a push the expert falls under (a fallen demonstration teaches the fall)."""
+    order, skipping a push the expert falls under (a fallen demonstration teaches the fall).
+
+    The simulator is deterministic: without noise every clean walk is the same walk. With noise > 0
+    (rad) the expert executes its targets plus N(0, noise²) (walk i's draws from seed (seed, i)), so
+    the walks differ; the labels are always the expert's noise-free targets in the visited states."""
     out, tried = ([], [], []), 0
     while len(out[0]) < n_walks:
         if pushes is not None and tried >= len(pushes):
@@ -193,10 +208,13 @@ def demonstrations(
                 f"the expert fell under {tried - len(out[0])} of the {tried} pushes: "
                 f"give more than {len(pushes)} pushes for {n_walks} walks"
             )
-        w = walk(None, None if pushes is None else pushes[tried], stabilized, simulator, config)
+        push = None if pushes is None else pushes[tried]
+        noise_seed = int(np.random.SeedSequence([seed, tried]).generate_state(1)[0])
+        w = walk(None, push, stabilized, simulator, config, noise=noise, noise_seed=noise_seed)
         tried += 1
         if w.survived:
-            for acc, v in zip(out, (w.steps, w.obs, w.action)):
+            labels = w.action if noise == 0 else expert_labels(w.steps, w.obs, stabilized)
+            for acc, v in zip(out, (w.steps, w.obs, labels)):
                 acc.append(v)
     return tuple(np.concatenate(v) for v in out)
 

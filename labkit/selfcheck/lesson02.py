@@ -233,6 +233,32 @@ def walking_gait_uses_the_network(ns):
 
 
 @public_check("q4_walking_gait")
+def walking_gait_reads_the_globals(ns):
+    """T and HARMONICS read when called: T = 1.25 s, 5 harmonics, a known network"""
+    import numpy as np
+    import torch
+
+    net = torch.nn.Linear(10, 20)
+    with torch.no_grad():  # output = the sum of the phase features (whatever their order): 1 at t = T/4 for K = 5
+        net.weight.fill_(1.0)
+        net.bias.zero_()
+    missing = object()
+    swap = dict(lesson_net=net, q_mean=torch.zeros(20), q_std=torch.ones(20), T=1.25, HARMONICS=5)
+    saved = {k: ns.get(k, missing) for k in swap}
+    ns.update(swap)
+    try:
+        q = np.asarray(ns["walking_gait"](np.array([0.3125])), dtype=float)
+    finally:
+        for k, v in saved.items():
+            ns.pop(k, None) if v is missing else ns.__setitem__(k, v)
+    expect(
+        q.shape == (1, 20) and np.allclose(q, 1.0, atol=1e-4),
+        "With T = 1.25 s, HARMONICS = 5 and a network that outputs the sum of its inputs, t = T/4 should give 1 "
+        "for every joint: read T and HARMONICS (and lesson_net, q_mean, q_std) from the globals when called.",
+    )
+
+
+@public_check("q4_walking_gait")
 def walking_gait_outputs(ns):
     """joint angles in rad, close to the training samples, no kick at the wrap"""
     import numpy as np
@@ -283,6 +309,34 @@ def policy_inputs_of_a_known_state(ns):
     )
 
 
+@public_check("q5_policy_inputs")
+def policy_inputs_read_the_globals(ns):
+    """T and HARMONICS read when called: a cycle of T = 0.8 s, 5 harmonics"""
+    import math
+
+    import numpy as np
+    import torch
+
+    obs = np.array([[0.25, 0.0, 0.0, 0.0, 0.0]])
+    saved = {k: ns[k] for k in ("T", "HARMONICS")}
+    ns.update(T=0.8, HARMONICS=5)
+    try:
+        x = ns["policy_inputs"](torch.as_tensor(obs, dtype=torch.float32))
+    finally:
+        ns.update(saved)
+    expect(
+        tuple(x.shape) == (1, 14), f"With HARMONICS = 5 the inputs have 2·5 + 4 = 14 columns, yours {tuple(x.shape)}."
+    )
+    want = [math.sin(2 * math.pi * k * 0.25) for k in range(1, 6)] + [
+        math.cos(2 * math.pi * k * 0.25) for k in range(1, 6)
+    ]
+    expect(
+        torch.allclose(x[0, :10].double(), torch.tensor(want, dtype=torch.float64), atol=1e-5),
+        "With T = 0.8 s, phase 0.25 is the time 0.25 · 0.8 = 0.2 s into the cycle, and its features are those "
+        "of a quarter period: scale the phase to a time (× T) before phase_features(·, T, HARMONICS).",
+    )
+
+
 @public_check("q6_clone_expert")
 def clone_normalises_and_fits_once(ns):
     """labels normalised per joint with their own mean and std, one fit_gait call"""
@@ -312,6 +366,40 @@ def clone_normalises_and_fits_once(ns):
     )
 
 
+@public_check("q6_clone_expert")
+def clone_is_seeded_and_floors_the_std(ns):
+    """torch seeded with `seed` right before the network; a joint that never moves"""
+    import numpy as np
+    import torch
+
+    rng = np.random.default_rng(1)
+    obs, labels = rng.uniform(0, 1, (30, 5)), rng.normal(0.0, 0.3, (30, 20))
+    labels[:, 3] = 0.25  # a joint that never moves: std 0
+    inits, original = [], ns["fit_gait"]
+
+    def spy(net, inputs, targets, epochs, **kw):
+        inits.append([p.detach().clone() for p in net.parameters()])
+        return original(net, inputs, targets, epochs, **kw)
+
+    ns["fit_gait"] = spy
+    try:
+        policy = ns["clone_expert"](obs, labels, 2, seed=5)
+    finally:
+        ns["fit_gait"] = original
+    torch.manual_seed(5)
+    want = [p.detach() for p in ns["make_gait_net"](2 * int(ns["HARMONICS"]) + 4).parameters()]
+    expect(
+        len(inits) == 1 and all(torch.equal(a, b) for a, b in zip(inits[0], want)),
+        "The network's initial weights differ from torch.manual_seed(seed) followed by make_gait_net(...): seed "
+        "torch right before building the network.",
+    )
+    std = torch.as_tensor(policy.std).double()
+    expect(
+        abs(float(std[3]) - 1e-3) < 1e-9,
+        f"A joint whose labels never change has std 0; yours is {float(std[3]):.3g}: floor the std at 1e-3.",
+    )
+
+
 @public_check("q7_dagger")
 def dagger_steps_with_stand_ins(ns):
     """who drives, who labels, what is aggregated (cheap stand-ins for the walks)"""
@@ -319,40 +407,61 @@ def dagger_steps_with_stand_ins(ns):
 
     from labkit.humanoid.pushes import Walk
 
-    fits, walks = [], []
+    fits, walks, order = [], [], []
+
+    class Clone:  # a stand-in policy: which fit made it
+        def __init__(self, i):
+            self.i = i
+
+    def fake_walk(policy, push, *a, **k):
+        order.append("walk")
+        walks.append((policy, push))
+        return Walk(True, None, np.arange(4), np.full((4, 5), float(push)), np.full((4, 20), -1.0), [])
+
+    def fake_clone(obs, labels, *a, **k):
+        order.append("fit")
+        fits.append((np.asarray(obs), np.asarray(labels)))
+        return Clone(len(fits) - 1)
+
     fakes = {
-        "demonstrations": lambda n, pushes, *a, **k: (np.arange(3), np.zeros((3, 5)), np.zeros((3, 20))),
-        "walk": lambda policy, push, *a, **k: (
-            walks.append((policy, push))
-            or Walk(True, None, np.arange(4), np.full((4, 5), float(push)), np.full((4, 20), -1.0), [])
-        ),
+        "walk": fake_walk,
         "expert_labels": lambda steps, obs, *a, **k: np.full((len(obs), 20), 7.0),
-        "clone_expert": lambda obs, labels, *a, **k: fits.append((np.asarray(obs), np.asarray(labels))) or object(),
+        "clone_expert": fake_clone,
     }
     saved = {k: ns[k] for k in fakes}
     ns.update(fakes)
     try:
-        out = ns["dagger"](2, 2, 1, [1, 2, 3, 4])
+        out = ns["dagger"](np.zeros((3, 5)), np.zeros((3, 20)), [[1, 2], [3, 4]], 1)
     finally:
         ns.update(saved)
-    expect(len(fits) == 3, f"{len(fits)} fits for 2 rounds: one on round 0's expert walk, then one refit per round.")
     expect(
-        [w[1] for w in walks] == [1, 2, 3, 4],
-        f"The walks used pushes {[w[1] for w in walks]}: round r walks "
-        "pushes[(r - 1) * walks_per_round : r * walks_per_round].",
+        order == ["fit", "walk", "walk", "fit", "walk", "walk", "fit"],
+        f"Your calls were {order}: π_0 = a fit of the demonstrations first, then each round its walks and one refit.",
+    )
+    expect(
+        [sorted(w[1] for w in walks[:2]), sorted(w[1] for w in walks[2:])] == [[1, 2], [3, 4]],
+        f"The walks used pushes {[w[1] for w in walks]}: round r walks each push of rounds[r - 1] once.",
     )
     expect(all(w[0] is not None for w in walks), "A walk got policy=None (the expert drives): the learner must drive.")
     expect(
-        [len(f[0]) for f in fits] == [3, 11, 19],
-        f"The fits got {[len(f[0]) for f in fits]} states: every refit "
-        "gets all the data so far (round 0 included), here [3, 11, 19].",
+        [getattr(w[0], "i", None) for w in walks] == [0, 0, 1, 1],
+        "Each round's walks must be driven by the latest clone: round 1 by π_0, round 2 by π_1.",
     )
     expect(
-        np.all(fits[-1][1][3:] == 7.0),
+        [len(f[0]) for f in fits] == [3, 11, 19],
+        f"The fits got {[len(f[0]) for f in fits]} states: every refit "
+        "gets all the data so far (the demonstrations included), here [3, 11, 19].",
+    )
+    expect(
+        np.all(fits[-1][1][:3] == 0.0) and np.sum(fits[-1][1] == 7.0) == 16 * 20 if len(fits[-1][1]) == 19 else False,
         "The refit's labels for the learner's states must come from expert_labels, "
         "not from what the learner did (w.action).",
     )
     expect(
         isinstance(out, dict) and out.get("labels") == [3, 11, 19],
-        "Return {'policy': ..., 'labels': [3, 11, 19]} here: the cumulative number of labels after each round.",
+        "Return {'policies': ..., 'labels': [3, 11, 19]} here: the cumulative number of labels after each round.",
+    )
+    expect(
+        [getattr(p, "i", None) for p in out.get("policies", [])] == [0, 1, 2],
+        "out['policies'] should hold π_0, π_1, π_2: the clone of every round, in order.",
     )

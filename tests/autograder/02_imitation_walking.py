@@ -20,8 +20,10 @@ from labkit.grader.authoring import (
     optimizer_lrs,
     params_of,
     probe,
+    same_tensors,
     sequential_with,
     swapped,
+    tagged,
     value,
 )
 from labkit.humanoid import JOINT_NAMES, data, pushes  # the provided code: a gait's yardsticks, walks under pushes
@@ -35,20 +37,22 @@ GRADING_PARAMETERS = {
     "BC_EPOCHS": 100,
     "BC_WALKS": [1],
     "DAGGER_ROUNDS": 1,
+    "EXPERIMENT_SEEDS": [0],
     "TEST_PUSHES": 2,
 }
 CELL_TIMEOUT = 120
 NOTEBOOK_TIMEOUT = 400  # the notebook: ~20 s (LESSON_EPOCHS 300: RMSE 0.05°, q4's bar 0.3°)
 PROBE_TIMEOUT = 60
 STEPPED = " (the cosine schedule is stepped once per epoch, after the optimizer)"
-Q2_CASES = {  # case, the lr check's note, weight, central
-    "const": ("constant lr = 0.005, 150 epochs", "", 0.5, False),
-    "cosine": ("cosine from lr = 0.005 to final_lr = 0.0001, 150 epochs", STEPPED, 1.5, True),
+Q2_CASES = {  # case, the lr check's note, weight, central, the card's rule
+    "const": ("constant lr = 0.005, 150 epochs", "", 0.5, False, "constant"),
+    "cosine": ("cosine from lr = 0.005 to final_lr = 0.0001, 150 epochs", STEPPED, 1.5, True, "cosine"),
     "zero": (
         "cosine from lr = 0.005 to final_lr = 0.0, 150 epochs",
         STEPPED + "; final_lr = 0.0 is a schedule too",
         1,
         True,
+        "zero_final",
     ),
 }
 # q4's bars (distance: a fraction of the expert's), what they check, central:
@@ -56,9 +60,9 @@ RMSE_DEG = 0.3
 JUMP_DEG = 0.2
 DISTANCE = 0.9
 Q4_BARS = [
-    (f"held-out RMSE on a grader-drawn phase grid ≤ {RMSE_DEG}°", True),
-    (f"wrap-around jump ≤ {JUMP_DEG}°", False),
-    (f"the looped gait walks the grader's robot ≥ {DISTANCE:.0%} of the expert's distance", True),
+    (f"held-out RMSE on a grader-drawn phase grid ≤ {RMSE_DEG}°", True, "accurate"),
+    (f"wrap-around jump ≤ {JUMP_DEG}°", False, "periodic"),
+    (f"the looped gait walks the grader's robot ≥ {DISTANCE:.0%} of the expert's distance", True, "walks"),
 ]
 Q4_SWAPS = [  # suffix, weight, case
     ("", 2, "a grader network and statistics in place of lesson_net, q_mean, q_std"),
@@ -66,7 +70,7 @@ Q4_SWAPS = [  # suffix, weight, case
 ]
 SWAPPED = "walking_gait = phase features of t → lesson_net → × q_std + q_mean"
 STAND_IN = "a network the grader trained (reference make_gait_net and fit_gait, the card's phase features)"
-Q7_CALLS = ["demo", "fit", "walk", "walk", "fit", "walk", "walk", "fit"]  # dagger's spied calls, expert_labels aside
+Q7_CALLS = ["fit", "walk", "walk", "fit", "walk", "walk", "fit"]  # dagger's spied calls, expert_labels aside
 
 
 @kernel
@@ -116,7 +120,7 @@ def network_matches(got, ref, ctx):
         )
         for i, n in sizes
     ]
-    layers = all_of(shapes, "layer sizes n_inputs → 75 → 50 → 20", weight=0.5)
+    layers = tagged("shape", all_of(shapes, "layer sizes n_inputs → 75 → 50 → 20", weight=0.5))
     whats = ("outputs of the network (Linear, LeakyReLU(0.01), ..., linear output)", "outputs with several inputs")
     outputs = [
         close(
@@ -129,10 +133,11 @@ def network_matches(got, ref, ctx):
             central=True,
             case=f"make_gait_net({n}) with grader-drawn weights",
             describe=sample_and_output,
+            rule="values",
         )
         for (i, n), what in zip(sizes, whats)
     ]
-    return [layers, *outputs]
+    return [*layers, *outputs]
 
 
 @probe("q2_fit_gait")
@@ -169,6 +174,7 @@ def fit_result(got, ref, key, case):
             f"{case}: your losses[0] = {fmt(losses[0])}, expected {fmt(first)} (the MSE over all samples and outputs, "
             "before the first update)",
             central=True,
+            rule="first_loss",
         ),
         check(
             np.isfinite(mse) and mse <= 1.25 * ref_mse + 1e-6,
@@ -176,6 +182,7 @@ def fit_result(got, ref, key, case):
             f"{case}: after training, your network's MSE is {fmt(mse)}, the reference's {fmt(ref_mse)}",
             weight=1.5,
             central=True,
+            rule="trains",
         ),
     ]
 
@@ -187,7 +194,7 @@ def epoch(idx):
 @judge("q2_fit_gait")
 def training_matches(got, ref, ctx):
     checks = []
-    for key, (case, note, weight, central) in Q2_CASES.items():
+    for key, (case, note, weight, central, rule) in Q2_CASES.items():
         steps = len(list_or(got, f"lrs_{key}"))
         checks += [
             check(
@@ -195,6 +202,7 @@ def training_matches(got, ref, ctx):
                 f"one Adam step per epoch ({case})",
                 f"{case}: your fit_gait took {steps} torch.optim.Adam steps on the network, expected 150",
                 weight=0.5,
+                rule="one_step",
             ),
             close(
                 got,
@@ -207,8 +215,15 @@ def training_matches(got, ref, ctx):
                 describe=epoch,
                 weight=weight,
                 central=central,
+                rule=rule,
             ),
-            *guard(f"training ({case})", functools.partial(fit_result, got, ref, key, case), weight=2.5, central=True),
+            *guard(
+                f"training ({case})",
+                functools.partial(fit_result, got, ref, key, case),
+                weight=2.5,
+                central=True,
+                rule="trains",
+            ),
         ]
     return checks
 
@@ -251,6 +266,7 @@ def features_match(got, ref, ctx):
             central=True,
             case=f"period {period:.4g} s, {h} harmonics",
             describe=time_and_column(t, h),
+            rule="columns" if i == 0 else "period",
         )
         for i, (period, h, t) in enumerate(ref["cases"])
     ]
@@ -369,7 +385,8 @@ def gait_checks(targets, grid, who):
         "the robot fell" if walk.fell else f"it walked {ratio:.0%} of the expert's distance, expected ≥ {DISTANCE:.0%}",
     ]
     return [
-        check(ok, what, who + because, central=central) for ok, because, (what, central) in zip(passed, why, Q4_BARS)
+        check(ok, what, who + because, central=central, rule=rule)
+        for ok, because, (what, central, rule) in zip(passed, why, Q4_BARS)
     ]
 
 
@@ -379,7 +396,9 @@ def gait_measured_and_walked(got, ref, ctx):
     own = value(got, "own")  # the joint targets, or why none (a string)
     checks = []
     for sfx, weight, case in Q4_SWAPS:
-        checks += guard(SWAPPED, functools.partial(swapped_network, got, grid, sfx, weight, case), weight, True)
+        checks += guard(
+            SWAPPED, functools.partial(swapped_network, got, grid, sfx, weight, case), weight, True, rule="swapped"
+        )
     if isinstance(own, str):
         mine = [check(False, "", own)]
     else:
@@ -401,7 +420,9 @@ def gait_measured_and_walked(got, ref, ctx):
         "training cell.",
         weight=0,
     )
-    return checks + guard(f"the learned gait (on {STAND_IN})", stand_in, weight=3, central=True) + [note]
+    return (
+        checks + guard(f"the learned gait (on {STAND_IN})", stand_in, weight=3, central=True, rule="accurate") + [note]
+    )
 
 
 @probe("q5_policy_inputs", uses=["q3_phase_features"])
@@ -410,6 +431,8 @@ def inputs_of_drawn_observations(ns, rng):
 
     obs = loop_case(rng)[0]
     out = {"numpy": ns["policy_inputs"](obs)}
+    with swapped(ns, {"T": 0.8}):  # T ≠ 1 always: a phase that is not scaled to a time shows
+        out["period"] = ns["policy_inputs"](obs)
     with swapped(ns, {"HARMONICS": 5, "T": 1.25}):  # the tensor case: globals of the notebook, read at call time
         out["tensor"] = ns["policy_inputs"](torch.as_tensor(obs, dtype=torch.float32))
     return {**{k: v.double() for k, v in out.items()}, "dtypes": [str(v.dtype) for v in out.values()], "obs": obs}
@@ -433,7 +456,11 @@ def observation_and_column(obs, h):
 @judge("q5_policy_inputs")
 def inputs_match(got, ref, ctx):
     obs = ref["obs"]
-    kinds = (("numpy", "numpy array", 3), ("tensor", "tensor, with T = 1.25 s, HARMONICS = 5 (2·5 + 4 columns)", 5))
+    kinds = (
+        ("numpy", "numpy array", 3, "columns"),
+        ("period", "numpy array, with T = 0.8 s", 3, "period"),
+        ("tensor", "tensor, with T = 1.25 s, HARMONICS = 5 (2·5 + 4 columns)", 5, "period"),
+    )
     inputs = [
         close(
             got,
@@ -446,14 +473,16 @@ def inputs_match(got, ref, ctx):
             case=f"17 grader-drawn observations as a {kind}",
             weight=2,
             describe=observation_and_column(obs, h),
+            rule=rule,
         )
-        for k, kind, h in kinds
+        for k, kind, h, rule in kinds
     ]
     dtypes = check(
-        value(got, "dtypes") == ["torch.float32"] * 2,
+        value(got, "dtypes") == ["torch.float32"] * 3,
         "a float32 tensor",
         f"your policy_inputs returned {value(got, 'dtypes')}, expected torch.float32 for numpy and tensor inputs",
         weight=0.5,
+        rule="dtype",
     )
     return [*inputs, dtypes]
 
@@ -465,7 +494,8 @@ def clone_of_a_pushed_walk(ns, rng):
     demo, test = (walk(None, p) for p in push_set(loop_case(rng)[1], n=2))
 
     def fit_call(a):
-        return {"x": a["inputs"], "y": a["targets"], "args": [a["epochs"], a["lr"], a["final_lr"]]}
+        init = params_of(a["net"]) if hasattr(a.get("net"), "parameters") else []
+        return {"x": a["inputs"], "y": a["targets"], "args": [a["epochs"], a["lr"], a["final_lr"]], "init": init}
 
     def n_inputs(a):
         return a["n_inputs"]
@@ -488,7 +518,20 @@ def clone_matches(got, ref, ctx):
 
     def fit(k, what):  # fit_gait's argument k against the reference's
         mine = {k: value((fits or [{}])[0], k)}
-        return close(mine, {k: ref["fits"][0][k]}, k, what, rtol=1e-4, atol=1e-5, case=case, central=True)
+        return close(mine, {k: ref["fits"][0][k]}, k, what, rtol=1e-4, atol=1e-5, case=case, central=True, rule="data")
+
+    def init():  # the network's initial weights: torch seeded with `seed` right before it is built
+        mine = {"init": value((fits or [{}])[0], "init", [])}
+        return same_tensors(
+            mine,
+            {"init": ref["fits"][0]["init"]},
+            "init",
+            "the network's initial weights (torch.manual_seed(seed) right before make_gait_net)",
+            case=case,
+            rtol=1e-6,
+            atol=1e-7,
+            central=True,
+        )
 
     def fit_data():
         return [
@@ -503,15 +546,27 @@ def clone_matches(got, ref, ctx):
             f"{case}: your clone_expert built networks of {value(got, 'nets')} inputs and called fit_gait {len(fits)} "
             "times, expected make_gait_net(2 * HARMONICS + 4 = 10) and one fit_gait",
             weight=0.5,
+            rule="network",
         ),
-        close(got, ref, "mean", "the labels' per-joint mean", rtol=1e-5, atol=1e-6, case=case),
-        close(got, ref, "std", "the labels' per-joint std (clamp_min(1e-3))", rtol=1e-4, atol=1e-6, case=case),
-        *guard("fit_gait's data", fit_data, weight=2, central=True),
+        close(got, ref, "mean", "the labels' per-joint mean", rtol=1e-5, atol=1e-6, case=case, rule="stats"),
+        close(
+            got,
+            ref,
+            "std",
+            "the labels' per-joint std (clamp_min(1e-3))",
+            rtol=1e-4,
+            atol=1e-6,
+            case=case,
+            rule="stats",
+        ),
+        *guard("the network's initial weights", init, weight=1, central=True, rule="seed"),
+        *guard("fit_gait's data", fit_data, weight=2, central=True, rule="data"),
         check(
             len(fits) == 1 and list(fits[0]["args"]) == [40, 1e-2, 1e-5],
             "epochs, lr = 1e-2, final_lr = 1e-5",
             f"{case}: fit_gait's (epochs, lr, final_lr) = {fits[0]['args'] if fits else None}, expected "
             "[40, 0.01, 1e-05]",
+            rule="schedule",
         ),
         close(
             got,
@@ -523,6 +578,7 @@ def clone_matches(got, ref, ctx):
             case=case + ", states of another walk",
             weight=2,
             central=True,
+            rule="policy",
         ),
     ]
 
@@ -550,10 +606,11 @@ def survives(ev, test, h=3):
 
 @probe("q7_dagger", uses=["q1_gait_net", "q2_fit_gait", "q3_phase_features", "q5_policy_inputs", "q6_clone_expert"])
 def dagger_spied(ns, rng):
-    from labkit.humanoid.pushes import push_set
+    from labkit.humanoid.pushes import demonstrations, push_set
 
     case = loop_case(rng)
     train_pushes = push_set(case[2], n=4)
+    _, demo_obs, demo_labels = demonstrations(1, None, noise=0.002, seed=case[1])  # round 0: a noisy clean walk
     log = []
 
     def walked(a, w):
@@ -564,76 +621,97 @@ def dagger_spied(ns, rng):
     def cloned(a, p):
         log.append(["fit", id(p), len(a["obs"]), a["obs"], a["labels"]])
 
-    def demonstrated(a, r):
-        log.append(["demo", a["n_walks"], a["pushes"] is None, *r])
-
     def labelled(a, r):
         log.append(["label", a["obs"]])
 
-    watch = {
-        "walk": (None, walked),
-        "clone_expert": (None, cloned),
-        "demonstrations": (None, demonstrated),
-        "expert_labels": (None, labelled),
-    }
+    watch = {"walk": (None, walked), "clone_expert": (None, cloned), "expert_labels": (None, labelled)}
     with Recorder(ns, watch):
-        out = ns["dagger"](2, 2, 30, train_pushes, seed=int(rng.integers(1000)))
-    policy = out["policy"]
+        out = ns["dagger"](
+            demo_obs, demo_labels, [train_pushes[:2], train_pushes[2:]], 30, seed=int(rng.integers(1000))
+        )
+    policies = list(out["policies"])
+    policy = policies[-1]
     return {
         "params": params_of(policy.net),
         "mean": policy.mean,
         "std": policy.std,
         "log": log,
         "labels": out["labels"],
+        "policies": [id(p) for p in policies],
+        "demo": [demo_obs, demo_labels],
         "test_seed": case[3],
     }
+
+
+def sorted_rows(*columns):
+    """The rows of the side-by-side arrays, sorted (a refit's data judged whatever its row order)."""
+    rows = np.hstack([np.asarray(c, float).reshape(len(c), -1) for c in columns])
+    return rows[np.lexsort(rows.T[::-1])] if len(rows) else rows
 
 
 @judge("q7_dagger")
 def dagger_checks(got, ref, ctx):
     log = value(got, "log", [])
     case = "DAgger, 2 rounds of 2 learner walks under grader-drawn pushes, 30 epochs"
+    demo_obs, demo_labels = (array(a) for a in ref["demo"])
 
-    def say(ok, what, why, **kw):
-        return check(ok, what, f"{case}: {why}", **{"central": True, **kw})
+    def say(ok, what, why, rule, **kw):
+        return check(ok, what, f"{case}: {why}", **{"central": True, "rule": rule, **kw})
 
     kinds = [e[0] for e in log if e[0] != "label"]
-    demo = log[0] if log and log[0][0] == "demo" else [None] * 6
-    calls = f", demonstrations({demo[1]}, {'None' if demo[2] else 'pushes'})" if demo[0] else ""
+    first = next((e for e in log if e[0] != "label"), None)
+    start = say(
+        first is not None
+        and first[0] == "fit"
+        and first[2] == len(demo_obs)
+        and np.allclose(array(first[3]), demo_obs, atol=1e-9),
+        "round 0: π_0 = clone_expert of the demonstrations given, before any walk",
+        "your first call was "
+        + ("none" if first is None else f"{first[0]}" + (f" on {first[2]} states" if first[0] == "fit" else ""))
+        + f", expected clone_expert on the {len(demo_obs)} demonstration states",
+        "start",
+    )
     order = say(
-        kinds == Q7_CALLS and demo[1:3] == [1, True],
-        "round 0: demonstrations(1, None, ...) and a fit; each round: its walks, then one refit",
-        f"your calls were {kinds}" + calls + f", expected {Q7_CALLS}, demonstrations(1, None)",
+        kinds == Q7_CALLS,
+        "each round: its walks, then one refit",
+        f"your calls were {kinds}, expected {Q7_CALLS}",
+        "refit",
     )
     if not order.passed:
-        return [order]
+        return [start, order]
     walks = [e for e in log if e[0] == "walk"]
     fits = [e for e in log if e[0] == "fit"]
     latest = [fits[0][1], fits[0][1], fits[1][1], fits[1][1]]
-    so_far = [[demo] + walks[:n] for n in (0, 2, 4)]
-    rounds = [np.concatenate([array(e[4]) for e in s]) for s in so_far]  # the states, and the expert's labels there
-    labels = [
-        np.concatenate([array(demo[5])] + [pushes.expert_labels(array(w[3]), array(w[4])) for w in s[1:]])
+    so_far = [walks[:n] for n in (0, 2, 4)]
+    truth = [  # the states so far and the expert's labels there
+        (
+            np.concatenate([demo_obs] + [array(w[4]) for w in s]),
+            np.concatenate([demo_labels] + [pushes.expert_labels(array(w[3]), array(w[4])) for w in s]),
+        )
         for s in so_far
     ]
-    states = [
-        say(
-            f[2] == len(o) and np.allclose(array(f[3]), o, atol=1e-9),
-            "",
-            f"refit {i} got {f[2]} states, expected the {len(o)} of round 0"
-            + ["", " and round 1", f" and rounds 1-{i}"][min(i, 2)],
+    states, expert = [], []
+    for i, (f, (o, y)) in enumerate(zip(fits, truth)):
+        mine_o, mine_y = array(f[3]), array(f[4])
+        same_states = mine_o.shape == o.shape and np.allclose(sorted_rows(mine_o), sorted_rows(o), atol=1e-9)
+        rounds = ["", " and round 1", f" and rounds 1-{i}"][min(i, 2)]
+        states.append(
+            say(same_states, "", f"refit {i} got {f[2]} states, expected the {len(o)} of round 0{rounds}", "")
         )
-        for i, (f, o) in enumerate(zip(fits, rounds))
-    ]
-    expert = [
-        say(
-            array(f[4]).shape == y.shape and np.allclose(array(f[4]), y, atol=1e-6),
-            "",
-            f"refit {i}'s labels are not the stabilised expert's in the visited states (expert_labels(w.steps, "
-            "w.obs)): the expert labels, the learner only acts",
+        labels_ok = (
+            same_states
+            and mine_y.shape == y.shape
+            and np.allclose(sorted_rows(mine_o, mine_y), sorted_rows(o, y), atol=1e-6)
         )
-        for i, (f, y) in enumerate(zip(fits, labels))
-    ]
+        expert.append(
+            say(
+                labels_ok,
+                "",
+                f"refit {i}'s labels are not the stabilised expert's in the visited states (expert_labels(w.steps, "
+                "w.obs)): the expert labels, the learner only acts",
+                "",
+            )
+        )
     test = pushes.push_set(ref["test_seed"], n=8)
 
     def outcome():
@@ -644,32 +722,48 @@ def dagger_checks(got, ref, ctx):
             "the final policy survives the grader's pushes as often as the reference's",
             f"your final policy survives {mine:.0%} of 8 grader-drawn pushes in the grader's simulator, the "
             f"reference's {best:.0%}",
+            "survival",
         )
 
     drivers = [
         "the expert (policy None)" if e[1] is None else "the latest clone" if e[1] == k else "an older policy"
         for e, k in zip(walks, latest)
     ]
+    used = [sorted(e[2] for e in walks[:2]), sorted(e[2] for e in walks[2:])]
+    counts = [len(o) for o, _ in truth]
+    returned = value(got, "policies")
     return [
+        start,
         order,
         say(
             [e[1] for e in walks] == latest,
             "the learner drives: each walk gets the latest clone",
             f"the 4 walks were driven by {drivers}",
+            "learner_drives",
         ),
         say(
-            [e[2] for e in walks] == [0, 1, 2, 3],
-            "round r walks pushes[(r-1)·W : r·W], in order",
-            f"your walks used pushes {[e[2] for e in walks]} of the 4 given, expected [0, 1, 2, 3]",
+            used == [[0, 1], [2, 3]],
+            "round r walks each push of rounds[r-1] once",
+            f"your rounds walked pushes {used} of the 4 given, expected [[0, 1], [2, 3]] (round 1: rounds[0], "
+            "round 2: rounds[1])",
+            "pushes",
         ),
-        all_of(states, "every refit gets all the states so far", central=True, weight=2),
-        all_of(expert, "the stabilised expert labels every visited state", central=True, weight=2),
+        *tagged("aggregate", all_of(states, "every refit gets all the states so far", central=True, weight=2)),
+        *tagged(
+            "expert_labels", all_of(expert, "the stabilised expert labels every visited state", central=True, weight=2)
+        ),
         say(
-            value(got, "labels") == [len(o) for o in rounds],
-            "labels: cumulative counts after each round",
-            f"your labels {value(got, 'labels')}, expected {[len(o) for o in rounds]}",
+            value(got, "labels") == counts and returned == [f[1] for f in fits],
+            "returns: the policies of every round and the cumulative label counts",
+            f"your labels {value(got, 'labels')}, expected {counts}"
+            + (
+                ""
+                if returned == [f[1] for f in fits]
+                else "; your policies are not the 3 clones in order (π_0, π_1, π_2)"
+            ),
+            "returns",
             weight=0.5,
             central=False,
         ),
-        *guard("the final policy under pushes", outcome, weight=2, central=True),
+        *guard("the final policy under pushes", outcome, weight=2, central=True, rule="survival"),
     ]

@@ -19,9 +19,11 @@ LOSS = "        loss = torch.mean((net(inputs) - targets) ** 2)"
 CAT = "torch.cat([torch.sin(angle), torch.cos(angle)], dim=1)"
 ANGLE = "    angle = 2 * math.pi * t[:, None] * k / period"
 GAIT = "(lesson_net(x) * q_std + q_mean)"
-ROUND = "        for push in pushes[(r - 1) * walks_per_round:r * walks_per_round]:\n"
-LABEL = "            all_labels.append(expert_labels(w.steps, w.obs, stabilized))"
-REFIT = "        policy = clone_expert(np.concatenate(all_obs), np.concatenate(all_labels), epochs, seed)\n"
+ROUND = "        for push in round_pushes:\n"
+LABEL = "            data_labels.append(expert_labels(w.steps, w.obs, stabilized))"
+REFIT = "        policy = clone_expert(np.concatenate(data_obs), np.concatenate(data_labels), epochs, seed)\n"
+START = "    data_obs, data_labels = [np.asarray(obs)], [np.asarray(labels)]\n"
+SEED = "    torch.manual_seed(seed)\n"
 STATS = "    mean, std = y.mean(0), y.std(0).clamp_min(1e-3)"
 
 RELU = {"q1_gait_net": [(L1, L1.replace("LeakyReLU(0.01)", "ReLU()")), (L2, L2.replace("LeakyReLU(0.01)", "ReLU()"))]}
@@ -60,6 +62,23 @@ MISTAKES = [
         why="builds CosineAnnealingLR but never calls schedule.step(): the learning rate stays at lr",
     ),
     Mistake("fit_no_zero_grad", NO_ZERO, case=("MSE",), why="never zeroes the gradients: they accumulate"),
+    Mistake(
+        "fit_always_cosine",
+        {
+            "q2_fit_gait": [
+                ("eta_min=final_lr)\n                if final_lr is not None else None)", "eta_min=final_lr or 0.0))")
+            ]
+        },
+        case=("constant",),
+        why="a cosine schedule even when final_lr is None (down to 0)",
+    ),
+    Mistake(
+        "fit_mse_loss_rewrite",
+        {"q2_fit_gait": [(LOSS, "        loss = torch.nn.functional.mse_loss(net(inputs), targets)")]},
+        expect={"q2_fit_gait": 3},
+        public=False,
+        why="torch's mse_loss (mean reduction) for the mean squared error: full marks",
+    ),
     Mistake(
         "fit_loss_after_update",
         {
@@ -176,6 +195,44 @@ MISTAKES = [
         why="fits the raw labels but the policy still de-normalises",
     ),
     Mistake(
+        "clone_not_seeded",
+        {"q6_clone_expert": [(SEED, "")]},
+        case=("initial weights",),
+        why="never seeds torch: the clone depends on whatever ran before",
+    ),
+    Mistake(
+        "clone_seeded_after_the_network",
+        {
+            "q6_clone_expert": [
+                (
+                    SEED + "    net = make_gait_net(2 * HARMONICS + 4)\n",
+                    "    net = make_gait_net(2 * HARMONICS + 4)\n" + SEED,
+                )
+            ]
+        },
+        case=("initial weights",),
+        why="seeds torch after building the network: the seed sets nothing",
+    ),
+    Mistake(
+        "clone_std_not_floored",
+        {"q6_clone_expert": [(STATS, "    mean, std = y.mean(0), y.std(0)")]},
+        case=("std",),
+        why="no floor on the std: a joint that never moves divides by zero",
+    ),
+    Mistake(
+        "clone_policy_forgets_stats",
+        {"q6_clone_expert": [("NetPolicy(net, mean, std, policy_inputs)", "NetPolicy(net, 0.0, 1.0, policy_inputs)")]},
+        case=("targets",),
+        why="the returned policy does not undo the normalisation",
+    ),
+    Mistake(
+        "clone_seeds_first",
+        {"q6_clone_expert": [(SEED, ""), ("    y = torch.as_tensor(", SEED + "    y = torch.as_tensor(")]},
+        expect={"q6_clone_expert": 3},
+        public=False,
+        why="seeds torch before the statistics (nothing random in between): the same clone, full marks",
+    ),
+    Mistake(
         "clone_lab_lr",
         {"q6_clone_expert": [("epochs, lr=1e-2, final_lr=1e-5)\n", "epochs, lr=1e-3)\n")]},
         case=("final_lr",),
@@ -184,19 +241,19 @@ MISTAKES = [
     # q7: DAgger
     Mistake(
         "dagger_learner_labels_itself",
-        {"q7_dagger": [(LABEL, "            all_labels.append(w.action)")]},
+        {"q7_dagger": [(LABEL, "            data_labels.append(w.action)")]},
         case=("labels", "expert"),
         why="labels the visited states with the learner's own actions",
     ),
     Mistake(
         "dagger_newest_round_only",
-        {"q7_dagger": [(ROUND, "        all_obs, all_labels = [], []\n" + ROUND)]},
+        {"q7_dagger": [(ROUND, "        data_obs, data_labels = [], []\n" + ROUND)]},
         case=("refit",),
         why="refits on the newest round's walks only (no aggregation)",
     ),
     Mistake(
         "dagger_drops_round_zero",
-        {"q7_dagger": [("    all_obs, all_labels = [obs], [labels]\n", "    all_obs, all_labels = [], []\n")]},
+        {"q7_dagger": [(START, "    data_obs, data_labels = [], []\n")]},
         case=("refit", "round 0"),
         why="aggregates the learner's rounds but forgets the expert's demonstration",
     ),
@@ -208,9 +265,56 @@ MISTAKES = [
     ),
     Mistake(
         "dagger_same_pushes_every_round",
-        {"q7_dagger": [(ROUND, "        for push in pushes[:walks_per_round]:\n")]},
+        {"q7_dagger": [(ROUND, "        for push in rounds[0]:\n")]},
         case=("pushes",),
-        why="every round walks the same first pushes",
+        why="every round walks the first round's pushes",
+    ),
+    Mistake(
+        "dagger_first_push_only",
+        {"q7_dagger": [(ROUND, "        for push in round_pushes[:1]:\n")]},
+        case=("calls",),
+        why="walks only the first push of each round",
+    ),
+    Mistake(
+        "dagger_round_zero_not_fitted",
+        {"q7_dagger": [("    policy = clone_expert(obs, labels, epochs, seed)\n", "    policy = None\n")]},
+        case=("first call", "expert"),
+        why="no π_0: the expert drives round 1's walks, and policies[0] is None",
+    ),
+    Mistake(
+        "dagger_counts_new_labels_only",
+        {"q7_dagger": [("        counts.append(sum(len(o) for o in data_obs))", "        counts.append(len(w.obs))")]},
+        case=("labels",),
+        why="records the labels of the last walk, not the cumulative |D|",
+    ),
+    Mistake(
+        "dagger_returns_last_policy_only",
+        {
+            "q7_dagger": [
+                ('return {"policies": policies, "labels": counts}', 'return {"policies": [policy], "labels": counts}')
+            ]
+        },
+        case=("policies",),
+        why="returns only the final policy in 'policies'",
+    ),
+    Mistake(
+        "dagger_walks_a_round_in_reverse",
+        {"q7_dagger": [(ROUND, "        for push in reversed(round_pushes):\n")]},
+        expect={"q7_dagger": 4},
+        public=False,
+        why="walks a round's pushes in another order: the card leaves it free, full marks",
+    ),
+    Mistake(
+        "dagger_prepends_new_data",
+        {
+            "q7_dagger": [
+                ("            data_obs.append(w.obs)\n", "            data_obs.insert(0, w.obs)\n"),
+                (LABEL, LABEL.replace("data_labels.append(", "data_labels.insert(0, ")),
+            ]
+        },
+        expect={"q7_dagger": 4},
+        public=False,
+        why="aggregates each walk in front of the data so far: the same data set, another row order, full marks",
     ),
     Mistake(
         "dagger_refit_after_every_walk",
@@ -251,7 +355,6 @@ MISTAKES = [
         "gait_hardcoded_constants",
         {"q4_walking_gait": [("dtype=torch.float32), T, HARMONICS)", "dtype=torch.float32), 1.0, 3)")]},
         case=("HARMONICS = 5",),
-        public=False,
         why="hard-codes T = 1.0 and HARMONICS = 3 instead of reading the globals",
     ),
     Mistake(
@@ -265,7 +368,6 @@ MISTAKES = [
         "inputs_hardcoded_harmonics",
         {"q5_policy_inputs": [("phase_features(obs[:, 0] * T, T, HARMONICS)", "phase_features(obs[:, 0] * T, T, 3)")]},
         case=("HARMONICS = 5",),
-        public=False,
         why="hard-codes HARMONICS = 3 instead of reading the global",
     ),
     Mistake(
@@ -275,9 +377,18 @@ MISTAKES = [
                 ("phase_features(obs[:, 0] * T, T, HARMONICS)", "phase_features(obs[:, 0] / T, T, HARMONICS)")
             ]
         },
-        case=("T = 1.25",),
-        public=False,
+        case=("T = 0.8",),
         why="divides the phase by the period instead of scaling it to a time",
+    ),
+    Mistake(
+        "inputs_phase_not_scaled_to_time",
+        {
+            "q5_policy_inputs": [
+                ("phase_features(obs[:, 0] * T, T, HARMONICS)", "phase_features(obs[:, 0], T, HARMONICS)")
+            ]
+        },
+        case=("T = 0.8",),
+        why="the issue's case: the phase given as a time (no × T), invisible with the lesson's T = 1 s",
     ),
     # two independent mistakes
     Mistake(
@@ -302,7 +413,7 @@ MISTAKES = [
         "unscaled_inputs_and_learner_labels",
         {
             "q5_policy_inputs": [("obs[:, 1:] * ATTITUDE_SCALE", "obs[:, 1:]")],
-            "q7_dagger": [(LABEL, "            all_labels.append(w.action)")],
+            "q7_dagger": [(LABEL, "            data_labels.append(w.action)")],
         },
         case=(),
         why="q5 and q7 wrong: q6 and q7's other steps keep their points through the trusted q5/q6",
