@@ -128,11 +128,28 @@ def cmd_gradescope(args) -> int:
     return 0
 
 
+def cmd_new(args) -> int:
+    from labkit.registry import course_root
+    from labkit.scaffold import new
+
+    root = Path(args.root or course_root())
+    try:
+        written = new(args.lesson, root, args.title)
+    except ValueError as exc:
+        print(f"labkit new: {exc}", file=sys.stderr)
+        return 2
+    for path in written:
+        print(f"wrote {path.relative_to(root)}")
+    print(f"next: fill in the lesson, then `labkit author {args.lesson[:2]}` (docs/authoring.md)")
+    return 0
+
+
 def cmd_report(args) -> int:
     from labkit import report
 
     argv = (
         [args.notebook]
+        + (["--student", args.student] if args.student is not None else [])
         + (["-o", args.output] if args.output else [])
         + (["--pdf"] if args.pdf else [])
         + (["--no-code"] if args.no_code else [])
@@ -302,6 +319,11 @@ def main(argv: list[str] | None = None) -> int:
     gs.add_argument("--seed", type=int, help="seed of the hidden checks' inputs (default: chosen now, kept in the zip)")
     gs.add_argument("--root", help="course folder (default: the one labkit is installed from)")
     gs.set_defaults(fn=cmd_gradescope)
+    nw = sub.add_parser("new", help="write a new lesson NN_name that already releases and grades (docs/authoring.md)")
+    nw.add_argument("lesson", help="the lesson's stem: two digits, an underscore, snake_case (07_value_iteration)")
+    nw.add_argument("--title", help="its title (default: from the stem)")
+    nw.add_argument("--root", help="course folder (default: the one labkit is installed from)")
+    nw.set_defaults(fn=cmd_new)
     mu = sub.add_parser("mutants", help="grade mutants of LESSON's solution: how much wrong code its checks catch")
     mu.add_argument("lesson", metavar="LESSON", help="lesson stem or its number, e.g. 01")
     mu.add_argument("-o", "--output", help="output folder (default: mutants-LESSON)")
@@ -320,6 +342,7 @@ def main(argv: list[str] | None = None) -> int:
     mu.set_defaults(fn=cmd_mutants)
     rep = sub.add_parser("report", help="a lab report (HTML, optionally PDF) from a notebook")
     rep.add_argument("notebook")
+    rep.add_argument("--student", metavar="NAME", help="your name on the report (saved in the notebook: give it once)")
     rep.add_argument("-o", "--output")
     rep.add_argument("--pdf", action="store_true")
     rep.add_argument("--no-code", action="store_true", help="fold all code cells")

@@ -26,7 +26,8 @@ from pathlib import Path
 
 import nbformat
 
-from labkit.registry import STEMS as LESSONS  # the course's lessons live in the registry (kept for callers)
+from labkit import registry
+from labkit.registry import STEMS as LESSONS  # noqa: F401 — the course's lessons (kept for callers)
 
 BEGIN, END = "### BEGIN SOLUTION", "### END SOLUTION"
 ANSWER_PLACEHOLDER = "*Your answer here.* (Double-click this cell and write your answer.)"
@@ -69,14 +70,14 @@ def tags(cell) -> list:
 def lesson_of(nb, path: str | Path | None = None) -> tuple[str | None, str]:
     """``(stem, how)``: the lesson from metadata, else from the file name, else ``(None, why)``."""
     stem = meta(nb).get("lesson")
-    if isinstance(stem, str) and stem in LESSONS:
+    if isinstance(stem, str) and stem in registry.STEMS:
         return stem, "metadata"
     if path is not None:
         name = Path(path).name
-        for s in LESSONS:  # anywhere in the name: LMS downloads put the student's name first
+        for s in registry.STEMS:  # anywhere in the name: LMS downloads put the student's name first
             if s in name or s[3:] in name:
                 return s, f"file name ({name}); the notebook's metadata.labkit.lesson was missing"
-    return None, f"unknown lesson: metadata.labkit.lesson is {stem!r}; expected one of {', '.join(LESSONS)}"
+    return None, f"unknown lesson: metadata.labkit.lesson is {stem!r}; expected one of {', '.join(registry.STEMS)}"
 
 
 def defined_names(source: str) -> tuple:
@@ -248,8 +249,8 @@ def lint(nb) -> list[str]:
     """Problems that break the contract (empty when the notebook follows it)."""
     problems = []
     stem = meta(nb).get("lesson")
-    if stem not in LESSONS:
-        problems.append(f"metadata.labkit.lesson is {stem!r}, expected one of {LESSONS}")
+    if stem not in registry.STEMS:
+        problems.append(f"metadata.labkit.lesson is {stem!r}, expected one of {registry.STEMS}")
     if not meta(nb).get("title"):
         problems.append("metadata.labkit.title is missing")
     si = setup_index(nb)

@@ -6,19 +6,21 @@ The grader's full record of a lesson (points, hidden tests, the solution's cells
 :class:`labkit.grader.records.lessons.Lesson`, built from a course folder by
 :class:`labkit.grader.records.lessons.Registry`.
 
-Adding a lesson: add its stem to :data:`COURSE` (with the kernel variables it needs), then write the
-files listed in ``docs/authoring.md``.
+Adding a lesson: ``labkit new NN_name`` writes its files; a lesson found in the course folder
+(``solutions/NN_name.ipynb`` or ``lessons/NN_name.ipynb``) joins :data:`COURSE` by itself, its grading
+kernel's extra variables read from the notebook's ``metadata.labkit.env`` — there is no table to edit.
 """
 
 from __future__ import annotations
 
 import hashlib
+import re
 from pathlib import Path
 
 # stem -> extra environment of the grading kernel. MuJoCo picks its OpenGL backend at import; the
 # sandboxed kernel has no display, so lessons that render with MuJoCo get headless EGL.
 _MUJOCO = {"MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}
-COURSE: dict[str, dict] = {
+_BUILT_IN: dict[str, dict] = {
     "01_l2_regularization": {},
     "02_imitation_walking": _MUJOCO,
     "03_maze_dqn": {},
@@ -26,7 +28,38 @@ COURSE: dict[str, dict] = {
     "05_gan": {},
     "06_word2vec": {},
 }
+STEM = re.compile(r"^\d\d_[a-z][a-z0-9_]*$")  # a lesson's stem: two digits, then a snake_case name
+
+
+def _found(root: Path) -> dict[str, dict]:
+    """Lessons of the course folder ``root`` beyond the built-in six: stem -> its kernel's extra variables
+    (``metadata.labkit.env`` of its notebook; ``{}`` when absent or unreadable)."""
+    import json
+
+    out = {}
+    for folder in ("solutions", "lessons"):
+        for path in sorted((root / folder).glob("[0-9][0-9]_*.ipynb")):
+            if path.stem in _BUILT_IN or path.stem in out or not STEM.match(path.stem):
+                continue
+            try:
+                env = json.loads(path.read_text(encoding="utf-8")).get("metadata", {}).get("labkit", {}).get("env", {})
+            except (OSError, ValueError, AttributeError):
+                env = {}
+            out[path.stem] = {str(k): str(v) for k, v in env.items()} if isinstance(env, dict) else {}
+    return out
+
+
+COURSE: dict[str, dict] = dict(sorted({**_BUILT_IN, **_found(Path(__file__).resolve().parent.parent)}.items()))
 STEMS = tuple(COURSE)
+
+
+def refresh(root: Path | None = None) -> None:
+    """Find the course's lessons again (after ``labkit new`` wrote one): :data:`COURSE` in place, :data:`STEMS`."""
+    global STEMS
+    found = dict(sorted({**_BUILT_IN, **_found(Path(root) if root else course_root())}.items()))
+    COURSE.clear()
+    COURSE.update(found)
+    STEMS = tuple(COURSE)
 
 
 def short(stem: str) -> str:

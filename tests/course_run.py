@@ -83,6 +83,9 @@ def grade_course(tmp: Path) -> CourseRun:
         keep=True,
         also_only=lambda student, lesson: edited.get(student),
         pages=lambda student, lesson: student in ("solutions", "lessons"),  # no test reads a variant's page
+        # the solutions' executed notebooks become reports (test_lessons): their experiments run; every
+        # other notebook leaves out what no verdict reads, judged against a reference that ran them all
+        experiments=lambda student, lesson: student == "solutions",
     )
     with open(out / "grades.csv", newline="") as f:
         rows = {(r["student"], r["lesson"]): r for r in csv.DictReader(f)}

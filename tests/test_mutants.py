@@ -16,7 +16,7 @@ from labkit import contract
 from labkit.mutants.run import classify, run, table
 
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("course")]
-FLOORS = {  # lesson -> killed / graded of its CI sample, as measured (docs/mutants.md)
+FLOORS = {  # lesson -> killed / graded of its CI sample, as measured (docs/mutants.md); a new lesson: all of it
     "01_l2_regularization": 1 / 1,
     "02_imitation_walking": 1 / 1,
     "03_maze_dqn": 1 / 1,
@@ -45,8 +45,9 @@ def test_mutant_sample_is_caught_without_cascades(lesson, course_run):
         f"{lesson}: {killed}/{len(results)} of the CI mutant sample killed; "
         + "; ".join(f"{r.student} {r.verdict}" for r in results)
     )
-    assert killed / len(results) >= FLOORS[lesson] - 1e-9, (
-        f"{lesson}: {killed}/{len(results)} killed, below the recorded {FLOORS[lesson]:.2f}: "
+    floor = FLOORS.get(lesson, 1.0)
+    assert killed / len(results) >= floor - 1e-9, (
+        f"{lesson}: {killed}/{len(results)} killed, below the recorded {floor:.2f}: "
         + "; ".join(f"{r.mutant.what} {r.verdict}" for r in results)
     )
 

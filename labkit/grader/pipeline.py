@@ -71,6 +71,7 @@ class Run:
     also_seeds: tuple = ()  # further run seeds the probes are redrawn and judged under
     also_only: object = None  # (student, lesson) -> exercises those seeds redraw; None: all
     pages: object = None  # (student, lesson) -> whether to write its feedback page; None: every page
+    experiments: object = None  # (student, lesson) -> True: run every cell of it (no experiment left out)
     seed_fixed: bool = False  # --seed given: a reference that loses points refuses, no redraw
     earlier: dict = field(default_factory=dict)  # key -> Scored: state records of earlier runs in OUT
     found: list = field(default_factory=list)  # Found, in discovery order
@@ -199,7 +200,7 @@ def grade_jobs(run: Run) -> None:
                     _solution_submitted(run, lesson, job.solution) if len(missing) == 1 + len(run.also_seeds) else None
                 )
                 if same is not None:  # the solution's bytes, submitted: its reference run grades it too
-                    job = replace(job, submission=_job(run, same, {}, mask))
+                    job = replace(job, submission=_job(run, same, {}, mask), limits=_limits(run, same))
                 waiting[backend.run(job)] = (lesson, missing, same)
         bar = tqdm(total=len(run.todo), desc="grading", unit="nb", disable=not run.progress)
         for stem in lessons:
@@ -282,6 +283,7 @@ def grade_records(
     also_seeds=(),
     also_only=None,
     pages=None,
+    experiments=None,
 ) -> list[Scored]:
     """Grade ``paths`` (files, folders, LMS zips) into ``out``: every stage of :data:`STAGES` in turn.
     ``dask``: a Dask scheduler's address, or ``local:N``, to run the jobs on instead of ``jobs_n`` processes;
@@ -290,7 +292,9 @@ def grade_records(
     executed kernel (OUT/seeds.csv: the points per exercise under each seed; grades.csv is the run seed's);
     ``also_only``: (student, lesson) -> the exercises those seeds redraw, None for all (the course's own
     tests redraw only the exercise a planted mistake edits, to keep CI's time); ``pages``: (student, lesson) ->
-    whether to render its feedback page, None for all (the tests render none for planted mistakes).
+    whether to render its feedback page, None for all (the tests render none for planted mistakes);
+    ``experiments``: (student, lesson) -> True to run every cell of it, experiments included (the tests'
+    solutions, whose executed notebooks become reports).
     Returns every submission's record, manual scores merged, sorted by student and lesson."""
     run = Run(
         list(paths),
@@ -306,6 +310,7 @@ def grade_records(
         tuple(int(s) for s in also_seeds if int(s) != seed),
         also_only,
         pages,
+        experiments,
     )
     for stage in STAGES:
         stage(run)
@@ -384,7 +389,7 @@ def _job(run: Run, f: Found, refs: dict, mask: list) -> Job:
         f.lesson,
         run.seed,
         refs.get(run.seed, {}),
-        run.limits,
+        _limits(run, f),
         tuple(mask),
         f.path.name,
         f.student,
@@ -429,6 +434,12 @@ def _record_answer(run: Run, f: Found, fut, bar) -> None:
     _write_csv(run)
     bar.set_postfix_str(f"{s.result.student}: {s.points:g}/{s.max_points:g}")
     bar.update()
+
+
+def _limits(run: Run, f: Found):
+    """The run's limits for ``f``, every cell run where ``experiments`` asks for it."""
+    wanted = run.experiments is not None and bool(run.experiments(f.student, f.stem))
+    return replace(run.limits, experiments=True) if wanted else run.limits
 
 
 def _also_only(run: Run, f: Found) -> tuple | None:
