@@ -144,6 +144,20 @@ def cmd_new(args) -> int:
     return 0
 
 
+def cmd_author(args) -> int:
+    from labkit.author import author, table
+    from labkit.registry import STEMS, course_root
+
+    stems = [s for s in STEMS if s == args.lesson or s[:2] == args.lesson]
+    if len(stems) != 1:
+        print(f"labkit author: no lesson {args.lesson!r} (one of {', '.join(STEMS)})", file=sys.stderr)
+        return 2
+    out = Path(args.out or f"out/author-{stems[0]}")
+    steps = author(stems[0], Path(args.root or course_root()), out.resolve(), args.jobs, n_mutants=args.mutants)
+    print(table(steps))
+    return 0 if all(s.ok for s in steps) else 1
+
+
 def cmd_report(args) -> int:
     from labkit import report
 
@@ -324,6 +338,15 @@ def main(argv: list[str] | None = None) -> int:
     nw.add_argument("--title", help="its title (default: from the stem)")
     nw.add_argument("--root", help="course folder (default: the one labkit is installed from)")
     nw.set_defaults(fn=cmd_new)
+    au = sub.add_parser(
+        "author", help="release, grade LESSON's solution, student version, mistakes (3 seeds) and mutants: one table"
+    )
+    au.add_argument("lesson", help="the lesson's number or stem (07 or 07_value_iteration)")
+    au.add_argument("-o", "--out", help="where the run goes (default out/author-<lesson>)")
+    au.add_argument("-j", "--jobs", type=int, default=2, help="parallel kernels (default 2)")
+    au.add_argument("--mutants", type=int, default=3, help="how many mutants to sample (default 3)")
+    au.add_argument("--root", help="course folder (default: the one labkit is installed from)")
+    au.set_defaults(fn=cmd_author)
     mu = sub.add_parser("mutants", help="grade mutants of LESSON's solution: how much wrong code its checks catch")
     mu.add_argument("lesson", metavar="LESSON", help="lesson stem or its number, e.g. 01")
     mu.add_argument("-o", "--output", help="output folder (default: mutants-LESSON)")

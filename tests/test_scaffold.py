@@ -69,3 +69,37 @@ def test_new_refuses_a_bad_name_or_a_taken_number(course):
     new("97_moving_things", course)
     with pytest.raises(ValueError, match="taken"):
         new("97_other_things", course)
+
+
+def test_author_table_reads_the_verdicts_of_one_run(course):
+    """``labkit author``'s step 4 on a hand-made run: a solution that lost a point, a rule no check judges and
+    a mistake kept above half each fail their row, with the case named."""
+    from labkit.author import table, verdicts
+
+    new("97_moving_things", course)
+    nb = contract.read(course / "solutions" / "97_moving_things.ipynb")
+
+    def outcome(points, status="passed", rules=("start", "recursion", "empty"), message=""):
+        checks = [{"what": r, "passed": True, "weight": 1.0, "rule": r} for r in rules]
+        return {
+            "exercise": "q1_moving_average",
+            "points": points,
+            "max_points": 2.0,
+            "status": status,
+            "message": message,
+            "checks": checks,
+        }
+
+    mistake = type("M", (), {"broken": ("q1_moving_average",), "expect": {}, "case": ("β",), "public": False})()
+    states = {
+        ("solutions", "97_moving_things"): {"outcomes": [outcome(1.5, "failed", rules=("start", "recursion"))]},
+        ("lessons", "97_moving_things"): {"outcomes": [outcome(0, "not-implemented")]},
+        ("97-swap", "97_moving_things"): {"outcomes": [outcome(1.5, "failed", message="β = 0.3: …")]},
+    }
+    steps = verdicts("97_moving_things", nb, states, [2024], course, {"97-swap": mistake}, {})
+    verdict = {s.name.split(":")[0]: s for s in steps}
+    assert not verdict["solution"].ok and "1.5/2.0" in verdict["solution"].detail
+    assert verdict["student version"].ok
+    assert not verdict["rules"].ok and "rule 'empty' judged by no check" in verdict["rules"].detail
+    assert not verdict["mistakes"].ok and "kept 1.5/2.0" in verdict["mistakes"].detail
+    assert "FAIL" in table(steps)
