@@ -57,3 +57,11 @@ def test_an_edited_experiment_or_a_dynamic_namespace_runs_everything_it_touches(
     assert skipped(_nb(SETUP, EXERCISE, PLOT), (), set()) == {}  # no tagged cells: nothing left out
     as_exercise = (PLOT[0], ("experiment",), "q2_plot")  # an exercise cell always runs
     assert skipped(_nb(SETUP, EXERCISE, as_exercise), (PLOT[0],), set()) == {}
+
+
+def test_the_graders_own_guard_cell_is_not_the_submissions_dynamic_code():
+    from labkit.grader.sandboxed.prepare import prepare
+
+    nb = prepare(_nb(SETUP, EXERCISE, PLOT, TABLE), {}, "__labkit_guard_x")  # its first cell calls globals()
+    assert len(skipped(nb, (PLOT[0], TABLE[0]), set())) == 2
+

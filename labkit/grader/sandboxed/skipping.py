@@ -29,6 +29,7 @@ from pathlib import Path
 from labkit import contract
 
 TAG = "experiment"
+GRADER_TAG = "labkit-guard"  # prepare.GUARD_TAG: the cell the grader puts first (it saves pristine modules)
 DYNAMIC = {"globals", "vars", "exec", "eval", "locals", "get_ipython", "__builtins__"}  # names that reach a namespace
 DYNAMIC_ATTRS = {"__dict__", "__globals__", "f_globals"}
 NOTICE = (
@@ -177,7 +178,8 @@ def skipped(nb, experiments: tuple[str, ...], hidden: set[str]) -> dict[int, str
     wanted = set(experiments)
     exercise_cells = {e.index for e in contract.exercises(nb)}
     code = {i: c for i, c in enumerate(nb.cells) if c.cell_type == "code"}
-    parsed = {i: _names(c.source) for i, c in code.items()}
+    ours = {i for i, c in code.items() if GRADER_TAG in contract.tags(c)}  # the grader's guard cell: it binds its own
+    parsed = {i: (set(), set(), False, set()) if i in ours else _names(c.source) for i, c in code.items()}
     candidates = {
         i for i, c in code.items() if c.source in wanted and i not in exercise_cells and parsed[i] is not None
     }
