@@ -10,8 +10,9 @@ from pathlib import Path
 
 from labkit import contract
 
-# Packages of environment.txt a student never needs (besides pytest and its plugins): the grading cluster, the linter.
-INSTRUCTOR_ONLY = frozenset({"dask", "distributed", "ruff"})
+# Packages of environment.txt a student never needs (besides pytest and its plugins): the grading cluster, the linter,
+# the browser tests' driver.
+INSTRUCTOR_ONLY = frozenset({"dask", "distributed", "ruff", "playwright"})
 
 
 def generate(root: Path) -> dict[Path, str]:
