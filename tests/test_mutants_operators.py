@@ -94,3 +94,34 @@ def test_students_faults_are_operators_too():
     assert ("guard", "`… if p.ndim else p` → `p`") in made
     for source in made.values():
         ast.parse(source)
+
+
+def test_a_mutant_that_ran_out_of_time_is_no_cascade(tmp_path):
+    """Issue 37: a mutant whose cell hit the time limit docks what the limit cut short; the report says
+    "time limit", not "cascade" (which means a missing ``uses``)."""
+    import json
+
+    import nbformat
+
+    from labkit.mutants.operators import Mutant
+    from labkit.mutants.run import classify, report
+
+    grading = tmp_path / "grading"
+    (grading / ".state").mkdir(parents=True)
+    (grading / "grades.csv").write_text(
+        "student,lesson,points,max_points,status,q1,q2\nm000-q1,L,0,3,graded,0,0\nm001-q1,L,1,3,graded,0,1\n"
+    )
+    problem = "this cell ran longer than the 5 s limit per cell"
+    (grading / ".state" / "a.json").write_text(
+        json.dumps({"student": "m000-q1", "cells": [{"index": 4, "problem": problem}]})
+    )
+    made = {
+        "m000-q1": Mutant("q1", "const", 3, "`1` → `2`", "x"),
+        "m001-q1": Mutant("q1", "const", 3, "`2` → `3`", "y"),
+    }
+    results = classify(made, grading, {"q1": 1.0, "q2": 2.0})
+    assert [r.time_limit for r in results] == [problem, ""] and all(r.docked for r in results)
+    cell = nbformat.v4.new_code_cell("def f():\n    ### BEGIN SOLUTION\n    return 1\n    ### END SOLUTION\n")
+    cell.metadata["labkit"] = {"exercise": "q1", "points": 1}
+    data = report("L", results, nbformat.v4.new_notebook(cells=[cell]), tmp_path, 0)
+    assert [c["student"] for c in data["cascades"]] == ["m001-q1"] and data["time_limit"][0]["student"] == "m000-q1"

@@ -33,6 +33,7 @@ class Result:
     max_points: float = 0.0
     verdict: str = ""  # killed | survived | equivalent | not-graded
     docked: dict = field(default_factory=dict)  # other exercise -> points lost (a cascade)
+    time_limit: str = ""  # the cell limit the mutant ran into: what it docked is the time limit's, not a cascade
 
 
 def make(solution, max_per_exercise: int | None, seed: int, sample: int | None = None) -> list[Mutant]:
@@ -71,9 +72,10 @@ def write_notebooks(solution, lesson: str, ms: list[Mutant], folder: Path, prefi
 def classify(made: dict[str, Mutant], grading: Path, points: dict[str, float]) -> list[Result]:
     with open(grading / "grades.csv", newline="") as f:
         rows = {r["student"]: r for r in csv.DictReader(f)}
+    limits = _time_limits(grading)
     results = []
     for sid, m in made.items():
-        r, res = rows.get(sid), Result(m, sid, max_points=points[m.exercise])
+        r, res = rows.get(sid), Result(m, sid, max_points=points[m.exercise], time_limit=limits.get(sid, ""))
         if r is None or r.get("status") != "graded" or r.get(m.exercise, "") == "":
             res.verdict = "not-graded"
         else:
@@ -86,6 +88,22 @@ def classify(made: dict[str, Mutant], grading: Path, points: dict[str, float]) -
             }
         results.append(res)
     return results
+
+
+def _time_limits(grading: Path) -> dict[str, str]:
+    """student -> the first time-limit problem of a cell in its graded run (OUT/.state), for those that had one."""
+    import json
+
+    out = {}
+    for path in sorted((grading / ".state").glob("*.json")):
+        try:
+            state = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        hit = [c.get("problem", "") for c in state.get("cells") or [] if "limit" in str(c.get("problem", ""))]
+        if hit:
+            out[state.get("student", "")] = hit[0]
+    return out
 
 
 def _same(a, b) -> bool:
@@ -175,7 +193,8 @@ def table(results: list[Result], exercises) -> list[dict]:
 def report(stem: str, results: list[Result], solution, out: Path, seed: int) -> dict:
     cells = {e.name: solution.cells[e.index].source for e in contract.exercises(solution)}
     rows = table(results, list(cells))
-    cascades = [r for r in results if r.docked]
+    cascades = [r for r in results if r.docked and not r.time_limit]
+    timed = [r for r in results if r.time_limit]
     lines = [
         f"# Mutants of {stem} (seed {seed})",
         "",
@@ -214,6 +233,9 @@ def report(stem: str, results: list[Result], solution, out: Path, seed: int) -> 
     if cascades:
         lines += ["## Cascades (a mutant of one exercise docked another: a grader bug)", ""]
         lines += [f"- {r.student} ({r.mutant.what}): {r.docked}" for r in cascades]
+    if timed:
+        lines += ["## Time limit (a cell ran out of time: what it docked is the limit's, not a cascade)", ""]
+        lines += [f"- {r.student} ({r.mutant.what}): {r.time_limit}; docked {r.docked or 'nothing'}" for r in timed]
     data = {
         "lesson": stem,
         "seed": seed,
@@ -221,6 +243,7 @@ def report(stem: str, results: list[Result], solution, out: Path, seed: int) -> 
         "killed": killed,
         "counted": counted,
         "cascades": [{"student": r.student, "docked": r.docked} for r in cascades],
+        "time_limit": [{"student": r.student, "problem": r.time_limit, "docked": r.docked} for r in timed],
         "mutants": [
             {
                 **asdict(r.mutant),
