@@ -5,10 +5,10 @@
 For every exercise of every solution notebook: the solution's code lines (between the solution markers,
 comments and blank lines left out) and how many of them stand in the card — the exercise cell outside
 its solution blocks and its ``def``/``class`` lines (the docstring; a signature is the interface, not a
-recipe) and the markdown cells between the previous exercise and this one. A line "stands" in the card when, spaces removed, a run of at least ``SHARE`` of its text
-occurs in the card's text (so ``return f(x)`` stands in a card that says "as f(x)"); lines shorter than
-``MIN_CHARS`` (``return x``, ``else:``) are not counted either way. The hint
-cell beneath a card is not part of it: recipes belong there, collapsed.
+recipe) and the markdown cells between the previous exercise and this one. A line "stands" in the card
+when, spaces removed, a run of at least ``SHARE`` of its text occurs in the card's text (so ``return f(x)``
+stands in a card that says "as f(x)"); lines shorter than ``MIN_CHARS`` (``return x``, ``else:``) are not
+counted either way. The hint cell beneath a card is not part of it: recipes belong there, collapsed.
 
 Prints one row per exercise (lesson, exercise, solution lines, lines in the card, share) and exits 1 when
 any share is above ``--max``.
