@@ -64,4 +64,3 @@ def test_the_graders_own_guard_cell_is_not_the_submissions_dynamic_code():
 
     nb = prepare(_nb(SETUP, EXERCISE, PLOT, TABLE), {}, "__labkit_guard_x")  # its first cell calls globals()
     assert len(skipped(nb, (PLOT[0], TABLE[0]), set())) == 2
-
