@@ -141,3 +141,19 @@ def test_one_rule_decides_whether_a_written_question_is_answered():
     assert q.answered
     nb.cells[q.index + 1].source = "todo"
     assert not contract.questions(nb)[0].answered
+
+
+def test_every_card_states_the_method_not_the_code():
+    """Issue 34: at most 10 % of an exercise's solution lines stand in its card (tools/card_overlap.py)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("card_overlap", REPO / "tools" / "card_overlap.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    worst = {
+        (path.stem, name): hit / n
+        for path in sorted((REPO / "solutions").glob("*.ipynb"))
+        for name, n, hit in tool.overlap(path)
+        if n and hit / n > 0.10
+    }
+    assert not worst, worst
