@@ -24,6 +24,7 @@ from __future__ import annotations
 import ast
 import functools
 import re
+import threading
 from pathlib import Path
 
 from labkit import contract
@@ -56,7 +57,17 @@ def kit_texts() -> tuple[str, ...]:
     return tuple(t for t in texts if "ns" in t)
 
 
+_AST = (
+    threading.Lock()
+)  # CPython 3.11's ast module is not thread-safe ("recursion depth mismatch"): Dask runs jobs in threads
+
+
 def hidden_names(*texts: str) -> set[str]:
+    with _AST:
+        return _hidden_names(texts)
+
+
+def _hidden_names(texts) -> set[str]:
     """The notebook globals the hidden side may read: ``ns["X"]``, ``ns.get("X")``, ``"X" in ns``, and the
     string keys and arguments of a call whose first argument is ``ns`` (a spy's ``Recorder(ns, {"train":
     …})``, ``hooked(ns, "Model", …)``). A probe that reads a global any other way and meets a left-out cell
@@ -172,6 +183,12 @@ def _provides(cell, imported: set[str]) -> set[str]:
 
 
 def skipped(nb, experiments: tuple[str, ...], hidden: set[str]) -> dict[int, str]:
+    """cell index -> why it is left out of the graded run of ``nb`` (see the module docstring)."""
+    with _AST:
+        return _skipped(nb, experiments, hidden)
+
+
+def _skipped(nb, experiments, hidden) -> dict[int, str]:
     """cell index -> why it is left out of the graded run of ``nb`` (see the module docstring)."""
     if not experiments:
         return {}
