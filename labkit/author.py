@@ -50,8 +50,9 @@ def _mistakes(root: Path, stem: str) -> list:
         sys.path.remove(str(folder))
 
 
-def _flagged(executed: Path, exercises) -> bool:
-    """Whether the check("…") cell of every one of ``exercises`` shows a ✗ in the executed notebook."""
+def flagged(executed: Path, exercises) -> bool:
+    """Whether the check("…") cell of every one of ``exercises`` shows a ✗ in the executed notebook (the
+    mistakes suite's test of "check() flags it before submission" uses this one too)."""
     try:
         nb = contract.read(executed)
     except OSError:
@@ -106,7 +107,7 @@ def verdicts(stem: str, solution, states: dict, seeds: list, out: Path, mistakes
             0,
         )
     )
-    wrong, flagged, broken = [], 0, 0
+    wrong, n_flagged, broken = [], 0, 0
     for sid, m in mistakes.items():
         state = states.get((sid, stem))
         if state is None:
@@ -130,15 +131,15 @@ def verdicts(stem: str, solution, states: dict, seeds: list, out: Path, mistakes
                     wrong.append(f"{sid} (seed {seed}): cascade, {ex} lost points")
         if not correct:
             broken += 1
-            caught = _flagged(out / "executed" / sid / f"{stem}.ipynb", m.broken)
-            flagged += caught
+            caught = flagged(out / "executed" / sid / f"{stem}.ipynb", m.broken)
+            n_flagged += caught
             if m.public and not caught:
                 wrong.append(f"{sid}: check() does not flag it (public=True)")
-    share = f"check() flags {flagged}/{broken} broken" if broken else "no mistakes file"
+    share = f"check() flags {n_flagged}/{broken} broken" if broken else "no mistakes file"
     steps.append(
         Step(
             f"mistakes: {len(mistakes)} under {len(seeds)} seeds",
-            not wrong and (not broken or flagged >= 0.9 * broken),
+            not wrong and (not broken or n_flagged >= 0.9 * broken),
             "; ".join(dict.fromkeys(wrong[:4])) or share,
             0,
         )

@@ -7,12 +7,11 @@ exercises the mistake edits; the no-cascade rule is judged under the run seed)."
 
 from __future__ import annotations
 
-import re
-
-import nbformat
 import pytest
 from course_run import lessons
 from mistakes.make import student_of, suites
+
+from labkit.author import flagged
 
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("course")]
 ALL = [(lesson, m) for lesson, ms in suites().items() if lesson in lessons() for m in ms]
@@ -38,18 +37,7 @@ def caught(course_run):
     return found
 
 
-def _public_catches(executed, broken) -> bool:
-    """True when the check("…") cell of every broken exercise shows a failed (✗) public check."""
-    try:
-        nb = nbformat.read(executed, as_version=4)
-    except OSError:
-        return False
-    for ex in broken:
-        cells = [c for c in nb.cells if c.cell_type == "code" and re.search(rf"check\(\s*['\"]{ex}['\"]", c.source)]
-        text = "".join(o.get("text", "") for c in cells for o in c.get("outputs", []))
-        if "✗" not in text:
-            return False
-    return True
+_public_catches = flagged  # True when the check("…") cell of every broken exercise shows a ✗
 
 
 @pytest.mark.parametrize("item", ALL, ids=_id)
