@@ -77,7 +77,7 @@ def course_root() -> Path:
     return Path(__file__).resolve().parent.parent
 
 
-def tree_digest(folder: Path, suffixes=(".py", ".json", ".xml", ".txt", ".css", ".j2", ".md")) -> str:
+def tree_digest(folder: Path, suffixes=(".py", ".json", ".xml", ".txt", ".css", ".j2", ".md", ".npz")) -> str:
     """A content hash of every source and data file under ``folder`` (names and bytes; caches skipped)."""
     h = hashlib.sha256()
     for p in sorted(Path(folder).rglob("*")):

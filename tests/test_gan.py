@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import torch
 
 from labkit import gan
 
@@ -46,3 +47,27 @@ def test_figure_helpers_draw(tmp_path):
     assert axes.shape == (3, 5)
     gan.plot_ring(gan.ring_mixture(50, np.random.default_rng(2))[0], title="ring")
     plt.close("all")
+
+
+def test_digits_are_scikit_learns_read_without_importing_it():
+    from sklearn.datasets import load_digits
+
+    from labkit.gan import core
+
+    images, labels = core.digits()
+    d = load_digits()
+    assert images.dtype == np.float32 and labels.dtype == np.int64
+    assert np.array_equal(images, d.images) and np.array_equal(labels, d.target)
+    images[0, 0, 0] = 99  # a caller's edit does not reach the next caller
+    assert core.digits()[0][0, 0, 0] == d.images[0, 0, 0]
+
+
+def test_the_shipped_classifier_is_the_one_training_gives():
+    from labkit.gan import core
+
+    shipped, trained = core.trusted_classifier().state_dict(), core.train_classifier().state_dict()
+    assert shipped.keys() == trained.keys()
+    for k in shipped:  # float64, one thread, a fixed seed: the same weights up to summation order
+        assert torch.allclose(shipped[k], trained[k], rtol=0, atol=1e-9), k
+    x = core.split_digits()[2]
+    assert np.array_equal(core.trusted_classifier().predict(x), core.train_classifier().predict(x))

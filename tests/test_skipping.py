@@ -64,3 +64,40 @@ def test_the_graders_own_guard_cell_is_not_the_submissions_dynamic_code():
 
     nb = prepare(_nb(SETUP, EXERCISE, PLOT, TABLE), {}, "__labkit_guard_x")  # its first cell calls globals()
     assert len(skipped(nb, (PLOT[0], TABLE[0]), set())) == 2
+
+
+def test_the_check_of_an_untouched_exercise_is_left_out_and_an_edited_ones_runs():
+    check = ('check("q1_f")', ("remove-cell",), None)
+    solution = {"q1_f": (["f"], EXERCISE[0])}
+    left = skipped(_nb(SETUP, EXERCISE, check), (), set(), solution)
+    assert list(left) == [2] and "q1_f" in left[2]
+    edited = (EXERCISE[0].replace("x + OFFSET", "x - OFFSET"), (), "q1_f")
+    assert skipped(_nb(SETUP, edited, check), (), set(), solution) == {}
+    assert skipped(_nb(SETUP, EXERCISE, check), (), set()) == {}  # no solution given: every check runs
+
+
+def test_a_check_cell_leaves_the_random_generators_as_they_were():
+    import random
+
+    import numpy as np
+    import torch
+
+    from labkit import selfcheck
+    from labkit.registry import public_checks
+
+    def draws(ns):
+        """draws from every global generator"""
+        ns["drawn"] = (np.random.rand(), torch.rand(1).item(), random.random())
+
+    lesson = "01_l2_regularization"
+    selfcheck.checks_for(lesson)["q_draws"] = [draws]  # a check of its own, under a name no lesson uses
+    try:
+        np.random.seed(3), torch.manual_seed(3), random.seed(3)
+        expected = (np.random.rand(), torch.rand(1).item(), random.random())
+        np.random.seed(3), torch.manual_seed(3), random.seed(3)
+        ns = {}
+        assert selfcheck.run_checks("q_draws", ns, lesson) == [("draws from every global generator", "passed", "")]
+        assert ns["drawn"] == expected  # it did draw, and the next draws are those it would have met
+        assert (np.random.rand(), torch.rand(1).item(), random.random()) == expected
+    finally:
+        del selfcheck._REGISTRY[public_checks(lesson)]["q_draws"]

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -36,7 +37,23 @@ class GANConfig:
 
 
 def digits() -> tuple[np.ndarray, np.ndarray]:
-    """All 1 797 digits: images (N, 8, 8) float32 in [0, 16] and labels (N,) int64, in the file's order."""
+    """All 1 797 digits: images (N, 8, 8) float32 in [0, 16] and labels (N,) int64, in the file's order
+    (fresh copies: the caller may change them)."""
+    images, labels = _digits()
+    return images.copy(), labels.copy()
+
+
+@functools.lru_cache(maxsize=1)
+def _digits() -> tuple[np.ndarray, np.ndarray]:
+    """scikit-learn's digits file, read without importing scikit-learn (a second per kernel, paid by every
+    graded notebook); ``load_digits`` where the file is not where that version keeps it."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("sklearn")
+    path = Path(spec.submodule_search_locations[0]) / "datasets" / "data" / "digits.csv.gz" if spec else None
+    if path is not None and path.exists():
+        data = np.loadtxt(path, delimiter=",")
+        return data[:, :-1].reshape(-1, SIDE, SIDE).astype(np.float32), data[:, -1].astype(np.int64)
     from sklearn.datasets import load_digits
 
     d = load_digits()
@@ -89,10 +106,26 @@ class DigitClassifier(nn.Module):
         return self.forward(images).argmax(dim=1).numpy()
 
 
+WEIGHTS = Path(__file__).with_name("trusted_classifier.npz")  # train_classifier()'s weights, shipped (see below)
+
+
 @functools.lru_cache(maxsize=1)
-def trusted_classifier(epochs: int = 200) -> DigitClassifier:
-    """The lesson's classifier, trained at first use and cached (deterministic: float64, one thread,
-    full-batch Adam from a fixed seed, no global random state touched). Accuracy on the 297 held-out digits: 0.93."""
+def trusted_classifier() -> DigitClassifier:
+    """The lesson's classifier (cached): :func:`train_classifier`'s weights, read from :data:`WEIGHTS`, which
+    ships with labkit so that no kernel pays its two seconds of training (every graded notebook of lesson 05
+    builds it); trained here where the file is missing. ``tests/test_gan.py`` retrains it and compares.
+    Accuracy on the 297 held-out digits: 0.93."""
+    if not WEIGHTS.exists():
+        return train_classifier()
+    clf = DigitClassifier()
+    with np.load(WEIGHTS) as saved:
+        clf.load_state_dict({k: torch.from_numpy(saved[k]) for k in saved.files})
+    return _frozen(clf)
+
+
+def train_classifier(epochs: int = 200) -> DigitClassifier:
+    """Train the classifier (deterministic: float64, one thread, full-batch Adam from a fixed seed, no global
+    random state touched). ``write_weights()`` stores its weights as :data:`WEIGHTS`."""
     x, y, _, _ = split_digits()
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
@@ -108,7 +141,17 @@ def trusted_classifier(epochs: int = 200) -> DigitClassifier:
             opt.step()
     finally:
         torch.set_num_threads(threads)
+    return _frozen(clf)
+
+
+def _frozen(clf: DigitClassifier) -> DigitClassifier:
     clf.eval()
     for p in clf.parameters():
         p.requires_grad_(False)
     return clf
+
+
+def write_weights(path: Path = WEIGHTS) -> None:
+    """``python -c "from labkit.gan.core import write_weights; write_weights()"``: after a change of the
+    classifier or its training."""
+    np.savez_compressed(path, **{k: v.numpy() for k, v in train_classifier().state_dict().items()})

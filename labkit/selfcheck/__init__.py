@@ -16,8 +16,11 @@ Hidden checks (other inputs, trained artefacts) run only at grading.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import inspect
+import random
+import sys
 import traceback
 from collections import defaultdict
 
@@ -52,8 +55,31 @@ def checks_for(lesson: str) -> dict[str, list]:
     return _REGISTRY[module]
 
 
+@contextlib.contextmanager
+def _same_random_state():
+    """The global generators (random, numpy's, torch's) as they were before: a check cell never changes what
+    the next cell draws, so running it or not (a graded run leaves out the checks of untouched exercises,
+    labkit.grader.sandboxed.skipping) computes the same notebook."""
+    np, torch = sys.modules.get("numpy"), sys.modules.get("torch")
+    saved = (random.getstate(), np.random.get_state() if np else None, torch.get_rng_state() if torch else None)
+    try:
+        yield
+    finally:
+        random.setstate(saved[0])
+        if np is not None and saved[1] is not None:
+            np.random.set_state(saved[1])
+        if torch is not None and saved[2] is not None:
+            torch.set_rng_state(saved[2])
+
+
 def run_checks(exercise: str, ns: dict, lesson: str) -> list[tuple[str, str, str]]:
-    """Run the public checks of one exercise: a list of ``(title, outcome, detail)``."""
+    """Run the public checks of one exercise: a list of ``(title, outcome, detail)``; the global random
+    generators are left as they were."""
+    with _same_random_state():
+        return _run_checks(exercise, ns, lesson)
+
+
+def _run_checks(exercise: str, ns: dict, lesson: str) -> list[tuple[str, str, str]]:
     results = []
     for fn in checks_for(lesson).get(exercise, []):
         title = (fn.__doc__ or fn.__name__).strip().splitlines()[0]

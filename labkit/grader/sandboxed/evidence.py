@@ -60,12 +60,12 @@ def collect(
     session = Session(prepared, sandbox, limits)
     if not limits.experiments:  # experiments no verdict reads are left out (the reference's run the same way)
         reads = skipping.hidden_names(lesson.hidden_source, *lesson.support.values(), *skipping.kit_texts())
-        session.skip = skipping.skipped(prepared, tuple(lesson.experiments), reads)
+        session.skip = skipping.skipped(prepared, tuple(lesson.experiments), reads, lesson.trusted)
     messages, bad, facts, also_messages = {}, {}, list(sandbox.notes), {}  # --no-sandbox is recorded in grader.log
     try:
         executed, bad = session.run_notebook(bad)  # the run the feedback page shows
         t1 = time.monotonic()
-        facts += _cell_facts(executed, bad)
+        facts += _cell_facts(executed, bad) + [_cell_profile(session.seconds)]
         draws = draws or {}
         messages, bad = _probe_all(session, lesson, hidden, seed, limits, guard, bad, facts, draws=draws.get(seed))
         if settle:
@@ -266,6 +266,17 @@ def _fact(exercise: str, m: dict, seconds) -> str:
     took = f" in {seconds:.1f} s" if isinstance(seconds, (int, float)) else ""
     return f"probe {exercise}: {'ok' if m.get('ok') else m.get('kind')}{took}" + (
         "" if m.get("ok") else f" ({m.get('type', '')}: {str(m.get('message', ''))[:300]})"
+    )
+
+
+def _cell_profile(seconds: dict, top: int = 5) -> str:
+    """grader.log's line on where the cells' time went: the kernel start, the slowest cells, the rest."""
+    cells = sorted(((t, i) for i, t in seconds.items() if i != "start"), reverse=True)
+    slowest = ", ".join(f"{i} {t:.1f} s" for t, i in cells[:top])
+    rest = sum(t for t, _ in cells[top:])
+    return (
+        f"cell times: kernel start {seconds.get('start', 0.0):.1f} s; slowest cells {slowest or 'none'}; "
+        f"{max(len(cells) - top, 0)} others {rest:.1f} s"
     )
 
 

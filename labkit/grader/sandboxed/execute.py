@@ -382,6 +382,7 @@ class Session:
         self.nb, self.sandbox, self.limits = nb, sandbox, limits
         self.client = None
         self.skip: dict[int, str] = {}  # cell -> why this graded run leaves it out (skipping.py)
+        self.seconds: dict = {}  # "start" and cell index -> wall seconds of the last run (grader.log's profile)
 
     def _start(self, nb):
         km = self.sandbox.take_spare()  # the worker's pre-started kernel, on the first start only
@@ -416,7 +417,9 @@ class Session:
         for _attempt in range(MAX_ATTEMPTS):
             nb = nbformat.from_dict(json.loads(json.dumps(self.nb)))
             self.stop()
+            started = time.monotonic()
             self._start(nb)
+            self.seconds = {"start": time.monotonic() - started}
             failed = None
             for i, cell in enumerate(nb.cells):
                 if cell.cell_type != "code":
@@ -433,8 +436,10 @@ class Session:
                     )
                     cell.outputs = [_notice(f"[labkit: {bad[i]}]")]
                     continue
+                began = time.monotonic()
                 try:
                     self.client.execute_cell(cell, i)
+                    self.seconds[i] = time.monotonic() - began
                 except CellTimeoutError:
                     failed = (i, f"this cell ran longer than the {self.limits.cell_timeout:.0f} s limit per cell")
                 except DeadKernelError:

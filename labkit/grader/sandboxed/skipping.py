@@ -1,4 +1,5 @@
-"""Which cells of a submission a graded run may leave out: experiments that no verdict can depend on.
+"""Which cells of a submission a graded run may leave out: experiments that no verdict can depend on, and
+the public checks of exercises the student left as the solution has them.
 
 A lesson's author tags the solution's cells that only run experiments (figures, sweeps, tables) with
 ``experiment``; :attr:`labkit.grader.records.lessons.Lesson.experiments` keeps their sources. In a
@@ -12,6 +13,11 @@ submission, a code cell is left out of the graded run when
   ``Recorder(ns, {<name>: ...})``);
 * nothing that runs reaches the namespace dynamically (``globals()``, ``vars()``, ``exec``, ``eval``,
   ``locals()``, ``get_ipython``, ``__dict__``, a star import): then every cell runs.
+
+A ``check("qN")`` cell is a candidate too when qN's exercise cell is the solution's own source: the
+solution passes its public checks, ``check()`` binds no name and leaves the random generators as they
+were, so its output can tell nothing that the hidden checks do not. (In a student's notebook that is an
+exercise copied unchanged; in the course's planted mistakes, every exercise the mistake does not edit.)
 
 The fixed point is computed by running everything first and dropping candidates until nothing changes
 (a dropped cell's own reads no longer count). The same rule applies to the reference run, so the
@@ -36,6 +42,11 @@ DYNAMIC_ATTRS = {"__dict__", "__globals__", "f_globals"}
 NOTICE = (
     "not run while grading: an experiment cell that no exercise, later cell or check reads (it runs in your own kernel)"
 )
+CHECK_NOTICE = (
+    "not run while grading: the public check of {exercise}, whose cell is the solution's own code "
+    "(the hidden checks below judge it)"
+)
+_CHECK_CELL = re.compile(r"""^\s*check\(\s*["'](\w+)["']\s*\)\s*;?\s*$""")
 
 
 def tagged_sources(nb) -> tuple[str, ...]:
@@ -63,8 +74,14 @@ _AST = (
 
 
 def hidden_names(*texts: str) -> set[str]:
+    """See :func:`_hidden_names`; computed once per process for the same texts (half a second a lesson)."""
+    return set(_hidden_names_cached(texts))
+
+
+@functools.lru_cache(maxsize=16)
+def _hidden_names_cached(texts: tuple[str, ...]) -> frozenset[str]:
     with _AST:
-        return _hidden_names(texts)
+        return frozenset(_hidden_names(texts))
 
 
 def _hidden_names(texts) -> set[str]:
@@ -182,15 +199,33 @@ def _provides(cell, imported: set[str]) -> set[str]:
     return defined - same
 
 
-def skipped(nb, experiments: tuple[str, ...], hidden: set[str]) -> dict[int, str]:
-    """cell index -> why it is left out of the graded run of ``nb`` (see the module docstring)."""
+def skipped(
+    nb, experiments: tuple[str, ...], hidden: set[str], solution_exercises: dict | None = None
+) -> dict[int, str]:
+    """cell index -> why it is left out of the graded run of ``nb`` (see the module docstring).
+    ``solution_exercises``: exercise -> the solution's source of its cell (``Lesson.trusted``), for the checks
+    of untouched exercises."""
     with _AST:
-        return _skipped(nb, experiments, hidden)
+        return _skipped(nb, experiments, hidden, solution_exercises or {})
 
 
-def _skipped(nb, experiments, hidden) -> dict[int, str]:
+def untouched_checks(nb, solution_exercises: dict) -> dict[int, str]:
+    """cell index -> exercise, for each ``check("qN")`` cell whose exercise cell is the solution's own source:
+    its outcome is known (the solution passes its public checks) and nothing reads it (check() binds no
+    name and leaves the random generators as they were)."""
+    cells = {e.name: nb.cells[e.index].source for e in contract.exercises(nb)}
+    out = {}
+    for i, c in enumerate(nb.cells):
+        m = _CHECK_CELL.match(c.source) if c.cell_type == "code" else None
+        if m and m.group(1) in cells and cells[m.group(1)] == solution_exercises.get(m.group(1), (None, None))[1]:
+            out[i] = m.group(1)
+    return out
+
+
+def _skipped(nb, experiments, hidden, solution_exercises) -> dict[int, str]:
     """cell index -> why it is left out of the graded run of ``nb`` (see the module docstring)."""
-    if not experiments:
+    checks = untouched_checks(nb, solution_exercises)
+    if not experiments and not checks:
         return {}
     wanted = set(experiments)
     exercise_cells = {e.index for e in contract.exercises(nb)}
@@ -198,7 +233,9 @@ def _skipped(nb, experiments, hidden) -> dict[int, str]:
     ours = {i for i, c in code.items() if GRADER_TAG in contract.tags(c)}  # the grader's guard cell: it binds its own
     parsed = {i: (set(), set(), False, set()) if i in ours else _names(c.source) for i, c in code.items()}
     candidates = {
-        i for i, c in code.items() if c.source in wanted and i not in exercise_cells and parsed[i] is not None
+        i
+        for i, c in code.items()
+        if (c.source in wanted or i in checks) and i not in exercise_cells and parsed[i] is not None
     }
     live = {i: cell for i, cell in parsed.items() if cell is not None}
     if any(cell[2] for cell in live.values()):
@@ -210,6 +247,7 @@ def _skipped(nb, experiments, hidden) -> dict[int, str]:
     while True:
         woken = {i for i in candidates - running if _provides(live[i], imported) & needed}
         if not woken:
-            return {i: NOTICE for i in sorted(candidates - running)}
+            left_out = sorted(candidates - running)
+            return {i: CHECK_NOTICE.format(exercise=checks[i]) if i in checks else NOTICE for i in left_out}
         running |= woken
         needed = needed.union(*(live[i][1] for i in woken))
