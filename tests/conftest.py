@@ -6,6 +6,7 @@ import copy
 import csv
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 import nbformat
@@ -16,6 +17,12 @@ from labkit import contract
 REPO = Path(__file__).resolve().parent.parent
 TOY = Path(__file__).resolve().parent / "toycourse"
 TOY_LESSON = "01_l2_regularization"
+# the reference cache every grading run of this test session shares (xdist workers too: one run's uid), never the
+# developer's own ~/.cache/labkit (labkit.grader.judging.reference.shared_path)
+os.environ.setdefault(
+    "LABKIT_CACHE",
+    str(Path(tempfile.gettempdir()) / f"labkit-tests-{os.environ.get('PYTEST_XDIST_TESTRUNUID') or os.getpid()}"),
+)
 # the hidden side's library (tests/autograder/labkit_hidden), for the tests of its cases and audits
 sys.path.insert(0, str(REPO / "tests" / "autograder"))
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 
-from conftest import toy_solution, toy_student, with_cell, write
+from conftest import TOY, toy_solution, toy_student, with_cell, write
 
 from labkit.grader.sandboxed.limits import Limits
 
@@ -135,3 +135,25 @@ def test_extra_seeds_references_come_from_one_solution_run_and_also_only_narrows
         with uid_slots.slot() as n:  # a free sandbox uid: another grading run may hold slot 0
             alone = reference.compute(lesson, seed, slot=n)
         assert cached == json.loads(json.dumps(alone)), seed
+
+
+def test_a_second_output_folder_reuses_the_reference_from_the_shared_cache(toy_grade, tmp_path, monkeypatch):
+    """Reference evidence is cached across OUT folders (issue 35), keyed on the lesson's digest, the seed and
+    the limits: the second run reads it (the planted marker travels), a run of every cell does not."""
+    from labkit.grader.judging import reference
+    from labkit.grader.records.lessons import Registry
+
+    monkeypatch.setenv("LABKIT_CACHE", str(tmp_path / "cache"))
+    write(toy_solution(), tmp_path / "s" / "ok" / "01_l2_regularization.ipynb")
+    toy_grade([tmp_path / "s"], out=tmp_path / "one", seed=5)
+    lesson = Registry(TOY).find("01_l2_regularization")
+    shared = reference.shared_path(lesson, 5, Limits())
+    data = json.loads(shared.read_text())
+    data["evidence"]["q1_square"]["marker"] = "from the shared cache"
+    shared.write_text(json.dumps(data))
+    toy_grade([tmp_path / "s"], out=tmp_path / "two", seed=5)
+    again = json.loads(reference.cache_path(tmp_path / "two", lesson, 5, Limits()).read_text())
+    assert again["evidence"]["q1_square"]["marker"] == "from the shared cache"
+    assert reference.cached(tmp_path / "three", lesson, 5, Limits(experiments=True)) is None
+    monkeypatch.setenv("LABKIT_CACHE", "off")
+    assert reference.shared_path(lesson, 5, Limits()) is None

@@ -140,8 +140,9 @@ def test_a_submission_grades_from_files_without_solution_or_hidden_file(tmp_path
     (ref_file,) = (tmp_path / "out" / ".cache").glob("reference-*.json")
     lesson.write(tmp_path / "ship" / "lesson.json")
     shipped = dataclasses.replace(Lesson.read(tmp_path / "ship" / "lesson.json"), hidden_path=str(tmp_path / "gone.py"))
-    evidence = reference.read(ref_file, shipped, 3)
-    assert evidence is not None and reference.read(ref_file, shipped, 4) is None  # evidence of another seed
+    evidence = reference.read(ref_file, shipped, 3, Limits())  # a cache's key holds the limits it ran under
+    assert evidence is not None and reference.read(ref_file, shipped, 4, Limits()) is None  # another seed's
+    assert reference.read(ref_file, shipped, 3, Limits(experiments=True)) is None  # a run of every cell
     if worker._slot["lock"] is None:
         worker._init_worker(multiprocessing.Value("i", 0))
     g = job_function.run(Job(sub.read_bytes(), shipped, 3, evidence, Limits(), (), sub.name, "ann"), worker._slot["n"])

@@ -201,7 +201,7 @@ def grade_jobs(run: Run) -> None:
                 )
                 if same is not None:  # the solution's bytes, submitted: its reference run grades it too
                     job = replace(job, submission=_job(run, same, {}, mask), limits=_limits(run, same))
-                waiting[backend.run(job)] = (lesson, missing, same)
+                waiting[backend.run(job)] = (lesson, missing, same, job.limits)
         bar = tqdm(total=len(run.todo), desc="grading", unit="nb", disable=not run.progress)
         for stem in lessons:
             if stem not in {w[0].stem for w in waiting.values()}:
@@ -211,12 +211,12 @@ def grade_jobs(run: Run) -> None:
                 done, _ = wait([*waiting, *jobs], return_when=FIRST_COMPLETED)
                 for fut in done:
                     if fut in waiting:
-                        lesson, seeds, same = waiting.pop(fut)
+                        lesson, seeds, same, ref_limits = waiting.pop(fut)
                         answer = fut.result()  # a broken solution raises
                         if same is not None:
                             answer, graded = answer
                             _record_answer(run, same, _Done(graded), bar)
-                        refs[lesson.stem].update(_new_references(run, lesson, seeds, answer))
+                        refs[lesson.stem].update(_new_references(run, lesson, seeds, answer, ref_limits))
                         bar.set_postfix_str(f"reference {lesson.stem} ready")
                         jobs.update(
                             _send(
@@ -354,20 +354,19 @@ def _pool(run: Run):
 
 
 def _cached_references(run: Run, lesson) -> dict:
-    """seed -> the solution's evidence for the run seed and each extra seed, those cached in OUT/.cache."""
-    found = {
-        s: reference.read(reference.cache_path(run.out, lesson, s), lesson, s) for s in (run.seed, *run.also_seeds)
-    }
+    """seed -> the solution's evidence for the run seed and each extra seed, those cached in OUT/.cache or the
+    user's cache folder (:func:`labkit.grader.judging.reference.cached`)."""
+    found = {s: reference.cached(run.out, lesson, s, run.limits) for s in (run.seed, *run.also_seeds)}
     # evidence with redrawn exercises was computed where redrawing was allowed; a fixed seed must refuse instead
     return {s: ev for s, ev in found.items() if ev is not None and not (run.seed_fixed and reference.draws_of(ev))}
 
 
-def _new_references(run: Run, lesson, seeds: list, answer: dict) -> dict:
+def _new_references(run: Run, lesson, seeds: list, answer: dict, limits) -> dict:
     """A reference job's answer for ``seeds`` as seed -> evidence (asked for one seed, the answer is its
-    evidence), each cached in OUT/.cache."""
+    evidence), each cached in OUT/.cache and the user's cache folder under the ``limits`` it ran with."""
     by_seed = answer if len(seeds) > 1 else {seeds[0]: answer}
     for s in seeds:
-        reference.write(reference.cache_path(run.out, lesson, s), lesson, s, by_seed[s])
+        reference.store(run.out, lesson, s, by_seed[s], limits)
         for ex, draw in reference.draws_of(by_seed[s]).items():
             log.warning(
                 "%s %s: the reference would lose points on the first draw of its inputs under seed %s; "

@@ -151,7 +151,7 @@ def mark_equivalent(results: list[Result], lesson, grading: Path, seed: int, pro
     from labkit.grader.sandboxed.limits import Limits
     from labkit.grader.sandboxed.probe import decode
 
-    ref = reference.read(reference.cache_path(grading, lesson, seed), lesson, seed) or {}
+    ref = reference.cached(grading, lesson, seed) or {}
     survivors = [r for r in results if r.verdict == "survived"]
     for r in tqdm(survivors, desc="equivalence", unit="mutant", disable=not (progress and survivors)):
         ex = r.mutant.exercise

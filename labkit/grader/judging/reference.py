@@ -1,13 +1,17 @@
 """The reference evidence: the solution notebook's own probes for one lesson and seed.
 
-Judges compare a student's evidence with it (step 5). It is computed once per grading run and
-cached in ``OUT/.cache`` (:func:`cached`), or read from a file that ships without the solution
-notebook, e.g. in a Gradescope zip (:func:`write` / :func:`read`).
+Judges compare a student's evidence with it (step 5). It is computed once and cached in ``OUT/.cache``
+and in the user's cache folder (:func:`shared_path`: ``$LABKIT_CACHE``, else ``$XDG_CACHE_HOME/labkit`` or
+``~/.cache/labkit``; ``LABKIT_CACHE=off`` turns it off), so a second grading run into another OUT reuses it;
+or it is read from a file that ships without the solution notebook, e.g. in a Gradescope zip
+(:func:`write` / :func:`read`). Every cached file is keyed on what the evidence depends on (:func:`key`).
 """
 
 from __future__ import annotations
 
 import json
+import os
+from dataclasses import asdict
 from pathlib import Path
 
 import labkit
@@ -95,32 +99,75 @@ def job(lesson, seed: int, limits: Limits, mask=(), also: tuple = (), redraw: bo
     return ReferenceJob(lesson, seed, limits, tuple(mask), Path(lesson.solution).read_bytes(), tuple(also), redraw)
 
 
-def key(lesson, seed: int) -> str:
+def key(lesson, seed: int, limits: Limits | None = None) -> str:
     """What the evidence depends on: the lesson's digest (its solution, its hidden side and every labkit
-    source file, :func:`labkit.grader.records.lessons.from_course`), the seed."""
-    return sha(lesson.digest, seed, labkit.__version__)
+    source file, :func:`labkit.grader.records.lessons.from_course`), the seed, and, for a cache, the limits
+    of the run that computed it (``--run-experiments`` runs cells a default run leaves out)."""
+    return sha(lesson.digest, seed, labkit.__version__, *([_limits_key(limits)] if limits is not None else []))
 
 
-def cache_path(out: Path, lesson, seed: int) -> Path:
-    return Path(out) / ".cache" / f"reference-{lesson.stem}-{key(lesson, seed)}.json"
+def _limits_key(limits: Limits) -> str:
+    fields = {k: v for k, v in asdict(limits).items() if k != "base_uid"}  # which uid ran it changes nothing
+    return json.dumps(fields, sort_keys=True)
 
 
-def write(path: Path, lesson, seed: int, evidence: dict) -> None:
-    """The evidence as a file that says what it is evidence of (lesson, digest, seed)."""
+def cache_path(out: Path, lesson, seed: int, limits: Limits | None = None) -> Path:
+    """The evidence's file in a grading run's ``OUT/.cache``."""
+    limits = limits or Limits()
+    return Path(out) / ".cache" / f"reference-{lesson.stem}-{key(lesson, seed, limits)}.json"
+
+
+def shared_path(lesson, seed: int, limits: Limits | None = None) -> Path | None:
+    """The evidence's file in the user's cache folder (shared by every OUT); None when that cache is off."""
+    where = os.environ.get("LABKIT_CACHE")
+    if where is not None and where.strip().lower() in ("", "0", "off", "no", "false"):
+        return None
+    root = Path(where) if where else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "labkit"
+    limits = limits or Limits()
+    return root / "references" / f"reference-{lesson.stem}-{key(lesson, seed, limits)}.json"
+
+
+def cached(out: Path, lesson, seed: int, limits: Limits | None = None) -> dict | None:
+    """The evidence from ``OUT/.cache``, else from the shared cache (then copied into ``OUT/.cache``)."""
+    limits = limits or Limits()
+    evidence = read(cache_path(out, lesson, seed, limits), lesson, seed, limits)
+    shared = shared_path(lesson, seed, limits)
+    if evidence is None and shared is not None:
+        evidence = read(shared, lesson, seed, limits)
+        if evidence is not None:
+            write(cache_path(out, lesson, seed, limits), lesson, seed, evidence, limits)
+    return evidence
+
+
+def store(out: Path, lesson, seed: int, evidence: dict, limits: Limits | None = None) -> None:
+    """The evidence into ``OUT/.cache`` and the shared cache (a shared cache that cannot be written is skipped)."""
+    limits = limits or Limits()
+    write(cache_path(out, lesson, seed, limits), lesson, seed, evidence, limits)
+    shared = shared_path(lesson, seed, limits)
+    if shared is not None:
+        try:
+            shared.parent.mkdir(parents=True, exist_ok=True)
+            write(shared, lesson, seed, evidence, limits)
+        except OSError:
+            pass  # a read-only home: OUT/.cache still has it
+
+
+def write(path: Path, lesson, seed: int, evidence: dict, limits: Limits | None = None) -> None:
+    """The evidence as a file that says what it is evidence of (lesson, digest, seed; ``limits`` for a cache)."""
     from labkit.grader.records.record import atomic_write
 
     atomic_write(
         Path(path),
-        json.dumps({"lesson": lesson.stem, "seed": int(seed), "key": key(lesson, seed), "evidence": evidence}),
+        json.dumps({"lesson": lesson.stem, "seed": int(seed), "key": key(lesson, seed, limits), "evidence": evidence}),
     )
 
 
-def read(path: Path, lesson, seed: int) -> dict | None:
-    """The evidence in ``path`` when it was computed for this lesson record and seed, else None."""
+def read(path: Path, lesson, seed: int, limits: Limits | None = None) -> dict | None:
+    """The evidence in ``path`` when it was computed for this lesson record and seed (and limits), else None."""
     try:
         data = json.loads(Path(path).read_text())
     except (OSError, ValueError):
         return None
-    if not isinstance(data, dict) or data.get("key") != key(lesson, seed) or not isinstance(data.get("evidence"), dict):
+    if not isinstance(data, dict) or data.get("key") != key(lesson, seed, limits):
         return None
-    return data["evidence"]
+    return data["evidence"] if isinstance(data.get("evidence"), dict) else None
