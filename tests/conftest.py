@@ -84,8 +84,18 @@ def toy_grade(tmp_path):
 
 @pytest.fixture(scope="session")
 def course_run(tmp_path_factory):
-    """Every lesson's solution, student version, mistake variants and mutant sample, graded in ONE run
-    under three seeds (tests/course_run.py). Tests that use it belong to xdist_group("course")."""
-    from course_run import grade_course
+    """lesson -> the grading run of its group (tests/course_run.py): solutions, student versions, mistake
+    variants and mutant samples of that group's lessons under three seeds, graded once per session. Under
+    xdist each worker grades only the group its tests belong to (``by_lesson``'s xdist_group), with -j 1."""
+    from course_run import grade_course, group_of, groups
 
-    return grade_course(tmp_path_factory.mktemp("course"))
+    runs = {}
+
+    def of(lesson: str):
+        group = group_of(lesson)
+        if group not in runs:
+            jobs = 1 if os.environ.get("PYTEST_XDIST_WORKER") else 2
+            runs[group] = grade_course(tmp_path_factory.mktemp(group), groups()[group], jobs)
+        return runs[group]
+
+    return of

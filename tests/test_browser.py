@@ -7,6 +7,7 @@ load (no widget state: what a student sees the next day) and reads what is on sc
 * lesson 01's solution, the whole notebook at the grader's budgets;
 * lesson 02's solution up to its video cell (four exercises and their checks, the training runs, the
   humanoid video), at the grader's budgets;
+* lessons 03–06's solutions, each whole, at the grader's budgets;
 * lesson 01's untouched student version: Run All stops at the first unwritten exercise with one line.
 
 Skipped with the reason where Chromium or Playwright is missing; failing in CI (``CI=true``).
@@ -30,6 +31,7 @@ from labkit import contract
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("browser")]
 
 L1, L2 = "01_l2_regularization", "02_imitation_walking"
+OTHERS = ("03_maze_dqn", "04_mbrl_dagger", "05_gan", "06_word2vec")  # whole, at the grader's budgets
 TIMINGS: dict[str, float] = {}
 
 
@@ -80,6 +82,8 @@ def student(tmp_path_factory):
     lesson_copy(REPO / "solutions" / f"{L1}.ipynb", root / f"{L1}.ipynb", grading_parameters(L1))
     lesson_copy(REPO / "solutions" / f"{L2}.ipynb", root / f"{L2}.ipynb", grading_parameters(L2), upto="video_html(")
     lesson_copy(REPO / "lessons" / f"{L1}.ipynb", root / f"student_{L1}.ipynb", grading_parameters(L1))
+    for stem in OTHERS:
+        lesson_copy(REPO / "solutions" / f"{stem}.ipynb", root / f"{stem}.ipynb", grading_parameters(stem))
     start = time.monotonic()
     lab = Lab(root, tmp_path_factory.mktemp("lab_home"), root.parent / "jupyter-lab.log")
     try:
@@ -186,6 +190,20 @@ def test_lesson02_solution_up_to_the_video(student):
     assert_reads_clean(root / f"{L2}.ipynb", live, reopened)
     assert "MuJoCo GL" in reopened[0]["text"]
     assert reopened[-1]["videos"] >= 1, reopened[-1]["text"][:500]  # the humanoid's video player, reopened
+
+
+@pytest.mark.parametrize("stem", OTHERS)
+def test_other_lessons_run_all_and_reopen_clean(student, stem):
+    """Lessons 03–06, each whole at the grader's budgets: the same reading as lesson 01's (no widget error,
+    figures drawn again, bars as text, every check passed), and the MuJoCo line only where MuJoCo renders."""
+    s, root = student
+    live, reopened = run_save_reopen(s, f"{stem}.ipynb", timeout=600)
+    assert_reads_clean(root / f"{stem}.ipynb", live, reopened)
+    from labkit.registry import COURSE
+
+    renders = "MUJOCO_GL" in COURSE[stem]  # 04 renders its pendulum with MuJoCo; 03, 05 and 06 never import it
+    assert "labkit ready" in reopened[0]["text"] and ("MuJoCo" in reopened[0]["text"]) == renders
+    s.close_and_shutdown()
 
 
 def test_untouched_lesson01_stops_at_the_first_unwritten_exercise(student):

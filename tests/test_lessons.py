@@ -1,4 +1,4 @@
-"""Every finished lesson, graded for real in the one course run (tests/course_run.py): the solution
+"""Every finished lesson, graded for real in its group's course run (tests/course_run.py): the solution
 earns full marks under every run seed, the student version zero with every exercise not-implemented
 and no grader error (grading-mode budgets); the graded solution exports as a lab report."""
 
@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import pytest
 from conftest import REPO, require
-from course_run import lessons
+from course_run import by_lesson, lessons
 
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("course")]
+pytestmark = [pytest.mark.slow]  # each test in its lesson's xdist_group (course_run.by_lesson)
 
 
-@pytest.mark.parametrize("lesson", lessons())
+@pytest.mark.parametrize("lesson", [by_lesson(s) for s in lessons()])
 def test_solution_full_marks_lesson_zero(lesson, course_run, tmp_path):
+    course_run = course_run(lesson)
     out = course_run.out
     sol, les = course_run.rows[("solutions", lesson)], course_run.rows[("lessons", lesson)]
     assert sol["status"] == "graded" and float(sol["max_points"]) > 0
@@ -83,7 +84,7 @@ def _report_checks(executed, tmp_path):
     assert ink_fraction(shot) > 0.02
 
 
-@pytest.mark.parametrize("lesson", lessons())
+@pytest.mark.parametrize("lesson", [by_lesson(s) for s in lessons()])
 def test_every_card_rule_is_judged_and_every_check_names_a_rule(lesson, course_run):
     """A card lists its rules (``Rules:``, contract.card_rules); under every run seed the reference's judged
     checks name only rules of their card, every weighted check names one, and every rule has a check (so the
@@ -91,6 +92,7 @@ def test_every_card_rule_is_judged_and_every_check_names_a_rule(lesson, course_r
     from labkit import contract
 
     nb = contract.read(REPO / "solutions" / f"{lesson}.ipynb")
+    course_run = course_run(lesson)
     cards = {e.name: contract.card_rules(nb.cells[e.index].source) for e in contract.exercises(nb)}
     assert all(cards.values()), f"cards without rules: {[ex for ex, rules in cards.items() if not rules]}"
     for seed, outs in course_run.outcomes_by_seed("solutions", lesson).items():

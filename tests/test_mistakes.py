@@ -8,12 +8,12 @@ exercises the mistake edits; the no-cascade rule is judged under the run seed)."
 from __future__ import annotations
 
 import pytest
-from course_run import lessons
+from course_run import by_lesson, lessons
 from mistakes.make import student_of, suites
 
 from labkit.author import flagged
 
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("course")]
+pytestmark = [pytest.mark.slow]  # each test in its lesson's xdist_group (course_run.by_lesson)
 ALL = [(lesson, m) for lesson, ms in suites().items() if lesson in lessons() for m in ms]
 
 
@@ -24,26 +24,31 @@ def _id(item):
 
 @pytest.fixture(scope="module")
 def caught(course_run):
-    """student -> whether the public check of every broken exercise shows a ✗ (printed per lesson)."""
-    found = {
-        sid: _public_catches(course_run.out / "executed" / sid / f"{lesson}.ipynb", m.broken)
-        for sid, (lesson, m) in course_run.mistakes.items()
-    }
-    lines = ["public checks catch (share of each lesson's mistakes):"]
-    for lesson in sorted({lesson for lesson, _ in course_run.mistakes.values()}):
-        ids = [sid for sid, (les, _) in course_run.mistakes.items() if les == lesson]
-        lines.append(f"  {lesson}: {sum(found[s] for s in ids)}/{len(ids)}")
-    print("\n".join(lines))
-    return found
+    """lesson -> {student: whether the public check of every broken exercise shows a ✗} (printed per lesson)."""
+    found = {}
+
+    def of(lesson: str) -> dict:
+        if lesson not in found:
+            run = course_run(lesson)
+            found[lesson] = {
+                sid: _public_catches(run.out / "executed" / sid / f"{lesson}.ipynb", m.broken)
+                for sid, (les, m) in run.mistakes.items()
+                if les == lesson
+            }
+            print(f"public checks catch {sum(found[lesson].values())}/{len(found[lesson])} of {lesson}'s mistakes")
+        return found[lesson]
+
+    return of
 
 
 _public_catches = flagged  # True when the check("…") cell of every broken exercise shows a ✗
 
 
-@pytest.mark.parametrize("item", ALL, ids=_id)
+@pytest.mark.parametrize("item", [by_lesson(item[0], item) for item in ALL], ids=_id)
 def test_mistake_costs_only_its_exercise(item, course_run, caught):
     lesson, m = item
     sid = _id(item)
+    course_run, caught = course_run(lesson), caught(lesson)
     row = course_run.rows[(sid, lesson)]
     assert row["status"] == "graded", course_run.states[(sid, lesson)].get("message")
     runs = course_run.outcomes_by_seed(sid, lesson)
@@ -65,17 +70,16 @@ def test_mistake_costs_only_its_exercise(item, course_run, caught):
         assert caught[sid], f"the public check of {m.broken} does not flag this mistake"
 
 
-def test_public_checks_flag_nine_in_ten_mistakes_of_each_lesson(course_run, caught):
+@pytest.mark.parametrize("lesson", [by_lesson(s) for s in lessons() if s in suites()])
+def test_public_checks_flag_nine_in_ten_mistakes_of_each_lesson(lesson, course_run, caught):
     """``check()`` flags at least 90 % of each lesson's classic mistakes before submission (the correct
     rewrites, expected at full marks, left out)."""
-    short = {}
-    for lesson in sorted({les for les, _ in course_run.mistakes.values()}):
-        ids = [sid for sid, (les, _) in course_run.mistakes.items() if les == lesson]
-        broken = [sid for sid in ids if not _correct(course_run, sid)]
-        flagged = sum(caught[sid] for sid in broken)
-        if broken and flagged < 0.9 * len(broken):
-            short[lesson] = f"{flagged}/{len(broken)}: missed {[s for s in broken if not caught[s]]}"
-    assert not short, short
+    run, found = course_run(lesson), caught(lesson)
+    ids = [sid for sid, (les, _) in run.mistakes.items() if les == lesson]
+    broken = [sid for sid in ids if not _correct(run, sid)]
+    flagged = sum(found[sid] for sid in broken)
+    missed = [s for s in broken if not found[s]]
+    assert not broken or flagged >= 0.9 * len(broken), f"{flagged}/{len(broken)}: missed {missed}"
 
 
 def _correct(course_run, sid) -> bool:

@@ -1,5 +1,5 @@
 """``labkit mutants`` (issue 25). Every lesson's fixed mutant sample (``labkit mutants NN --sample 1
---seed 0``) is graded in the one course run (tests/course_run.py): no mutant of one exercise docks
+--seed 0``) is graded in its group's course run (tests/course_run.py): no mutant of one exercise docks
 another (a cascade is a grader bug; judged under the run seed, the extra seeds redraw only the mutated
 exercise), and each lesson's killed share stays at or above FLOORS, measured on the same sample
 (probably-equivalent mutants are not separated out here, so the floors count them as survivors). One
@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import pytest
 from conftest import REPO
-from course_run import lessons
+from course_run import by_lesson, lessons
 
 from labkit import contract
 from labkit.mutants.run import classify, run, table
 
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("course")]
+pytestmark = [pytest.mark.slow]  # the sample tests in their lesson's xdist_group (course_run.by_lesson)
 FLOORS = {  # lesson -> killed / graded of its CI sample, as measured (docs/mutants.md); a new lesson: all of it
     "01_l2_regularization": 1 / 1,
     "02_imitation_walking": 1 / 1,
@@ -26,8 +26,9 @@ FLOORS = {  # lesson -> killed / graded of its CI sample, as measured (docs/muta
 }
 
 
-@pytest.mark.parametrize("lesson", lessons())
+@pytest.mark.parametrize("lesson", [by_lesson(s) for s in lessons()])
 def test_mutant_sample_is_caught_without_cascades(lesson, course_run):
+    course_run = course_run(lesson)
     made = course_run.mutants[lesson]
     points = {e.name: e.points for e in contract.exercises(contract.read(REPO / "solutions" / f"{lesson}.ipynb"))}
     results = classify(made, course_run.out, points)

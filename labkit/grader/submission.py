@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import signal
 import threading
+import time
 import traceback
 from dataclasses import replace
 from pathlib import Path
@@ -159,8 +160,10 @@ def _grade(loaded, job: Job, limits: Limits, slot: int, log: list, ev=None) -> G
             if ex in messages
         )  # extra seeds: maybe only some
 
+    t0 = time.monotonic()
     outcomes = judged(job.seed, ev.messages, job.reference)
     also = FrozenMap({s: judged(s, ev.also[s], ref) for s, ref in job.also})  # the same notebook, other draws
+    t1 = time.monotonic()
     points, max_points = score.total(outcomes)
     g = Graded(
         lesson.stem,
@@ -172,12 +175,13 @@ def _grade(loaded, job: Job, limits: Limits, slot: int, log: list, ev=None) -> G
         questions=tuple(WrittenAnswer(q.name, q.points, q.answered) for q in contract.questions(loaded.nb)),
         notes=tuple(loaded.notes),
         exercises=FrozenMap(lesson.exercises),
-        seconds=FrozenMap(ev.seconds),
+        seconds=FrozenMap({**ev.seconds, "judges": t1 - t0}),
         log=tuple(log),
         also=also,
         draws=FrozenMap(draws[job.seed]),
     )
     page = feedback_html(ev.executed, Scored(Result.of(g, job.student, job.name, "", None))) if job.page else None
+    g = replace(g, seconds=FrozenMap({**g.seconds, "page": time.monotonic() - t1}))
     executed = None
     if job.keep:
         import nbformat
