@@ -4,9 +4,11 @@ what their working parts earn (issue: course spine)."""
 from __future__ import annotations
 
 import json
+import time
 
 from conftest import TOY, toy_solution, toy_student, with_cell, write
 
+from labkit import contract
 from labkit.grader.sandboxed.limits import Limits
 
 SQUARE_OK = "def square(x):\n    return np.asarray(x) ** 2\n"
@@ -157,3 +159,20 @@ def test_a_second_output_folder_reuses_the_reference_from_the_shared_cache(toy_g
     assert reference.cached(tmp_path / "three", lesson, 5, Limits(experiments=True)) is None
     monkeypatch.setenv("LABKIT_CACHE", "off")
     assert reference.shared_path(lesson, 5, Limits()) is None
+
+
+def test_a_cell_that_never_ends_is_stopped_at_its_measured_limit(toy_grade, tmp_path):
+    """#37: a cell the reference ran in a fraction of a second is stopped at CELL_FLOOR (not the 180 s default),
+    the message says where the limit came from, and only that cell's exercise loses its points."""
+    from labkit.grader.sandboxed.limits import CELL_FLOOR
+
+    nb = toy_solution()
+    idx = {e.name: e.index for e in contract.exercises(nb)}
+    nb.cells[idx["q2_add"]].source += "\nwhile True:\n    pass\n"  # its id stays the solution's
+    write(nb, tmp_path / "s" / "loops" / "01_l2_regularization.ipynb")
+    t0 = time.monotonic()
+    rows, res = toy_grade([tmp_path / "s"])
+    assert time.monotonic() - t0 < 180  # the reference run, then one stopped cell: well under the old limit
+    (problem,) = [c["problem"] for c in res["loops"]["cells"]]
+    assert f"its {CELL_FLOOR:.0f} s time limit" in problem and "reference solution's time" in problem, problem
+    assert float(rows["loops"]["q1_square"]) == 2 and float(rows["loops"]["q2_add"]) == 0, rows["loops"]

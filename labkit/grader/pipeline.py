@@ -32,7 +32,7 @@ from labkit.grader.records import discover as finding
 from labkit.grader.records import record as files
 from labkit.grader.records.lessons import Registry
 from labkit.grader.records.results import Graded, Job, Result, Scored, SubmissionStatus
-from labkit.grader.sandboxed.limits import Limits
+from labkit.grader.sandboxed.limits import Limits, measured_from
 from labkit.grader.sandboxed.load import peek
 from labkit.grader.submission import ungraded
 from labkit.registry import course_root, sha
@@ -388,7 +388,7 @@ def _job(run: Run, f: Found, refs: dict, mask: list) -> Job:
         f.lesson,
         run.seed,
         refs.get(run.seed, {}),
-        _limits(run, f),
+        _limits(run, f, refs.get(run.seed)),
         tuple(mask),
         f.path.name,
         f.student,
@@ -435,10 +435,12 @@ def _record_answer(run: Run, f: Found, fut, bar) -> None:
     bar.update()
 
 
-def _limits(run: Run, f: Found):
-    """The run's limits for ``f``, every cell run where ``experiments`` asks for it."""
+def _limits(run: Run, f: Found, ref: dict | None = None):
+    """The run's limits for ``f``, every cell run where ``experiments`` asks for it, each cell's time limit
+    measured from the reference's run of it (``ref``: its evidence; limits.py's TIME_FACTOR)."""
     wanted = run.experiments is not None and bool(run.experiments(f.student, f.stem))
-    return replace(run.limits, experiments=True) if wanted else run.limits
+    limits = replace(run.limits, experiments=True) if wanted else run.limits
+    return measured_from(limits, reference.cell_seconds(ref))
 
 
 def _also_only(run: Run, f: Found) -> tuple | None:

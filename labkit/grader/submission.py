@@ -117,7 +117,7 @@ def grade_as_reference(ref_job, slot: int = 0) -> tuple:
         also=tuple(ref_job.also),
         settle="redraw" if ref_job.redraw else "refuse",
     )
-    by_seed = reference.checked(lesson, job.seed, ev)
+    by_seed = reference.timed(reference.checked(lesson, job.seed, ev), ev)
     job = replace(job, reference=by_seed[job.seed], also=tuple((s, by_seed[s]) for s in ref_job.also))
     graded = _grade(loaded, job, limits, slot, log, ev)
     return (by_seed if ref_job.also else by_seed[job.seed]), graded

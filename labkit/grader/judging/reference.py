@@ -62,8 +62,26 @@ def compute(
         also=tuple(also),
         settle="redraw" if redraw else "refuse",
     )
-    by_seed = checked(lesson, seed, ev)
-    return by_seed if also else ev.messages
+    by_seed = timed(checked(lesson, seed, ev), ev)
+    return by_seed if also else by_seed[seed]
+
+
+TIMES = "__cell_seconds__"  # the evidence's entry (no exercise's name) holding the reference's cell times
+
+
+def timed(by_seed: dict, ev) -> dict:
+    """seed -> evidence with the run's cell times (cell id -> seconds) under :data:`TIMES`, from which every
+    submission's cell limits are measured (:func:`labkit.grader.sandboxed.limits.measured_from`)."""
+    return {s: {**messages, TIMES: {"cells": dict(ev.cell_seconds)}} for s, messages in by_seed.items()}
+
+
+def cell_seconds(evidence: dict | None) -> dict:
+    """cell id -> the reference's seconds for it, from its evidence (empty for evidence without them)."""
+    entry = (evidence or {}).get(TIMES)
+    cells = entry.get("cells") if isinstance(entry, dict) else None
+    if not isinstance(cells, dict):
+        return {}
+    return {str(k): float(v) for k, v in cells.items() if isinstance(v, (int, float))}
 
 
 def checked(lesson, seed: int, ev) -> dict:
@@ -83,7 +101,8 @@ def checked(lesson, seed: int, ev) -> dict:
 def draws_of(evidence: dict) -> dict:
     """{exercise: draw} of a reference's evidence (only the exercises redrawn, :func:`compute`): which draw
     of its inputs every submission of the run is probed and judged with for that exercise."""
-    return {ex: int(m["draw"]) for ex, m in (evidence or {}).items() if isinstance(m, dict) and m.get("draw")}
+    items = (evidence or {}).items()
+    return {ex: int(m["draw"]) for ex, m in items if ex != TIMES and isinstance(m, dict) and m.get("draw")}
 
 
 def job(lesson, seed: int, limits: Limits, mask=(), also: tuple = (), redraw: bool = True):

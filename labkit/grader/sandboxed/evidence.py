@@ -25,6 +25,7 @@ class Evidence:
     seconds: dict = field(default_factory=dict)
     log: list = field(default_factory=list)  # instructor-side facts for grader.log
     also: dict = field(default_factory=dict)  # extra run seed -> messages, when asked (collect's ``also``)
+    cell_seconds: dict = field(default_factory=dict)  # cell id -> seconds it ran (the reference's: Limits.measured)
 
 
 def collect(
@@ -62,10 +63,13 @@ def collect(
         reads = skipping.hidden_names(lesson.hidden_source, *lesson.support.values(), *skipping.kit_texts())
         session.skip = skipping.skipped(prepared, tuple(lesson.experiments), reads, lesson.trusted)
     messages, bad, facts, also_messages = {}, {}, list(sandbox.notes), {}  # --no-sandbox is recorded in grader.log
+    cell_seconds: dict = {}
     try:
         executed, bad = session.run_notebook(bad)  # the run the feedback page shows
         t1 = time.monotonic()
         facts += _cell_facts(executed, bad) + [_cell_profile(session.seconds)]
+        ids = {i: c.get("id") for i, c in enumerate(prepared.cells)}
+        cell_seconds = {ids[i]: t for i, t in session.seconds.items() if i != "start" and ids.get(i)}
         draws = draws or {}
         messages, bad = _probe_all(session, lesson, hidden, seed, limits, guard, bad, facts, draws=draws.get(seed))
         if settle:
@@ -85,7 +89,7 @@ def collect(
         sandbox.cleanup()
     seconds = {"cells": t1 - t0, "probes": t2 - t1}
     facts.append("phases: " + ", ".join(f"{k} {v:.1f} s" for k, v in seconds.items()))
-    return Evidence(messages, executed, bad, seconds, facts, also_messages)
+    return Evidence(messages, executed, bad, seconds, facts, also_messages, cell_seconds)
 
 
 MAX_REDRAWS = 5  # a reference that loses points on this many draws in a row is a check to fix, not bad luck

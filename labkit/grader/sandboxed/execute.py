@@ -32,6 +32,15 @@ KERNEL_NAME = "labkit-sandbox"
 MAX_ATTEMPTS = 5
 
 
+def _why(limits, cell) -> str:
+    """Where a cell's time limit came from, for the student's message."""
+    if dict(limits.measured).get(cell.get("id")) is None:
+        return ""
+    from labkit.grader.sandboxed.limits import CELL_FLOOR, TIME_FACTOR
+
+    return f" ({TIME_FACTOR:.0f}× the reference solution's time for this cell, at least {CELL_FLOOR:.0f} s)"
+
+
 class CappedClient(NotebookClient):
     """nbclient that keeps at most ``output_cap`` bytes of output per cell (printing 100 MB is legal
     Python; storing it is not our job)."""
@@ -413,7 +422,9 @@ class Session:
     def run_notebook(self, bad: dict[int, str]) -> tuple[object, dict[int, str]]:
         """Run every code cell not in ``bad``; returns ``(executed nb, bad)``, growing ``bad`` and
         retrying in a new kernel when a cell times out or kills the kernel."""
-        deadline = time.monotonic() + self.limits.notebook_timeout
+        runs = [c.get("id") for i, c in enumerate(self.nb.cells) if c.cell_type == "code" and i not in self.skip]
+        notebook_limit = self.limits.notebook_limit(runs)
+        deadline = time.monotonic() + notebook_limit
         for _attempt in range(MAX_ATTEMPTS):
             nb = nbformat.from_dict(json.loads(json.dumps(self.nb)))
             self.stop()
@@ -431,17 +442,17 @@ class Session:
                     cell.outputs = [_notice(f"[labkit: {self.skip[i]}]")]
                     continue
                 if time.monotonic() > deadline:
-                    bad[i] = (
-                        f"not run: the notebook's total time limit ({self.limits.notebook_timeout:.0f} s) was reached"
-                    )
+                    bad[i] = f"not run: the notebook's total time limit ({notebook_limit:.0f} s) was reached"
                     cell.outputs = [_notice(f"[labkit: {bad[i]}]")]
                     continue
                 began = time.monotonic()
+                limit = self.limits.cell_limit(cell.get("id"))
+                self.client.timeout = limit
                 try:
                     self.client.execute_cell(cell, i)
                     self.seconds[i] = time.monotonic() - began
                 except CellTimeoutError:
-                    failed = (i, f"this cell ran longer than the {self.limits.cell_timeout:.0f} s limit per cell")
+                    failed = (i, f"this cell ran longer than its {limit:.0f} s time limit{_why(self.limits, cell)}")
                 except DeadKernelError:
                     failed = (i, f"this cell stopped the kernel ({self.exit_reason()})")
                 if failed:

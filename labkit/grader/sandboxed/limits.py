@@ -2,7 +2,16 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
+
+# Limits measured on the reference (labkit grade, labkit mutants, the course's mistakes): a cell the reference
+# ran may take TIME_FACTOR times the reference's own time for it, never less than CELL_FLOOR nor more than
+# cell_timeout; the notebook NOTEBOOK_FLOOR plus TIME_FACTOR times the reference's cells, plus cell_timeout for
+# each cell the reference did not run (a student's own cell, an experiment it left out). So a loop that never
+# ends costs half a minute, not three, and a correct but slower notebook keeps ten times the reference's pace.
+TIME_FACTOR = 10.0
+CELL_FLOOR = 30.0
+NOTEBOOK_FLOOR = 120.0
 
 
 @dataclass(frozen=True)
@@ -23,7 +32,29 @@ class Limits:
     tmp_bytes: int = 2**30  # size of the kernel's private /tmp and of its /dev/shm (tmpfs)
     sandbox: bool = True  # False = --no-sandbox: no bwrap (a container that is the sandbox)
     experiments: bool = False  # True runs every cell; False leaves out experiment cells no verdict reads (skipping.py)
+    measured: tuple = ()  # ((cell id, reference seconds), ...): the reference's cell times (measured_from)
+
+    def cell_limit(self, cell_id) -> float:
+        """Seconds the cell ``cell_id`` may run: from the reference's time where it ran that cell."""
+        t = dict(self.measured).get(cell_id)
+        return self.cell_timeout if t is None else min(self.cell_timeout, max(CELL_FLOOR, TIME_FACTOR * t))
+
+    def notebook_limit(self, cell_ids) -> float:
+        """Seconds all of ``cell_ids`` (the cells a run executes) may run together."""
+        if not self.measured:
+            return self.notebook_timeout
+        times = dict(self.measured)
+        known = sum(times[c] for c in cell_ids if c in times)
+        unknown = sum(1 for c in cell_ids if c not in times)
+        return min(self.notebook_timeout, NOTEBOOK_FLOOR + TIME_FACTOR * known + self.cell_timeout * unknown)
 
     def rlimits(self) -> dict:
         keys = ("memory_bytes", "cpu_seconds", "processes", "file_bytes", "open_files")
         return {k: v for k, v in asdict(self).items() if k in keys}
+
+
+def measured_from(limits: Limits, cell_seconds: dict | None) -> Limits:
+    """``limits`` with the reference's measured cell times (cell id -> seconds), which then bound each cell."""
+    if not cell_seconds:
+        return limits
+    return replace(limits, measured=tuple(sorted((str(k), float(v)) for k, v in cell_seconds.items())))
