@@ -232,7 +232,14 @@ def test_cell_limits_are_measured_from_the_reference():
     """#37: a cell the reference ran may take TIME_FACTOR times its time (at least CELL_FLOOR, at most
     cell_timeout); a cell it never ran keeps cell_timeout; the notebook's limit adds them up."""
     from labkit.grader.judging import reference
-    from labkit.grader.sandboxed.limits import CELL_FLOOR, NOTEBOOK_FLOOR, TIME_FACTOR, Limits, measured_from
+    from labkit.grader.sandboxed.limits import (
+        CELL_FLOOR,
+        MUTANT_TIMES,
+        NOTEBOOK_FLOOR,
+        TIME_FACTOR,
+        Limits,
+        measured_from,
+    )
 
     base = Limits(cell_timeout=180, notebook_timeout=900)
     assert measured_from(base, {}) is base and base.cell_limit("a") == 180 and base.notebook_limit(["a"]) == 900
@@ -242,6 +249,8 @@ def test_cell_limits_are_measured_from_the_reference():
     assert limits.notebook_limit(["fast", "slow"]) == NOTEBOOK_FLOOR + TIME_FACTOR * 6.2
     assert limits.notebook_limit(["fast", "new"]) == NOTEBOOK_FLOOR + TIME_FACTOR * 0.2 + 180
     assert limits.notebook_limit(["huge"] * 10) == 900  # never above the instructor's limit
+    tight = measured_from(Limits(**MUTANT_TIMES), {"fast": 0.2, "slow": 6.0})  # labkit mutants' own pace
+    assert tight.cell_limit("fast") == MUTANT_TIMES["cell_floor"] and tight.cell_limit("slow") == 30.0
     evidence = reference.timed({3: {"q1": {"ok": True, "draw": 2}}}, type("Ev", (), {"cell_seconds": {"c1": 0.5}}))
     assert reference.cell_seconds(evidence[3]) == {"c1": 0.5} and reference.draws_of(evidence[3]) == {"q1": 2}
     assert reference.cell_seconds({"q1": {"ok": True}}) == {} and reference.cell_seconds(None) == {}

@@ -148,10 +148,10 @@ def mark_equivalent(results: list[Result], lesson, grading: Path, seed: int, pro
     from labkit.grader.backends import uid_slots
     from labkit.grader.judging import reference
     from labkit.grader.sandboxed.evidence import collect
-    from labkit.grader.sandboxed.limits import Limits
+    from labkit.grader.sandboxed.limits import MUTANT_TIMES, Limits
     from labkit.grader.sandboxed.probe import decode
 
-    ref = reference.cached(grading, lesson, seed) or {}
+    ref = reference.cached(grading, lesson, seed, Limits(**MUTANT_TIMES)) or {}  # the limits run() graded with
     survivors = [r for r in results if r.verdict == "survived"]
     for r in tqdm(survivors, desc="equivalence", unit="mutant", disable=not (progress and survivors)):
         ex = r.mutant.exercise
@@ -276,6 +276,7 @@ def run(
     """Make, grade, classify and report the mutants of lesson ``stem``; returns the report's data."""
     from labkit.grader.pipeline import grade
     from labkit.grader.records.lessons import Registry
+    from labkit.grader.sandboxed.limits import MUTANT_TIMES, Limits
     from labkit.registry import course_root
 
     root = Path(root or course_root())
@@ -294,6 +295,7 @@ def run(
         jobs_n=jobs,
         seed=seed,
         root=root,
+        limits=Limits(**MUTANT_TIMES),  # a mutant is the solution but for one edit: it keeps the solution's pace
         keep=True,
         progress=progress,
         registry=registry,

@@ -36,9 +36,7 @@ def _why(limits, cell) -> str:
     """Where a cell's time limit came from, for the student's message."""
     if dict(limits.measured).get(cell.get("id")) is None:
         return ""
-    from labkit.grader.sandboxed.limits import CELL_FLOOR, TIME_FACTOR
-
-    return f" ({TIME_FACTOR:.0f}× the reference solution's time for this cell, at least {CELL_FLOOR:.0f} s)"
+    return f" ({limits.time_factor:g}× the reference solution's time for this cell, at least {limits.cell_floor:g} s)"
 
 
 class CappedClient(NotebookClient):

@@ -5,13 +5,15 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, replace
 
 # Limits measured on the reference (labkit grade, labkit mutants, the course's mistakes): a cell the reference
-# ran may take TIME_FACTOR times the reference's own time for it, never less than CELL_FLOOR nor more than
-# cell_timeout; the notebook NOTEBOOK_FLOOR plus TIME_FACTOR times the reference's cells, plus cell_timeout for
+# ran may take time_factor times the reference's own time for it, never less than cell_floor nor more than
+# cell_timeout; the notebook notebook_floor plus time_factor times the reference's cells, plus cell_timeout for
 # each cell the reference did not run (a student's own cell, an experiment it left out). So a loop that never
 # ends costs half a minute, not three, and a correct but slower notebook keeps ten times the reference's pace.
+# (labkit mutants, whose notebooks are the solution's but for one edit, uses MUTANT_TIMES.)
 TIME_FACTOR = 10.0
 CELL_FLOOR = 30.0
 NOTEBOOK_FLOOR = 120.0
+MUTANT_TIMES = {"time_factor": 5.0, "cell_floor": 10.0, "notebook_floor": 30.0}
 
 
 @dataclass(frozen=True)
@@ -33,11 +35,14 @@ class Limits:
     sandbox: bool = True  # False = --no-sandbox: no bwrap (a container that is the sandbox)
     experiments: bool = False  # True runs every cell; False leaves out experiment cells no verdict reads (skipping.py)
     measured: tuple = ()  # ((cell id, reference seconds), ...): the reference's cell times (measured_from)
+    time_factor: float = TIME_FACTOR  # a measured cell may take this many times the reference's time...
+    cell_floor: float = CELL_FLOOR  # ...but never less than this many seconds
+    notebook_floor: float = NOTEBOOK_FLOOR  # seconds the measured notebook limit adds for the kernel's own pace
 
     def cell_limit(self, cell_id) -> float:
         """Seconds the cell ``cell_id`` may run: from the reference's time where it ran that cell."""
         t = dict(self.measured).get(cell_id)
-        return self.cell_timeout if t is None else min(self.cell_timeout, max(CELL_FLOOR, TIME_FACTOR * t))
+        return self.cell_timeout if t is None else min(self.cell_timeout, max(self.cell_floor, self.time_factor * t))
 
     def notebook_limit(self, cell_ids) -> float:
         """Seconds all of ``cell_ids`` (the cells a run executes) may run together."""
@@ -46,7 +51,7 @@ class Limits:
         times = dict(self.measured)
         known = sum(times[c] for c in cell_ids if c in times)
         unknown = sum(1 for c in cell_ids if c not in times)
-        return min(self.notebook_timeout, NOTEBOOK_FLOOR + TIME_FACTOR * known + self.cell_timeout * unknown)
+        return min(self.notebook_timeout, self.notebook_floor + self.time_factor * known + self.cell_timeout * unknown)
 
     def rlimits(self) -> dict:
         keys = ("memory_bytes", "cpu_seconds", "processes", "file_bytes", "open_files")
