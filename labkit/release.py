@@ -59,9 +59,23 @@ def release(root: Path, check: bool = False, bundle: Path | None = None) -> int:
         if not path.exists() or path.read_text(encoding="utf-8") != text:
             path.write_text(text, encoding="utf-8")
             print(f"wrote {path.relative_to(root)}")
+    for warning in ungraded_lessons(root, expected):
+        print(f"warning: {warning}", file=sys.stderr)
     if bundle is not None:
         write_bundle(root, Path(bundle), expected)
     return 0
+
+
+def ungraded_lessons(root: Path, expected: dict) -> list[str]:
+    """A lesson released without hidden checks grades every submission as ungradable: say so at release."""
+    out = []
+    for path in expected:
+        hidden = root / "tests" / "autograder" / f"{path.stem}.py"
+        if not hidden.exists():
+            out.append(f"{path.stem} has no hidden checks ({hidden.relative_to(root)}): `labkit grade` cannot grade it")
+        elif not re.search(r"^@probe\(", hidden.read_text(encoding="utf-8"), re.M):
+            out.append(f"{path.stem}: {hidden.relative_to(root)} declares no @probe: no exercise of it earns points")
+    return out
 
 
 def student_requirements(root: Path) -> str:

@@ -101,6 +101,17 @@ def test_release_detects_drift_and_regenerates(tmp_path):
     assert release(root) == 0 and drift(root) == []
 
 
+def test_release_warns_about_a_lesson_without_hidden_checks(tmp_path, capsys):
+    root = tmp_path / "course"
+    shutil.copytree(TOY, root)
+    assert release(root) == 0 and "warning" not in capsys.readouterr().err
+    hidden = root / "tests" / "autograder" / "01_l2_regularization.py"
+    hidden.write_text(hidden.read_text().replace("@probe(", "@kernel_helper_not_a_probe("))
+    assert release(root) == 0 and "declares no @probe" in capsys.readouterr().err
+    hidden.unlink()
+    assert release(root) == 0 and "has no hidden checks" in capsys.readouterr().err
+
+
 def test_bundle_has_no_solutions_or_hidden_tests(tmp_path):
     root = tmp_path / "course"
     shutil.copytree(TOY, root)
