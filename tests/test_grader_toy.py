@@ -174,5 +174,5 @@ def test_a_cell_that_never_ends_is_stopped_at_its_measured_limit(toy_grade, tmp_
     rows, res = toy_grade([tmp_path / "s"])
     assert time.monotonic() - t0 < 180  # the reference run, then one stopped cell: well under the old limit
     (problem,) = [c["problem"] for c in res["loops"]["cells"]]
-    assert f"its {CELL_FLOOR:.0f} s time limit" in problem and "reference solution's time" in problem, problem
+    assert f"the {CELL_FLOOR:.0f} s limit per cell" in problem and "reference solution's time" in problem, problem
     assert float(rows["loops"]["q1_square"]) == 2 and float(rows["loops"]["q2_add"]) == 0, rows["loops"]

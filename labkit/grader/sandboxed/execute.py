@@ -450,7 +450,7 @@ class Session:
                     self.client.execute_cell(cell, i)
                     self.seconds[i] = time.monotonic() - began
                 except CellTimeoutError:
-                    failed = (i, f"this cell ran longer than its {limit:.0f} s time limit{_why(self.limits, cell)}")
+                    failed = (i, f"this cell ran longer than the {limit:.0f} s limit per cell{_why(self.limits, cell)}")
                 except DeadKernelError:
                     failed = (i, f"this cell stopped the kernel ({self.exit_reason()})")
                 if failed:
