@@ -136,7 +136,9 @@ def test_extra_seeds_references_come_from_one_solution_run_and_also_only_narrows
         cached = json.loads(reference.cache_path(tmp_path / "out", lesson, seed).read_text())["evidence"]
         with uid_slots.slot() as n:  # a free sandbox uid: another grading run may hold slot 0
             alone = reference.compute(lesson, seed, slot=n)
-        assert cached == json.loads(json.dumps(alone)), seed
+        alone = json.loads(json.dumps(alone))
+        times = (cached.pop(reference.TIMES), alone.pop(reference.TIMES))  # cell seconds: a run's own clock
+        assert cached == alone and all(t["cells"] for t in times), seed
 
 
 def test_a_second_output_folder_reuses_the_reference_from_the_shared_cache(toy_grade, tmp_path, monkeypatch):
