@@ -1,6 +1,7 @@
 """Benchmark: where a graded submission's time goes, per lesson (issue 35, item 1).
 
     python benchmarks/profile_grading.py [--lessons 01,05] [--mistakes 3] [-j 1] [--out DIR]
+    python benchmarks/profile_grading.py --from OUT [OUT ...]    # the profile of grading runs already made
 
 Grades, in one run with the reference cache off (so the reference runs are timed too): every chosen lesson's
 solution, its student version and ``--mistakes`` of its planted mistakes (tests/mistakes, a fixed draw), under
@@ -84,7 +85,16 @@ def main() -> None:
     ap.add_argument("--mistakes", type=int, default=3, help="planted mistakes graded per lesson")
     ap.add_argument("-j", type=int, default=1, help="grading processes (1: no contention in the figures)")
     ap.add_argument("--out", default="", help="keep the grading run here (default: a temporary folder)")
+    ap.add_argument("--from", dest="runs", nargs="+", help="profile these grading runs' OUT folders instead")
     args = ap.parse_args()
+    if args.runs:
+        import json
+
+        states = [json.loads(p.read_text()) for out in args.runs for p in sorted(Path(out, ".state").glob("*.json"))]
+        text = "".join((Path(out) / "grader.log").read_text() for out in args.runs)
+        stems = sorted({s["lesson"] for s in states if s.get("lesson")})
+        args.j, args.mistakes = "as run", "every"
+        return report(text, states, stems, None, None, args)
     os.environ["LABKIT_CACHE"] = "off"  # time the reference runs too
     from labkit import contract
     from labkit.grader.pipeline import grade
@@ -115,11 +125,10 @@ def main() -> None:
     t1 = time.monotonic()
     class_page.render(states)  # what the run wrote as OUT/summary.html, rendered again to time it
     page_s = time.monotonic() - t1
-    report(root / "out" / "grader.log", states, stems, wall, page_s, args)
+    report((root / "out" / "grader.log").read_text(), states, stems, wall, page_s, args)
 
 
-def report(log: Path, states: list, stems: list[str], wall: float, class_page_s: float, args) -> None:
-    text = log.read_text()
+def report(text: str, states: list, stems: list[str], wall, class_page_s, args) -> None:
     rows = defaultdict(lambda: defaultdict(float))
     slow = defaultdict(lambda: defaultdict(list))
     counts = defaultdict(int)
@@ -155,7 +164,8 @@ def report(log: Path, states: list, stems: list[str], wall: float, class_page_s:
     for key in sorted(k for k in slow if "(" not in k):
         top = sorted(((sum(v) / len(v), c) for c, v in slow[key].items()), reverse=True)[:5]
         print(f"  {key}: " + ", ".join(f"{c} {t:.2f}" for t, c in top))
-    print(f"\nwhole run: {wall:.0f} s wall for {len(states)} notebooks; class page {class_page_s:.2f} s")
+    if wall is not None:
+        print(f"\nwhole run: {wall:.0f} s wall for {len(states)} notebooks; class page {class_page_s:.2f} s")
 
 
 if __name__ == "__main__":
