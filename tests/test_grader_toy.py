@@ -164,17 +164,16 @@ def test_a_second_output_folder_reuses_the_reference_from_the_shared_cache(toy_g
 
 
 def test_a_cell_that_never_ends_is_stopped_at_its_measured_limit(toy_grade, tmp_path):
-    """#37: a cell the reference ran in a fraction of a second is stopped at CELL_FLOOR (not the 180 s default),
-    the message says where the limit came from, and only that cell's exercise loses its points."""
-    from labkit.grader.sandboxed.limits import CELL_FLOOR
-
+    """#37: a cell the reference ran in a fraction of a second is stopped at the floor of its measured limit
+    (7.5 s here, so a limit that is no whole number of seconds: nbclient takes whole seconds), not at
+    cell_timeout; the message says where the limit came from, and only that cell's exercise loses its points."""
     nb = toy_solution()
     idx = {e.name: e.index for e in contract.exercises(nb)}
     nb.cells[idx["q2_add"]].source += "\nwhile True:\n    pass\n"  # its id stays the solution's
     write(nb, tmp_path / "s" / "loops" / "01_l2_regularization.ipynb")
     t0 = time.monotonic()
-    rows, res = toy_grade([tmp_path / "s"])
-    assert time.monotonic() - t0 < 180  # the reference run, then one stopped cell: well under the old limit
+    rows, res = toy_grade([tmp_path / "s"], limits=Limits(cell_floor=7.5))
+    assert time.monotonic() - t0 < 120  # the reference run, then one stopped cell: well under cell_timeout
     (problem,) = [c["problem"] for c in res["loops"]["cells"]]
-    assert f"the {CELL_FLOOR:.0f} s limit per cell" in problem and "reference solution's time" in problem, problem
+    assert "the 8 s limit per cell" in problem and "reference solution's time" in problem, problem
     assert float(rows["loops"]["q1_square"]) == 2 and float(rows["loops"]["q2_add"]) == 0, rows["loops"]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import atexit
 import json
+import math
 import os
 import shutil
 import sys
@@ -444,7 +445,7 @@ class Session:
                     cell.outputs = [_notice(f"[labkit: {bad[i]}]")]
                     continue
                 began = time.monotonic()
-                limit = self.limits.cell_limit(cell.get("id"))
+                limit = math.ceil(self.limits.cell_limit(cell.get("id")))  # nbclient's timeout is whole seconds
                 self.client.timeout = limit
                 try:
                     self.client.execute_cell(cell, i)
