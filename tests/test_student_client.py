@@ -183,3 +183,22 @@ def test_report_student_on_a_notebook_without_labkit_metadata(tmp_path):
     nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_markdown_cell("# hi")]), str(path))
     assert main([str(path), "--student", "Grace Hopper"]) == 0
     assert nbformat.read(str(path), as_version=4).metadata["labkit"] == {"student": "Grace Hopper"}
+
+
+def test_a_bar_over_the_optimizer_steps_of_a_students_loop():
+    """#36: a cell whose loop is the student's own function (lesson 02's 30 000-epoch fit) shows progress:
+    labkit.progress.optimizer_steps counts the steps any torch optimizer takes inside the block, and only there."""
+    import torch
+
+    from labkit.progress import optimizer_steps
+
+    w = torch.nn.Parameter(torch.zeros(3))
+    opt = torch.optim.Adam([w], lr=0.1)
+    with optimizer_steps(25, "fit") as bar:
+        for _ in range(25):
+            opt.zero_grad()
+            (w - 1).pow(2).sum().backward()
+            opt.step()
+    assert bar.n == 25 and bar.total == 25
+    opt.step()  # outside the block: no bar counts it
+    assert bar.n == 25
