@@ -63,7 +63,7 @@ _TIMES = re.compile(
 )
 
 
-def build(subs: Path, stems: list[str], per_lesson: int) -> None:
+def build(subs: Path, stems: list[str], per_lesson: int) -> dict:
     from mistakes.make import build as build_mistakes
 
     for folder in ("solutions", "lessons"):
