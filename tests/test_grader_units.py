@@ -254,3 +254,31 @@ def test_cell_limits_are_measured_from_the_reference():
     evidence = reference.timed({3: {"q1": {"ok": True, "draw": 2}}}, type("Ev", (), {"cell_seconds": {"c1": 0.5}}))
     assert reference.cell_seconds(evidence[3]) == {"c1": 0.5} and reference.draws_of(evidence[3]) == {"q1": 2}
     assert reference.cell_seconds({"q1": {"ok": True}}) == {} and reference.cell_seconds(None) == {}
+
+
+def test_by_content_computes_once_per_value_and_never_keeps_a_failure():
+    import numpy as np
+    import pytest
+
+    from labkit.grader.authoring import by_content
+
+    calls = []
+
+    @by_content(size=2)
+    def total(a, scale=1.0):
+        calls.append(1)
+        if scale < 0:
+            raise ValueError("negative")
+        return float(np.sum(a) * scale)
+
+    a = np.arange(4.0)
+    assert total(a) == total(a.copy()) == 6.0 and len(calls) == 1  # equal values: one computation
+    assert total(a.astype(np.float32)) == 6.0 and len(calls) == 2  # another dtype is another input
+    assert total(a + 1) == 10.0 and len(calls) == 3  # another value
+    b = a.copy()
+    b[0] = 1e-300  # a change below any printed precision is still a change
+    assert total(b) == 6.0 and len(calls) == 4
+    for _ in range(2):
+        with pytest.raises(ValueError):
+            total(a, scale=-1.0)
+    assert len(calls) == 6  # a call that raised was not kept

@@ -10,6 +10,7 @@ from labkit.grader.authoring import (
     Unusable,
     all_of,
     array,
+    by_content,
     check,
     close,
     fmt,
@@ -590,6 +591,12 @@ def survives(ev, test, h=3):
     std = array(ev, "std", shape=(20,))
     if [p.shape for p in w] != [(75, 10), (75,), (50, 75), (50,), (20, 50), (20,)]:
         raise Unusable(f"your final policy's parameter shapes are {[p.shape for p in w]}: the lab's 10 → 75 → 50 → 20")
+    return walked_share(w, mean, std, test, h)
+
+
+@by_content  # the reference's walks are the same for every submission of a run: simulated once per process
+def walked_share(w, mean, std, test, h):
+    """The share of ``test`` pushes survived by the network of parameters ``w`` and output statistics."""
     k = np.arange(1, h + 1)
 
     def leaky(z):

@@ -24,6 +24,8 @@
 * :mod:`~labkit.grader.authoring.spies_training` — kernel-side spies for training runs and planners, sent
   after ``spies.py``: ``training_call`` (a Recorder summary of a fit call), ``recorded`` (patch a method
   to log its calls), ``FirstStepSpy`` (dynamics recording a planner's first-step candidates).
+* :mod:`~labkit.grader.authoring.memo` — ``by_content`` (a pure judge-side computation, e.g. a simulation, done
+  once per grading process for equal input values).
 * :mod:`~labkit.grader.authoring.loops` — ``row_checks`` (a table of rows that compute their own
   verdict), ``records`` (a spy's list of dicts), ``fit_rows`` (the checks of recorded training calls),
   ``first_problem`` (several conditions, the first failing one's message).
@@ -48,6 +50,7 @@ from labkit.grader.authoring.compare import (
 )
 from labkit.grader.authoring.declare import judge, kernel, probe
 from labkit.grader.authoring.loops import first_problem, fit_rows, records, row_checks
+from labkit.grader.authoring.memo import by_content
 from labkit.grader.authoring.spies import (
     EnvRecorder,
     OptimizerSpy,
@@ -67,6 +70,7 @@ from labkit.grader.authoring.spies_training import FirstStepSpy, recorded, train
 from labkit.grader.judging.checks import Check, Context, Unusable, array, check, close, fmt, guard, ruled, tagged
 
 __all__ = [
+    "by_content",
     "probe",
     "judge",
     "kernel",
