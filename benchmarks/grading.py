@@ -53,6 +53,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import defaultdict
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -369,40 +370,58 @@ def throughput(root: Path, stem: str, copies: int) -> dict:
     }
 
 
-def class_run(students: int) -> dict:
-    """``labkit grade -j 2`` on ``students`` students × the real lessons in one output folder."""
+def class_submissions(subs: Path, students: int, stems: list[str]) -> dict:
+    """A class of ``students`` × ``stems`` in ``subs/<student>/<stem>.ipynb``, every notebook its own bytes, as
+    a real class hands in: student i submits lesson L's i-th variant of tests/mistakes (broken ones and correct
+    rewrites, cycling), student 0 the solution itself and the last two the blank lesson. Returns counts."""
+    sys.path.insert(0, str(REPO / "tests"))
+    import nbformat
+    from mistakes.make import suites
+    from mistakes.spec import apply
+
+    from labkit import contract
+
+    kinds = defaultdict(int)
+    variants = suites()
+    for stem in stems:
+        solution = contract.read(REPO / "solutions" / f"{stem}.ipynb")
+        mistakes = variants.get(stem, [])
+        for i in range(students):
+            (subs / f"s{i:02d}").mkdir(parents=True, exist_ok=True)
+            if i >= students - 2:
+                kind, text = "blank", (REPO / "lessons" / f"{stem}.ipynb").read_text()
+            elif i == 0 or not mistakes:
+                kind, text = "solution", (REPO / "solutions" / f"{stem}.ipynb").read_text()
+            else:
+                m = mistakes[(i - 1) % len(mistakes)]
+                nb = apply(solution, m)
+                if i - 1 >= len(mistakes):  # a second student with this variant: their own bytes all the same
+                    nb.cells.append(nbformat.v4.new_markdown_cell(f"Student {i}'s notes."))
+                kind, text = "variant", contract.dumps(nb)
+            (subs / f"s{i:02d}" / f"{stem}.ipynb").write_text(text)
+            kinds[kind] += 1
+    return dict(kinds)
+
+
+def class_run(students: int, backend: str = "-j 2") -> dict:
+    """``labkit grade`` (``-j 2`` or ``--dask local:2``) on ``students`` students × the real lessons in one
+    output folder, reference runs included."""
     from labkit.registry import STEMS
 
     stems = [s for s in STEMS if (REPO / "tests" / "autograder" / f"{s}.py").exists()]
     with tempfile.TemporaryDirectory(prefix="bench-class-run-") as tmp:
         subs = Path(tmp) / "subs"
-        for i in range(students):
-            blank = i >= students - 2  # the last two students hand in the blank lesson
-            (subs / f"s{i:02d}").mkdir(parents=True)
-            for stem in stems:
-                src = REPO / ("lessons" if blank else "solutions") / f"{stem}.ipynb"
-                (subs / f"s{i:02d}" / f"{stem}.ipynb").write_text(src.read_text())
-        cmd = [
-            sys.executable,
-            "-m",
-            "labkit",
-            "grade",
-            "--root",
-            str(REPO),
-            str(subs),
-            "-o",
-            str(Path(tmp) / "out"),
-            "-j",
-            "2",
-            "--seed",
-            str(SEED),
-            "--quiet",
-        ]
+        kinds = class_submissions(subs, students, stems)
+        how = ["-j", "2"] if backend == "-j 2" else ["--dask", "local:2"]
+        cmd = [sys.executable, "-m", "labkit", "grade", "--root", str(REPO), str(subs), "-o", str(Path(tmp) / "out")]
+        cmd += [*how, "--seed", str(SEED), "--quiet"]
+        env = {**os.environ, "LABKIT_CACHE": str(Path(tmp) / "cache")}  # a fresh machine: no cached reference
         group = _cpu_group()
         c0, t0 = cpu_now(), time.perf_counter()
         proc = subprocess.run(
             cmd,
             cwd=REPO,
+            env=env,
             capture_output=True,
             text=True,
             preexec_fn=(lambda: (group / "tasks").write_text(str(os.getpid()))) if group else None,
@@ -414,19 +433,40 @@ def class_run(students: int) -> dict:
         if proc.returncode != 0:
             raise RuntimeError(f"labkit grade failed: {proc.stderr[-2000:]}")
         states = [json.loads(p.read_text()) for p in (Path(tmp) / "out" / ".state").glob("*.json")]
+        refs = reference_seconds(states)
     full = sum(s["status"] == "graded" and s["points"] == s["max_points"] for s in states)
     zero = sum(s["status"] == "graded" and s["points"] == 0 for s in states)
     return {
+        "backend": backend,
         "students": students,
         "lessons": len(stems),
         "submissions": len(states),
+        "kinds": kinds,
         "full marks": full,
         "zero": zero,
+        "errors": sum(s["status"] != "graded" for s in states),
         "wall": wall,
         "cpu": cpu,
+        "reference wall": refs,
         "cpu from": "cgroup" if group else "rusage",
         "load": os.getloadavg()[0],
     }
+
+
+def reference_seconds(states: list[dict]) -> dict:
+    """lesson -> the seconds of its reference run: student s00 hands in the solution, which the reference's own
+    run grades (the same bytes), so its record's phases are the reference's."""
+    return {s["lesson"]: sum(s.get("seconds", {}).values()) for s in states if s["student"] == "s00"}
+
+
+def at_scale(c: dict, students: int = 300, cores: int = 32) -> dict:
+    """The figure for ``students`` × the lessons on ``cores`` cores, from a measured class run: every submission
+    costs the run's CPU seconds per submission (the references spread over it), the work spreads over the cores
+    (one kernel each), and no run is shorter than its longest reference run plus one submission."""
+    n = students * c["lessons"]
+    per = c["cpu"] / max(c["submissions"], 1)
+    floor = max(c["reference wall"].values(), default=0.0) + c["wall"] * 2 / max(c["submissions"], 1)
+    return {"submissions": n, "cores": cores, "cpu per submission": per, "wall": max(n * per / cores, floor)}
 
 
 def _cpu_group() -> Path | None:
@@ -440,22 +480,32 @@ def _cpu_group() -> Path | None:
         return None
 
 
-def print_class_run(c: dict) -> None:
+def print_class_run(runs: list[dict]) -> None:
     base = CLASS_BASELINE
+    c0 = runs[0]
     print(
-        f"\nclass run -j 2: {c['students']} students × {c['lessons']} lessons = {c['submissions']} submissions "
-        f"({c['full marks']} full marks, {c['zero']} zero), load {c['load']:.1f} at the end"
+        f"\nclass run: {c0['students']} students × {c0['lessons']} lessons = {c0['submissions']} submissions "
+        f"({', '.join(f'{v} {k}' for k, v in c0['kinds'].items())}), each notebook its own bytes"
     )
-    print(f"{'':<10} {'wall':>9} {'cpu':>9} {'wall/nb':>8}")
+    print(f"{'':<16} {'wall':>9} {'cpu':>9} {'wall/nb':>8} {'cpu/nb':>7}  marks")
     if base:
         print(
-            f"{'before':<10} {base['wall']:>8.1f}s {base['cpu']:>8.1f}s {base['wall'] / base['submissions']:>7.2f}s"
-            f"   ({base['note']})"
+            f"{'before (-j 2)':<16} {base['wall']:>8.1f}s {base['cpu']:>8.1f}s "
+            f"{base['wall'] / base['submissions']:>7.2f}s {base['cpu'] / base['submissions']:>6.2f}s  ({base['note']})"
         )
-    print(
-        f"{'now':<10} {c['wall']:>8.1f}s {c['cpu']:>8.1f}s {c['wall'] / max(c['submissions'], 1):>7.2f}s"
-        f"   (cpu from {c['cpu from']})"
-    )
+    for c in runs:
+        n = max(c["submissions"], 1)
+        print(
+            f"{c['backend']:<16} {c['wall']:>8.1f}s {c['cpu']:>8.1f}s {c['wall'] / n:>7.2f}s {c['cpu'] / n:>6.2f}s  "
+            f"{c['full marks']} full, {c['zero']} zero, {c['errors']} not graded; load {c['load']:.1f} at the end, "
+            f"cpu from {c['cpu from']}"
+        )
+    for c in runs:
+        big = at_scale(c)
+        print(
+            f"from {c['backend']}: 300 students × {c['lessons']} lessons = {big['submissions']} submissions on "
+            f"{big['cores']} cores ≈ {big['wall'] / 60:.0f} min ({big['cpu per submission']:.1f} CPU s a submission)"
+        )
 
 
 def main(argv=None) -> int:
@@ -466,7 +516,8 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=3, help="interleaved plain/graded runs per lesson (medians)")
     p.add_argument("--no-throughput", action="store_true", help="only the per-submission overhead")
     p.add_argument("--class-run", action="store_true", help="only the class run (students × the real lessons)")
-    p.add_argument("--students", type=int, default=10, help="students in the class run")
+    p.add_argument("--students", type=int, default=30, help="students in the class run")
+    p.add_argument("--backend", choices=["j2", "dask", "both"], default="both", help="the class run's backends")
     p.add_argument("--start-cost", action="store_true", help="only the sandbox start cost per kernel")
     p.add_argument("--start-repeats", type=int, default=8, help="kernel starts per kind in the start-cost table")
     p.add_argument("--no-prestart", action="store_true", help="grade without the pre-started kernel (before)")
@@ -481,16 +532,11 @@ def main(argv=None) -> int:
         print(json.dumps({"start_cost": {k: round(v, 3) for k, v in c.items()}, "baseline": START_BASELINE}))
         return 0
     if args.class_run:
-        c = class_run(args.students)
-        print_class_run(c)
-        print(
-            json.dumps(
-                {
-                    "class_run": {k: round(v, 2) if isinstance(v, float) else v for k, v in c.items()},
-                    "baseline": CLASS_BASELINE,
-                }
-            )
-        )
+        backends = {"j2": ["-j 2"], "dask": ["--dask local:2"], "both": ["-j 2", "--dask local:2"]}[args.backend]
+        runs = [class_run(args.students, b) for b in backends]
+        print_class_run(runs)
+        rounded = [{k: round(v, 2) if isinstance(v, float) else v for k, v in c.items()} for c in runs]
+        print(json.dumps({"class_run": rounded, "at_scale": [at_scale(c) for c in runs], "baseline": CLASS_BASELINE}))
         return 0
     names = [n.strip() for n in args.lessons.split(",") if n.strip()]
     unknown = [n for n in names if n not in available]

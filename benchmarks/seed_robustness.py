@@ -39,8 +39,8 @@ def judged(lesson, hidden, seed: int, got: dict, ref: dict) -> dict:
         if fn is None:
             continue
         o = judge(ex, pts, fn, g, r, Context(seed, lesson.stem), log)
-        checks = [(c["what"], bool(c["passed"]), c.get("message", "")) for c in o.checks]
-        out[ex] = checks or [(f"probe ({o.status})", o.points >= pts - 1e-9, o.message)]
+        checks = [(c["what"], bool(c["passed"]), c.get("message", ""), c.get("margin")) for c in o.checks]
+        out[ex] = checks or [(f"probe ({o.status})", o.points >= pts - 1e-9, o.message, None)]
     return out
 
 
@@ -98,6 +98,7 @@ def main(argv=None) -> int:
     seeds = list(range(args.first, args.first + args.seeds))
     rows, worst = [], {}
     counts = defaultdict(lambda: defaultdict(int))  # (stem, ex, check) -> who -> failures
+    margins = defaultdict(dict)  # (stem, ex, check) -> who -> the worst margin over the seeds (Check.margin)
     for stem in stems:
         lesson, t0 = registry.get(stem), time.monotonic()
         hidden = lesson.hidden()
@@ -108,9 +109,11 @@ def main(argv=None) -> int:
         for who, by_seed in subjects:
             for s in seeds:
                 for ex, checks in judged(lesson, hidden, s, by_seed[s], ref[s]).items():
-                    for what, passed, message in checks:
+                    for what, passed, message, margin in checks:
                         key = (stem, ex, what.split(" (")[0])  # the property; its case (in brackets) varies by seed
                         counts[key][who] += 0 if passed else 1
+                        if margin is not None:
+                            margins[key][who] = min(margin, margins[key].get(who, margin))
                         if not passed:
                             worst.setdefault(key, f"{who}, seed {s}: {message[:160]}")
         mine = {k: by for k, by in counts.items() if k[0] == stem}
@@ -146,12 +149,36 @@ def main(argv=None) -> int:
         print("|---|---|---|---|---|---|")
         for stem, ex, what, ref_fails, rw_fails, first in failing:
             print(f"| {stem[:2]} | {ex} | {what} | {ref_fails} | {rw_fails if args.rewrites else '—'} | {first} |")
+    # a tolerance of the reference judged against itself is exactly on target (margin 1): the rows that tell
+    # something are the bars a correct notebook did not meet dead on (outcomes, z-tests, a rewrite's tolerances)
+    barred = [k for k in counts if margins.get(k) and min(margins[k].values()) < 1 - 1e-9]
+    barred.sort(key=lambda k: min(margins[k].values()))
+    if barred:
+        print(
+            "\nChecks with a bar (a tolerance, a z-test, an outcome threshold) that correct code did not meet dead on, "
+            "tightest first: the worst margin over the seeds (1 on target, 0 on the bar, below 0 failed)\n"
+        )
+        print(
+            f"| lesson | exercise | check | reference fails / {len(seeds)} | reference's worst margin | rewrites fail "
+            "| rewrites' worst margin |"
+        )
+        print("|---|---|---|---|---|---|---|")
+        for key in barred:
+            by, m = counts[key], margins[key]
+            others = [v for w, v in m.items() if w != "reference"]
+            print(
+                f"| {key[0][:2]} | {key[1]} | {key[2]} | {by.get('reference', 0)} | "
+                + (f"{m['reference']:.3g} | " if "reference" in m else "— | ")
+                + (f"{sum(v for w, v in by.items() if w != 'reference')} | " if args.rewrites else "— | ")
+                + (f"{min(others):.3g} |" if others else "— |")
+            )
     print(
         f"\n{len(rows)} checks over {len(stems)} lessons and {len(seeds)} seeds (first {args.first}): "
         f"{len(failing)} failed for correct code at least once" + ("" if failing else " (none: the table lists none)")
     )
     if args.json:
-        Path(args.json).write_text(json.dumps({"seeds": seeds, "rows": rows}, indent=1))
+        worst = {" / ".join(k): m for k, m in margins.items()}
+        Path(args.json).write_text(json.dumps({"seeds": seeds, "rows": rows, "margins": worst}, indent=1))
     return 0
 
 

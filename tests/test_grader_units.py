@@ -282,3 +282,29 @@ def test_by_content_computes_once_per_value_and_never_keeps_a_failure():
         with pytest.raises(ValueError):
             total(a, scale=-1.0)
     assert len(calls) == 6  # a call that raised was not kept
+
+
+def test_a_thresholded_check_says_how_far_inside_its_bar_it_was_its_margin():
+    import numpy as np
+
+    from labkit.grader.authoring import close, guard, row_checks
+    from labkit.grader.authoring.stats import counts_within
+    from labkit.grader.judging.checks import check, within
+
+    ref = {"x": np.array([1.0, 2.0])}
+    on_target = close({"x": np.array([1.0, 2.0])}, ref, "x", "x", rtol=0, atol=0.1)
+    near = close({"x": np.array([1.05, 2.0])}, ref, "x", "x", rtol=0, atol=0.1)
+    off = close({"x": np.array([1.3, 2.0])}, ref, "x", "x", rtol=0, atol=0.1)
+    assert on_target.margin == 1.0 and abs(near.margin - 0.5) < 1e-9 and off.margin < 0 and not off.passed
+    # a row's bars (within, counts_within) are its margin; the tightest one when it has several
+    rows = row_checks(
+        "case",
+        ("a bar", 1, True, lambda: (within(12, 16, scale=16), "why")),
+        ("two bars", 1, True, lambda: (within(2, 4, 4) and counts_within([10, 10], [10, 12], [4, 4])[0], "why")),
+        ("no bar", 1, True, lambda: (True, "why")),
+    )
+    assert rows[0].margin == 0.25 and abs(rows[1].margin - min(0.5, (6 - 1) / 6)) < 1e-9 and rows[2].margin is None
+    assert guard("g", lambda: check(within(5, 4, 2), "g", "why"))[0].margin == -0.5  # failed: below 0
+    assert guard("g", lambda: check(True, "g"))[0].margin is None
+    assert within(float("nan"), 1, 1) is False
+    assert "margin" in on_target.to_dict() and "margin" not in check(True, "p").to_dict()

@@ -176,6 +176,7 @@ def fit_result(got, ref, key, case):
             "before the first update)",
             central=True,
             rule="first_loss",
+            margin=1 - abs(losses[0] - first) / (1e-4 * max(1.0, first)),
         ),
         check(
             np.isfinite(mse) and mse <= 1.25 * ref_mse + 1e-6,
@@ -184,6 +185,7 @@ def fit_result(got, ref, key, case):
             weight=1.5,
             central=True,
             rule="trains",
+            margin=(1.25 * ref_mse + 1e-6 - mse) / (0.25 * ref_mse + 1e-6) if np.isfinite(mse) else -1.0,
         ),
     ]
 
@@ -380,14 +382,15 @@ def gait_checks(targets, grid, who):
         raise Unusable("the joint targets contain NaN or inf")
     rmse, jump, walk, ratio = data.gait_measures(grid, *q, period=1.0, control_dt=0.01)  # the probe's times
     passed = (rmse <= RMSE_DEG, jump <= JUMP_DEG, not walk.fell and ratio >= DISTANCE)
+    room = (1 - rmse / RMSE_DEG, 1 - jump / JUMP_DEG, -1.0 if walk.fell else (ratio - DISTANCE) / (1 - DISTANCE))
     why = [
         f"RMSE {rmse:.2f}° on {len(grid)} grader-drawn phases, expected ≤ {RMSE_DEG}° (the solution: about 0.05°)",
         f"the cycle's end (t = 0.999999 s) and start (t = 0) differ by {jump:.2f}°, expected ≤ {JUMP_DEG}°",
         "the robot fell" if walk.fell else f"it walked {ratio:.0%} of the expert's distance, expected ≥ {DISTANCE:.0%}",
     ]
     return [
-        check(ok, what, who + because, central=central, rule=rule)
-        for ok, because, (what, central, rule) in zip(passed, why, Q4_BARS)
+        check(ok, what, who + because, central=central, rule=rule, margin=m)
+        for ok, because, m, (what, central, rule) in zip(passed, why, room, Q4_BARS)
     ]
 
 
@@ -730,6 +733,7 @@ def dagger_checks(got, ref, ctx):
             f"your final policy survives {mine:.0%} of 8 grader-drawn pushes in the grader's simulator, the "
             f"reference's {best:.0%}",
             "survival",
+            margin=(mine - best + 0.13) / 0.13,
         )
 
     drivers = [

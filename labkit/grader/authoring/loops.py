@@ -5,7 +5,7 @@ many steps, with which model, optimizer and generator)."""
 import numpy as np
 
 from labkit.grader.authoring.compare import listing, value
-from labkit.grader.judging.checks import Check, Unusable, check
+from labkit.grader.judging.checks import Check, Unusable, check, margins_of, with_margin
 
 
 def row_checks(case, *rows) -> list[Check]:
@@ -15,12 +15,13 @@ def row_checks(case, *rows) -> list[Check]:
     out = []
     for what, weight, central, fn in rows:
         try:
-            got = fn()
+            with margins_of() as margins:  # the row's bars (``within``, ``counts_within``): its margin
+                got = fn()
         except Unusable as exc:
             got = (False, str(exc))
-        out.append(
-            got if isinstance(got, Check) else check(got[0], what, f"{case}: {got[1]}", weight=weight, central=central)
-        )
+        if not isinstance(got, Check):
+            got = check(got[0], what, f"{case}: {got[1]}", weight=weight, central=central)
+        out += with_margin([got], margins)
     return out
 
 

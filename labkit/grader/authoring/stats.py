@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from labkit.grader.judging.checks import note_margin
+
 
 def counts_within(counts, expected, variance, z: float = 6.0, min_expected: float = 5.0):
     """Are ``counts`` (any shape) within ``z`` standard deviations of the ``expected`` counts, cell by cell?
@@ -21,6 +23,7 @@ def counts_within(counts, expected, variance, z: float = 6.0, min_expected: floa
     score = np.where(expected >= min_expected, np.abs(counts - expected) / sd, 0.0)
     score = np.where(np.isnan(score), np.inf, score)  # a count that is not a number is as far off as it gets
     worst = np.unravel_index(int(np.argmax(score)), score.shape)
+    note_margin((z - float(score[worst])) / z)  # the check's margin: the share of z the worst cell left unused
     return bool(score[worst] <= z), tuple(int(i) for i in worst), float(score[worst])
 
 

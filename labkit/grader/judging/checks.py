@@ -9,6 +9,8 @@ Messages name the case, the student's value and the reference's value — number
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -24,9 +26,13 @@ class Check:
     weight: float = 1.0  # share of the exercise's points (relative to the other checks)
     central: bool = False  # the card's central property: failing it caps the exercise at half
     rule: str = ""  # the card's rule this check judges (its "Rules:" list); a broken rule caps at half too
+    # How far inside its bar the judged value was, as a share of the bar's room: 1 on target, 0 on the bar, below 0
+    # failed. Set by thresholded checks (tolerances, z-tests, outcome bars); None where a check has no bar. The seed
+    # benchmark reads it to calibrate a threshold; no score does.
+    margin: float | None = None
 
     def to_dict(self) -> dict:
-        return {
+        d = {
             "what": self.what,
             "passed": bool(self.passed),
             "message": self.message,
@@ -34,6 +40,55 @@ class Check:
             "central": bool(self.central),
             "rule": self.rule,
         }
+        if self.margin is not None:
+            d["margin"] = float(self.margin)
+        return d
+
+
+_MARGINS: contextvars.ContextVar = contextvars.ContextVar("labkit_margins", default=None)
+
+
+def note_margin(margin: float) -> None:
+    """Record a bar's margin (see :attr:`Check.margin`) for the check being built (:func:`margins_of`)."""
+    kept = _MARGINS.get()
+    if kept is not None:
+        m = float(margin)
+        kept.append(m if m == m else float("-inf"))  # NaN: as far off as it gets
+
+
+@contextlib.contextmanager
+def margins_of():
+    """Collect the margins noted while a check's function runs: ``with margins_of() as m: ok, why = fn()``. A
+    collection inside another passes its margins on (the outer check is as tight as its tightest bar)."""
+    kept: list = []
+    token = _MARGINS.set(kept)
+    try:
+        yield kept
+    finally:
+        _MARGINS.reset(token)
+        outer = _MARGINS.get()
+        if outer is not None:
+            outer.extend(kept)
+
+
+def with_margin(checks: list, margins: list) -> list:
+    """``checks``; one check without a margin of its own gets the tightest of ``margins`` (several checks from
+    one function keep theirs: a noted bar cannot be told apart between them)."""
+    if len(checks) != 1 or not margins or checks[0].margin is not None:
+        return checks
+    return [replace(checks[0], margin=min(margins))]
+
+
+def within(value: float, limit: float, scale: float, at_least: bool = False) -> bool:
+    """``value <= limit`` (``>=`` with ``at_least``), noting the margin ``(limit - value) / scale`` (its sign
+    flipped with ``at_least``): ``scale`` is the room a correct solution has, e.g. the tolerance added to a
+    reference value."""
+    if value is None or not np.isfinite(value):
+        note_margin(float("-inf"))
+        return False
+    room = (value - limit if at_least else limit - value) / (abs(scale) or 1.0)
+    note_margin(room)
+    return bool(room >= 0)
 
 
 class Unusable(Exception):
@@ -132,23 +187,37 @@ def close(
             f"{case + ', ' if case else ''}{where + ': ' if where else ''}your result contains NaN or inf",
             **c,
         )
-    if np.allclose(g, r, rtol=rtol, atol=atol, equal_nan=True):
-        return Check(True, what, **c)
     excess = np.abs(g - r) / (atol + rtol * np.abs(r) + 1e-300)
+    excess = np.where(np.isnan(g) & np.isnan(r), 0.0, excess)
+    margin = 1.0 - float(excess.max()) if excess.size else 1.0
+    if np.allclose(g, r, rtol=rtol, atol=atol, equal_nan=True):
+        return Check(True, what, margin=max(margin, 0.0), **c)
     worst = np.unravel_index(int(np.argmax(excess)), g.shape) if g.shape else ()
     where = (describe(worst) if describe else _where(worst, g.shape)) if g.shape else ""
     n_bad = int((excess > 1).sum())
     head = ", ".join(s for s in (case, where) if s)
     more = f" ({n_bad} of {g.size} values differ)" if g.size > 1 else ""
     return Check(
-        False, what, f"{head + ': ' if head else ''}your value {g[worst]:.6g}, expected {r[worst]:.6g}{more}", **c
+        False,
+        what,
+        f"{head + ': ' if head else ''}your value {g[worst]:.6g}, expected {r[worst]:.6g}{more}",
+        margin=min(margin, 0.0),
+        **c,
     )
 
 
-def check(passed, what: str, hint: str = "", weight: float = 1.0, central: bool = False, rule: str = "") -> Check:
+def check(
+    passed,
+    what: str,
+    hint: str = "",
+    weight: float = 1.0,
+    central: bool = False,
+    rule: str = "",
+    margin: float | None = None,
+) -> Check:
     """A boolean property; ``hint`` is shown when it fails (name the case and the values in it)."""
     ok = bool(passed is True or (isinstance(passed, (bool, np.bool_)) and bool(passed)))
-    return Check(ok, what, "" if ok else hint, weight=weight, central=central, rule=rule)
+    return Check(ok, what, "" if ok else hint, weight=weight, central=central, rule=rule, margin=margin)
 
 
 def guard(what: str, fn, weight: float = 1.0, central: bool = False, rule: str = "") -> list[Check]:
@@ -156,10 +225,12 @@ def guard(what: str, fn, weight: float = 1.0, central: bool = False, rule: str =
     type or shape (``Unusable``) fails this one check (with the given weight and rule) instead of the
     whole exercise. Return it from a judge as a list (``return guard(...)`` or ``checks += guard(...)``)."""
     try:
-        result = fn()
+        with margins_of() as margins:
+            result = fn()
     except Unusable as exc:
         return [Check(False, what, str(exc), weight=weight, central=central, rule=rule)]
-    return tagged(rule, result) if rule else (result if isinstance(result, list) else [result])
+    result = with_margin(result if isinstance(result, list) else [result], margins)
+    return tagged(rule, result) if rule else result
 
 
 def tagged(rule: str, *checks) -> list[Check]:

@@ -64,6 +64,7 @@ def memory_checks(got, ref) -> list:
         sd = np.sqrt(n_draws * k / len(kept) * (1 - k / len(kept))) + 1e-9
         inside = bool(np.isin(part, kept).all())
         uniform = inside and bool(np.all(np.abs(counts - expected) <= 5 * sd)) and k == max(2, len(kept) // 3)
+        room = 1 - float(np.max(np.abs(counts - expected) / (5 * sd)))  # the share of the 5 sd left unused
         return [
             check(
                 repeats == 0,
@@ -78,6 +79,7 @@ def memory_checks(got, ref) -> list:
                 f"came up {int(counts.min())} to {int(counts.max())} times, expected about {expected:.0f}"
                 + ("" if inside else ", and some were not stored any more"),
                 central=True,
+                margin=room if inside else -1.0,
             ),
         ]
 
@@ -212,6 +214,7 @@ def epsilon_checks(got, q, mask) -> list:
                 f"{case}, ε = 1: your counts per action {counts.astype(int).tolist()}, "
                 f"expected about {np.round(expected).astype(int).tolist()}",
                 central=True,
+                margin=1 - float(np.max(np.abs(counts - expected) / (5 * sd + 1))),
             ),
         ]
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from labkit.grader.judging.checks import within
 from labkit.mbrl.core import (
     MUJOCO_TASK,
     PENDULUM,
@@ -52,7 +53,7 @@ def closed_loop(starts, executed, visited, ref_visited, ref_executed) -> tuple[b
 
     off, total = replay(starts, executed, visited)
     best = pendulum_reward(_f32(ref_visited), _f32(ref_executed)).numpy().sum(1).mean()
-    passed = off is None and total.mean() >= best - 0.2 * abs(best)
+    passed = off is None and within(total.mean(), best - 0.2 * abs(best), scale=0.2 * abs(best), at_least=True)
     if off is not None:
         return passed, f"step {off}: your visited states do not follow the true dynamics under your actions"
     return passed, (
@@ -195,7 +196,8 @@ def near_shortest(Q, steps, env) -> tuple[bool, str]:
 
     length = greedy_path_length(Q, env)
     shortest = shortest_path_length(env)
-    return length is not None and length <= shortest + NEAR_MARGIN and np.all(steps >= shortest), (
+    reached = length is not None and within(length, shortest + NEAR_MARGIN, scale=NEAR_MARGIN)
+    return reached and np.all(steps >= shortest), (
         f"after 15 episodes your greedy path takes {length} steps (None: never reaches the goal), at most "
         f"{shortest + NEAR_MARGIN} expected"
         + ("" if np.all(steps >= shortest) else f"; an episode of {int(steps.min())} steps")
@@ -355,7 +357,7 @@ def swings_up(mine, best, seed: int) -> tuple[bool, str]:
     mine = R(grid_policy(mine))
     best = R(grid_policy(best))
     rand = R(random_policy(seed=seed))
-    return (mine - rand) >= 0.8 * (best - rand), (
+    return within(mine - rand, 0.8 * (best - rand), scale=0.2 * (best - rand), at_least=True), (
         f"section 7's run (seed 0, the reference CEM expert) in the grader's "
         f"Pendulum-v1: yours {mine:.0f}, the reference's {best:.0f}, random "
         f"{rand:.0f} (mean of 10 episodes)"
