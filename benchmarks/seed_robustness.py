@@ -1,6 +1,7 @@
 """Benchmark: does every hidden check hold for correct code under any run seed? (issue 33)
 
-    python benchmarks/seed_robustness.py [--seeds 200] [--lessons 01,04] [--first 1] [--rewrites] [--json FILE]
+    python benchmarks/seed_robustness.py [--seeds 200] [--lessons 01,04] [--first 1] [--rewrites]
+        [--rewrite-seeds 50] [--json FILE]
 
 For each lesson the solution notebook runs once in a sandboxed kernel, exactly as the grader's reference run
 does; its probes are then drawn under ``--seeds`` run seeds (``--first``, ``--first + 1``, ...) in that same
@@ -8,7 +9,12 @@ kernel (the probes' inputs are all a run seed changes) and every seed's evidence
 with the draws' redraw turned off: the count printed per check is how often the grader would have had to
 redraw an exercise, or, under a fixed ``--seed``, refused. With ``--rewrites`` the course's correct rewrites
 (``tests/mistakes``, the variants expected at full marks) are graded the same way against the reference of each seed:
-a failure there would dock a correct student.
+a failure there would dock a correct student. ``--rewrite-seeds N`` grades the rewrites under the first N seeds;
+under every seed after the first, a rewrite's probes are redrawn only for the exercises its edit reaches (the edited
+ones and those that use them): the others run the solution's own code on the reference's draws.
+
+Each check that has a bar (``Check.margin``: a tolerance, a z-test, an outcome threshold) also gets its worst
+margin over the seeds, for the reference and for the rewrites: how close correct code came to losing the point.
 
 The table: lesson, exercise, check, failures of the reference (and of each rewrite) out of the seeds, and the
 first failing case's message, so a threshold can be widened from what the reference actually does. Target:
@@ -28,15 +34,16 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "tests"))
 
 
-def judged(lesson, hidden, seed: int, got: dict, ref: dict) -> dict:
-    """exercise -> [(check, passed, message)] of ``got`` judged against ``ref`` under ``seed`` (first draws)."""
+def judged(lesson, hidden, seed: int, got: dict, ref: dict, only=None) -> dict:
+    """exercise -> [(check, passed, message, margin)] of ``got`` judged against ``ref`` under ``seed`` (first
+    draws); ``only``: the exercises judged (None: all)."""
     from labkit.grader.judging.checks import Context
     from labkit.grader.judging.judge import judge
 
     out, log = {}, []
     for ex, pts in lesson.exercises.items():
         fn, g, r = hidden.judge(ex), got.get(ex, {}), ref.get(ex, {})
-        if fn is None:
+        if fn is None or (only is not None and ex not in only):
             continue
         o = judge(ex, pts, fn, g, r, Context(seed, lesson.stem), log)
         checks = [(c["what"], bool(c["passed"]), c.get("message", ""), c.get("margin")) for c in o.checks]
@@ -44,14 +51,17 @@ def judged(lesson, hidden, seed: int, got: dict, ref: dict) -> dict:
     return out
 
 
-def evidence(nb, lesson, seeds: list[int]) -> dict:
-    """seed -> the probes' evidence of ``nb``, one kernel for all seeds."""
+def evidence(nb, lesson, seeds: list[int], also_only=None) -> dict:
+    """seed -> the probes' evidence of ``nb``, one kernel for all seeds (under the seeds after the first, only the
+    exercises ``also_only`` when given)."""
     from labkit.grader.backends import uid_slots
     from labkit.grader.sandboxed.evidence import collect
     from labkit.grader.sandboxed.limits import Limits
 
     with uid_slots.slot() as slot:  # a sandbox uid no other grading run on the machine holds
-        ev = collect(nb, f"{lesson.stem}.ipynb", lesson, seeds[0], Limits(), slot, also=tuple(seeds[1:]))
+        ev = collect(
+            nb, f"{lesson.stem}.ipynb", lesson, seeds[0], Limits(), slot, also=tuple(seeds[1:]), also_only=also_only
+        )
     if ev.bad_cells:
         raise RuntimeError(f"{lesson.stem}: cells failed: {ev.bad_cells}")
     return {seeds[0]: ev.messages, **ev.also}
@@ -72,10 +82,16 @@ def rewrites(stem: str, points: dict) -> list:
         return []
     nb = contract.read(REPO / "solutions" / f"{stem}.ipynb")
     return [
-        (m.name, spec.apply(nb, m))
+        (m.name, spec.apply(nb, m), tuple(m.edits))
         for m in module.MISTAKES
         if all(m.expect.get(ex) == points.get(ex) for ex in m.edits)
     ]
+
+
+def affected(hidden, exercises, edited) -> set:
+    """The exercises whose probes can see an edit of ``edited``: those and every exercise that uses one of them. The
+    others run the solution's own code on the same draws, so their verdict is the reference's."""
+    return {ex for ex in exercises if ex in edited or set(hidden.uses(ex)) & set(edited)}
 
 
 def main(argv=None) -> int:
@@ -84,6 +100,13 @@ def main(argv=None) -> int:
     ap.add_argument("--first", type=int, default=1, help="the first run seed (then +1, +2, ...)")
     ap.add_argument("--lessons", default="", help="comma-separated lesson numbers (default: all)")
     ap.add_argument("--rewrites", action="store_true", help="also the correct rewrites in tests/mistakes (*_ok)")
+    ap.add_argument(
+        "--rewrite-seeds",
+        type=int,
+        default=0,
+        help="the first N seeds for the rewrites (default: all); a rewrite's exercises that no edit reaches are "
+        "judged under the first seed only (their probes run the solution's code)",
+    )
     ap.add_argument("--json", help="write the counts here too")
     args = ap.parse_args(argv)
 
@@ -103,12 +126,16 @@ def main(argv=None) -> int:
         lesson, t0 = registry.get(stem), time.monotonic()
         hidden = lesson.hidden()
         ref = evidence(contract.read(REPO / "solutions" / f"{stem}.ipynb"), lesson, seeds)
-        subjects = [("reference", ref)]
+        subjects = [("reference", ref, seeds, None)]
         if args.rewrites:
-            subjects += [(name, evidence(nb, lesson, seeds)) for name, nb in rewrites(stem, lesson.exercises)]
-        for who, by_seed in subjects:
-            for s in seeds:
-                for ex, checks in judged(lesson, hidden, s, by_seed[s], ref[s]).items():
+            rw_seeds = seeds[: args.rewrite_seeds or len(seeds)]
+            for name, nb, edited in rewrites(stem, lesson.exercises):
+                reach = sorted(affected(hidden, lesson.exercises, edited))
+                subjects.append((name, evidence(nb, lesson, rw_seeds, also_only=reach), rw_seeds, reach))
+        for who, by_seed, its_seeds, reach in subjects:
+            for s in its_seeds:
+                only = None if s == its_seeds[0] else reach
+                for ex, checks in judged(lesson, hidden, s, by_seed[s], ref[s], only).items():
                     for what, passed, message, margin in checks:
                         key = (stem, ex, what.split(" (")[0])  # the property; its case (in brackets) varies by seed
                         counts[key][who] += 0 if passed else 1
@@ -119,7 +146,9 @@ def main(argv=None) -> int:
         mine = {k: by for k, by in counts.items() if k[0] == stem}
         bad = {k: by for k, by in mine.items() if any(by.values())}
         print(
-            f"{stem}: {len(subjects)} notebook(s) × {len(seeds)} seeds in {time.monotonic() - t0:.0f} s; "
+            f"{stem}: {len(subjects)} notebook(s) × {len(seeds)} seeds"
+            + (f" (rewrites: {len(subjects[1][2])})" if len(subjects) > 1 else "")
+            + f" in {time.monotonic() - t0:.0f} s; "
             f"{len(mine)} checks, {len(bad)} failed for correct code at least once",
             flush=True,
         )
