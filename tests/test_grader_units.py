@@ -307,4 +307,6 @@ def test_a_thresholded_check_says_how_far_inside_its_bar_it_was_its_margin():
     assert guard("g", lambda: check(within(5, 4, 2), "g", "why"))[0].margin == -0.5  # failed: below 0
     assert guard("g", lambda: check(True, "g"))[0].margin is None
     assert within(float("nan"), 1, 1) is False
+    huge = close({"x": np.array([1e308, 2.0])}, ref, "x", "x", rtol=0, atol=1e-300)
+    assert not huge.passed and huge.to_dict()["margin"] == -1e6  # strict JSON: finite
     assert "margin" in on_target.to_dict() and "margin" not in check(True, "p").to_dict()

@@ -40,8 +40,9 @@ class Check:
             "central": bool(self.central),
             "rule": self.rule,
         }
-        if self.margin is not None:
-            d["margin"] = float(self.margin)
+        if self.margin is not None:  # finite, for strict JSON: a NaN or infinite value is just far off
+            m = float(self.margin)
+            d["margin"] = max(-1e6, min(1e6, m)) if m == m else -1e6
         return d
 
 
