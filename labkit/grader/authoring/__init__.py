@@ -2,6 +2,7 @@
 
     from labkit.grader.authoring import probe, judge, kernel          # declaring
     from labkit.grader.authoring import close, check, guard, array     # checks (labkit.grader.judging.checks)
+    from labkit.grader.authoring import within, by_content             # outcome bars, judge-side memo
     from labkit.grader.authoring import same_tensors, value, all_of    # judge-side helpers
     from labkit.grader.authoring import OptimizerSpy, Recorder         # kernel-side spies (for reading)
 
@@ -67,10 +68,23 @@ from labkit.grader.authoring.spies import (
     swapped,
 )
 from labkit.grader.authoring.spies_training import FirstStepSpy, recorded, training_call
-from labkit.grader.judging.checks import Check, Context, Unusable, array, check, close, fmt, guard, ruled, tagged
+from labkit.grader.judging.checks import (
+    Check,
+    Context,
+    Unusable,
+    array,
+    check,
+    close,
+    fmt,
+    guard,
+    ruled,
+    tagged,
+    within,
+)
 
 __all__ = [
     "by_content",
+    "within",
     "probe",
     "judge",
     "kernel",

@@ -75,7 +75,7 @@ def margins_of():
 def with_margin(checks: list, margins: list) -> list:
     """``checks``; one check without a margin of its own gets the tightest of ``margins`` (several checks from
     one function keep theirs: a noted bar cannot be told apart between them)."""
-    if len(checks) != 1 or not margins or checks[0].margin is not None:
+    if len(checks) != 1 or not margins or not isinstance(checks[0], Check) or checks[0].margin is not None:
         return checks
     return [replace(checks[0], margin=min(margins))]
 
@@ -188,8 +188,9 @@ def close(
             f"{case + ', ' if case else ''}{where + ': ' if where else ''}your result contains NaN or inf",
             **c,
         )
-    excess = np.abs(g - r) / (atol + rtol * np.abs(r) + 1e-300)
-    excess = np.where(np.isnan(g) & np.isnan(r), 0.0, excess)
+    with np.errstate(over="ignore", invalid="ignore"):  # a huge value is far off; NaN vs NaN is handled below
+        excess = np.abs(g - r) / (atol + rtol * np.abs(r) + 1e-300)
+    excess = np.where((g == r) | (np.isnan(g) & np.isnan(r)), 0.0, excess)  # equal infinities are on target
     margin = 1.0 - float(excess.max()) if excess.size else 1.0
     if np.allclose(g, r, rtol=rtol, atol=atol, equal_nan=True):
         return Check(True, what, margin=max(margin, 0.0), **c)
