@@ -429,7 +429,7 @@ def class_run(students: int, backend: str = "-j 2") -> dict:
         wall, cpu = time.perf_counter() - t0, cpu_now() - c0
         if group:  # every process of the run, kernels in their bubblewrap sandboxes included
             cpu = int((group / "cpuacct.usage").read_text()) / 1e9
-            group.rmdir()
+            _remove(group)
         if proc.returncode != 0:
             raise RuntimeError(f"labkit grade failed: {proc.stderr[-2000:]}")
         states = [json.loads(p.read_text()) for p in (Path(tmp) / "out" / ".state").glob("*.json")]
@@ -467,6 +467,17 @@ def at_scale(c: dict, students: int = 300, cores: int = 32) -> dict:
     per = c["cpu"] / max(c["submissions"], 1)
     floor = max(c["reference wall"].values(), default=0.0) + c["wall"] * 2 / max(c["submissions"], 1)
     return {"submissions": n, "cores": cores, "cpu per submission": per, "wall": max(n * per / cores, floor)}
+
+
+def _remove(group: Path) -> None:
+    """Remove the run's cgroup once its last process (a sandbox's reaper) has left; a figure is never lost to it."""
+    for _ in range(50):
+        try:
+            group.rmdir()
+            return
+        except OSError:
+            time.sleep(0.2)
+    print(f"note: {group} is still busy; remove it with rmdir later", file=sys.stderr)
 
 
 def _cpu_group() -> Path | None:
