@@ -26,6 +26,7 @@ from labkit.grader.authoring import (
     swapped,
     tagged,
     value,
+    within,
 )
 from labkit.humanoid import JOINT_NAMES, data, pushes  # the provided code: a gait's yardsticks, walks under pushes
 
@@ -587,6 +588,12 @@ def clone_matches(got, ref, ctx):
     ]
 
 
+# q7's survival bar: at most 2 of the 8 pushes fewer than the reference. Measured (docs/performance.md) on 40 run
+# seeds x the 2 correct rewrites that change DAgger's walk or data order: their final policies survived -1 (2 cases),
+# 0 (70), +1 (7), +2 (1) pushes against the reference's. The old bar of 1 push left a margin of one push.
+SURVIVAL_SLACK = 2 / 8 + 0.01
+
+
 def survives(ev, test, h=3):
     """The share of ``test`` pushes walked by the exported network and statistics, on the card's inputs."""
     w = [array(p) for p in value(ev, "params", [])]
@@ -728,12 +735,11 @@ def dagger_checks(got, ref, ctx):
         mine = survives(got, test)
         best = survives(ref, test)
         return say(
-            mine >= best - 0.13,
+            within(mine, best - SURVIVAL_SLACK, scale=SURVIVAL_SLACK, at_least=True),
             "the final policy survives the grader's pushes as often as the reference's",
             f"your final policy survives {mine:.0%} of 8 grader-drawn pushes in the grader's simulator, the "
-            f"reference's {best:.0%}",
+            f"reference's {best:.0%} (at most 2 pushes fewer expected)",
             "survival",
-            margin=(mine - best + 0.13) / 0.13,
         )
 
     drivers = [
