@@ -117,7 +117,7 @@ def test_registry_records_each_lesson_once_with_its_facts(tmp_path):
     assert reg.find("02_imitation_walking") is None and "no solution" in reg.missing["02_imitation_walking"]
 
 
-def test_a_submission_grades_from_files_without_solution_or_hidden_file(tmp_path):
+def test_a_submission_grades_from_files_without_solution_or_hidden_file(tmp_path, monkeypatch):
     """The portable job: the record and the reference evidence read from files (what a Gradescope zip
     ships), the hidden tests' file gone; same points as ``labkit grade``; the head alone writes."""
     import multiprocessing
@@ -153,6 +153,19 @@ def test_a_submission_grades_from_files_without_solution_or_hidden_file(tmp_path
     }
     state = Scored(Result.of(g, "ann", str(sub), "k", "h")).to_state()
     assert state["hash"] == "h" and state["questions"] == [{"name": "w1", "points": 2.0, "answered": True}]
+    from labkit.grader.records import feedback_page
+
+    def broken(*a, **k):  # e.g. nbconvert's "lab" template missing from this Python's share/jupyter
+        raise ValueError("No template sub-directory with name 'lab' found")
+
+    monkeypatch.setattr(feedback_page, "feedback_html", broken)
+    unpaged = job_function.run(
+        Job(sub.read_bytes(), shipped, 3, evidence, Limits(), (), sub.name, "ann"), worker._slot["n"]
+    )
+    assert unpaged.status == SubmissionStatus.GRADED and unpaged.feedback_html is None  # the page alone is lost
+    assert [o.points for o in unpaged.outcomes] == [o.points for o in g.outcomes]
+    assert any("feedback page could not be rendered (ValueError" in line for line in unpaged.log)
+    monkeypatch.undo()
     wrong = job_function.run(Job(b'{"cells": [', shipped, 3, evidence, Limits(), (), sub.name), worker._slot["n"])
     assert wrong.status == "invalid-notebook" and Result.of(wrong, "ann", "p", "k", "h").hash is None
 

@@ -180,7 +180,13 @@ def _grade(loaded, job: Job, limits: Limits, slot: int, log: list, ev=None) -> G
         also=also,
         draws=FrozenMap(draws[job.seed]),
     )
-    page = feedback_html(ev.executed, Scored(Result.of(g, job.student, job.name, "", None))) if job.page else None
+    page = None
+    if job.page:
+        try:
+            page = feedback_html(ev.executed, Scored(Result.of(g, job.student, job.name, "", None)))
+        except Exception as exc:  # the page shows the grade; a broken nbconvert install must not cost the grade
+            why = f"the feedback page could not be rendered ({type(exc).__name__}: {str(exc)[:300]}); the grade stands"
+            g = replace(g, log=(*g.log, why))
     g = replace(g, seconds=FrozenMap({**g.seconds, "page": time.monotonic() - t1}))
     executed = None
     if job.keep:
