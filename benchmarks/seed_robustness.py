@@ -206,8 +206,8 @@ def main(argv=None) -> int:
         f"{len(failing)} failed for correct code at least once" + ("" if failing else " (none: the table lists none)")
     )
     if args.json:
-        worst = {" / ".join(k): m for k, m in margins.items()}
-        Path(args.json).write_text(json.dumps({"seeds": seeds, "rows": rows, "margins": worst}, indent=1))
+        by_check = {" / ".join(k): m for k, m in margins.items()}
+        Path(args.json).write_text(json.dumps({"seeds": seeds, "rows": rows, "margins": by_check}, indent=1))
     return 0
 
 
