@@ -18,13 +18,16 @@ import pytest
 from conftest import REPO, TOY, TOY_LESSON
 from hostile import fallback
 
+from labkit.grader.backends import uid_slots
 from labkit.grader.sandboxed import execute, sandbox
 from labkit.grader.sandboxed.execute import Sandbox, Session
 from labkit.grader.sandboxed.limits import Limits
 
 pytestmark = pytest.mark.xdist_group("sandbox")
 LIMITS = Limits(cell_timeout=30)
-SLOT = 40  # clear of the slots a -j 2 run in another test claims
+# two slots this process holds for its life (a sandbox may use only a held slot: its cleanup kills the
+# slot uid's processes), from 40 on: clear of the slots a -j 2 run in another test claims
+SLOT, OTHER_SLOT = uid_slots._claim(40)[0], uid_slots._claim(41)[0]
 
 
 def notebook(*sources):
@@ -167,6 +170,18 @@ def restore_modes():
 
 
 @pytest.mark.skipif(os.geteuid() != 0, reason="slot uids need root")
+def test_a_slot_this_process_does_not_hold_is_refused():
+    """A sandbox's cleanup kills every process of its slot's uid, so a slot another grader may hold is
+    refused before any kernel starts, with the fix; a held one is not."""
+    free = next(n for n in range(999, 0, -1) if not uid_slots.holds(n))
+    with pytest.raises(RuntimeError, match=f"slot {free} is not held by this process.*uid_slots.slot"):
+        Sandbox.create("x.ipynb", "{}", Limits(), free, [])
+    with uid_slots.slot() as n:
+        assert uid_slots.holds(n)
+        Sandbox.create(None, None, LIMITS, n, []).cleanup(prestart=False)
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="slot uids need root")
 def test_no_sandbox_refuses_a_python_the_kernels_uid_cannot_run(tmp_path, venv, restore_modes):
     os.chmod(venv, 0o700)
     proc = no_sandbox_grade(tmp_path, str(venv / "venv" / "bin" / "python"), False, "print('hi')")
@@ -236,7 +251,7 @@ def test_submissions_share_no_path_process_or_kernel_state():
     A's slot (in the kernel pre-started when A was done): neither finds anything of A's."""
     execute._drop_spares()
     a, a_session, a_sb = run(notebook(PLANT), keep=True)
-    b, _, _ = run(notebook(LOOK), slot=SLOT + 1, prestart=False)
+    b, _, _ = run(notebook(LOOK), slot=OTHER_SLOT, prestart=False)
     a_session.stop()
     a_sb.cleanup()  # pre-starts the next kernel of A's slot
     (spare,) = execute._SPARE.values()

@@ -26,6 +26,7 @@ from nbclient import NotebookClient
 from nbclient.exceptions import CellTimeoutError, DeadKernelError
 from nbclient.util import run_sync
 
+from labkit.grader.backends import uid_slots
 from labkit.grader.sandboxed import isolation, sandbox
 from labkit.grader.sandboxed.limits import Limits
 
@@ -103,6 +104,11 @@ class Sandbox:
         started for the same limits, slot, mask and environment (it has run nothing; its working
         folder was empty until now)."""
         env = dict(DEFAULT_ENV if env is None else env)
+        if os.geteuid() == 0 and not uid_slots.holds(slot):
+            raise RuntimeError(
+                f"sandbox uid slot {slot} is not held by this process: its cleanup would kill the kernels of "
+                "whichever grader holds it; take one with labkit.grader.backends.uid_slots.slot()"
+            )
         sb = _SPARE.pop(_key(limits, slot, mask, env), None)
         _drop_spares(mine=True)  # one made for another lesson is of no use now
         if sb is not None and not sb._spare_alive():
