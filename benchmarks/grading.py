@@ -58,7 +58,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
-GOAL_OVERHEAD_S = 3.0
+GOAL_OVERHEAD_S = 1.5  # issue 35: every lesson within 1.5 s of plain execution (issue 4 asked 3 s)
 SEED = 11
 # The class run before issue 12's registry / one-round-trip probes (commit a68a903, 2 CPUs shared).
 CLASS_BASELINE = {
