@@ -195,14 +195,19 @@ class Student:
         )
 
     def close_and_shutdown(self) -> None:
-        """Shut the kernel down and close the tab, as File → Close and Shut Down Notebook does."""
-        self.page.evaluate(
+        """Shut the kernel down and close the tab, as File → Close and Shut Down Notebook does; wait until the
+        server no longer lists that kernel (other notebooks' kernels may still run: they are not waited for)."""
+        kernel = self.page.evaluate(
             """async () => { const nb = window.jupyterapp.shell.currentWidget;
-              await nb.sessionContext.shutdown(); nb.close(); }"""
+              const k = nb.sessionContext.session && nb.sessionContext.session.kernel;
+              const id = k ? k.id : null;
+              await nb.sessionContext.shutdown(); nb.close(); return id; }"""
         )
         deadline = time.monotonic() + 30
-        while self.lab.api("/api/kernels") and time.monotonic() < deadline:
-            time.sleep(0.5)
+        while kernel in {k["id"] for k in self.lab.api("/api/kernels")}:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"the notebook's kernel {kernel} was still running 30 s after Close and Shut Down")
+            time.sleep(0.2)
 
     def outputs(self) -> list[dict]:
         return self.page.evaluate(OUTPUTS_JS)

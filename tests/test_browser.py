@@ -181,6 +181,7 @@ def test_lesson01_solution_runs_all_and_reopens_clean(student, tmp_path):
     assert "Ada Lovelace (al123)" in page and "not filled in" not in page
     assert "Error displaying widget" not in page and "100%|" in page
     assert contract.meta(nbformat.read(str(root / f"{L1}.ipynb"), as_version=4))["student"] == "Ada Lovelace (al123)"
+    s.close_and_shutdown()
 
 
 def test_lesson02_solution_up_to_the_video(student):
@@ -190,6 +191,7 @@ def test_lesson02_solution_up_to_the_video(student):
     assert_reads_clean(root / f"{L2}.ipynb", live, reopened)
     assert "MuJoCo GL" in reopened[0]["text"]
     assert reopened[-1]["videos"] >= 1, reopened[-1]["text"][:500]  # the humanoid's video player, reopened
+    s.close_and_shutdown()
 
 
 @pytest.mark.parametrize("stem", OTHERS)
