@@ -137,9 +137,9 @@ class Lab:
 
     def stop(self) -> None:
         if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)  # twice: jupyter's "shut down? (y/n)" prompt needs two
-            time.sleep(0.5)
-            self.proc.send_signal(signal.SIGINT)
+            # SIGTERM: the server stops at once; SIGINT asks "shut down? (y/n)" first, and under pytest-xdist
+            # (no terminal) two of them left it running until the 30 s below ran out
+            self.proc.send_signal(signal.SIGTERM)
             try:
                 self.proc.wait(30)
             except subprocess.TimeoutExpired:

@@ -18,14 +18,15 @@ LOCK_DIR = Path("/tmp/labkit-slots")
 SLOTS = 1000
 
 _free: list = []  # (slot, open lock file) this process holds and no job uses now
-_held: set = set()  # every slot whose lock this process holds (a pool worker's lifetime one included)
 _guard = threading.Lock()
 
 
 def holds(slot: int) -> bool:
     """Whether this process holds ``slot``'s lock: only then may it start kernels as its uid, since a
     sandbox's cleanup kills every process of that uid (another run's kernels, were it not held)."""
-    return slot in _held
+    from labkit.grader.sandboxed.execute import HELD_SLOTS
+
+    return slot in HELD_SLOTS
 
 
 def _claim(start: int = 0) -> tuple[int, object]:
@@ -40,7 +41,9 @@ def _claim(start: int = 0) -> tuple[int, object]:
             f.close()
             continue
         _reclaim(n)
-        _held.add(n)
+        from labkit.grader.sandboxed.execute import HELD_SLOTS
+
+        HELD_SLOTS.add(n)
         return n, f
     raise RuntimeError(f"all {SLOTS} sandbox uid slots of this machine are in use")
 

@@ -26,7 +26,6 @@ from nbclient import NotebookClient
 from nbclient.exceptions import CellTimeoutError, DeadKernelError
 from nbclient.util import run_sync
 
-from labkit.grader.backends import uid_slots
 from labkit.grader.sandboxed import isolation, sandbox
 from labkit.grader.sandboxed.limits import Limits
 
@@ -67,6 +66,9 @@ class CappedClient(NotebookClient):
 
 
 DEFAULT_ENV = {"MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}  # when a caller names no lesson env
+# uid slots whose lock file this process holds (labkit.grader.backends.uid_slots adds each one it claims): only
+# those may start kernels, since a sandbox's cleanup kills every process of its slot's uid
+HELD_SLOTS: set = set()
 PRESTART = True  # start the worker's next kernel while the current submission is judged (issue 12)
 EXTRA_ARGS = ["--HistoryManager.hist_file=:memory:"]  # what nbclient passes a kernel it starts itself
 
@@ -104,7 +106,7 @@ class Sandbox:
         started for the same limits, slot, mask and environment (it has run nothing; its working
         folder was empty until now)."""
         env = dict(DEFAULT_ENV if env is None else env)
-        if os.geteuid() == 0 and not uid_slots.holds(slot):
+        if os.geteuid() == 0 and slot not in HELD_SLOTS:
             raise RuntimeError(
                 f"sandbox uid slot {slot} is not held by this process: its cleanup would kill the kernels of "
                 "whichever grader holds it; take one with labkit.grader.backends.uid_slots.slot()"
