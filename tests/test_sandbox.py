@@ -26,8 +26,10 @@ from labkit.grader.sandboxed.limits import Limits
 pytestmark = pytest.mark.xdist_group("sandbox")
 LIMITS = Limits(cell_timeout=30)
 # two slots this process holds for its life (a sandbox may use only a held slot: its cleanup kills the
-# slot uid's processes), from 40 on: clear of the slots a -j 2 run in another test claims
-SLOT, OTHER_SLOT = uid_slots._claim(40)[0], uid_slots._claim(41)[0]
+# slot uid's processes), from 40 on: clear of the slots a -j 2 run in another test claims. The lock files
+# stay referenced here: a closed one would free its slot for another process while this one still uses it.
+_LOCKS = [uid_slots._claim(40), uid_slots._claim(41)]
+SLOT, OTHER_SLOT = (n for n, _ in _LOCKS)
 
 
 def notebook(*sources):
