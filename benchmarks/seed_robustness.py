@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from collections import defaultdict
@@ -94,6 +95,12 @@ def affected(hidden, exercises, edited) -> set:
     return {ex for ex in exercises if ex in edited or set(hidden.uses(ex)) & set(edited)}
 
 
+def property_of(what: str) -> str:
+    """A check's property without its trailing case in brackets, which varies by seed: "planning draws every
+    stored (s, a) uniformly (z = 6, 412 draws)" -> "planning draws every stored (s, a) uniformly"."""
+    return re.sub(r"\s*\([^()]*\)\s*$", "", what)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=200)
@@ -137,7 +144,7 @@ def main(argv=None) -> int:
                 only = None if s == its_seeds[0] else reach
                 for ex, checks in judged(lesson, hidden, s, by_seed[s], ref[s], only).items():
                     for what, passed, message, margin in checks:
-                        key = (stem, ex, what.split(" (")[0])  # the property; its case (in brackets) varies by seed
+                        key = (stem, ex, property_of(what))
                         counts[key][who] += 0 if passed else 1
                         if margin is not None:
                             margins[key][who] = min(margin, margins[key].get(who, margin))
