@@ -4,6 +4,8 @@ Steps, in order (each timed; a step that fails does not stop the later ones unle
 
 1. **release** — ``lessons/`` regenerated from ``solutions/`` (the contract linted on the way);
 2. **kernel labkit** — the grading kernel imports this course's labkit (else the two folders are named);
+   then **experiments** — which of the solution's ``experiment`` cells a graded run leaves out, and the
+   name that keeps each other one running (a report: such a cell costs time in every submission);
 3. **grade** — ONE grading run of the solution, the student version, every mistake of
    ``tests/mistakes/lessonNN.py`` and a sample of mutants (``--mutants``), under the run seed and two more
    (``--also-seeds``; the notebook runs once, the probes are redrawn);
@@ -163,6 +165,23 @@ def verdicts(stem: str, solution, states: dict, seeds: list, out: Path, mistakes
     return steps
 
 
+def experiments_step(root: Path, stem: str, solution) -> Step:
+    """Which of the solution's ``experiment`` cells a graded run leaves out, and why each other one runs:
+    a tagged cell that also binds what later code or a probe reads runs in every graded submission (split
+    it: the definitions in an untagged cell, the experiment in the tagged one). A report, not a verdict."""
+    from labkit.grader.records.lessons import Registry
+    from labkit.grader.sandboxed import skipping
+
+    t, lesson = time.monotonic(), Registry(root).get(stem)
+    reads = skipping.hidden_names(lesson.hidden_source, *lesson.support.values(), *skipping.kit_texts())
+    run = skipping.tagged_but_run(solution, tuple(lesson.experiments), reads)
+    n = sum(c.cell_type == "code" and c.source in set(lesson.experiments) for c in solution.cells)
+    first = {i: solution.cells[i].source.strip().splitlines()[0][:40] for i in run}
+    detail = "; ".join(f"cell {i} ({first[i]}…) runs: {', '.join(why) or '?'}" for i, why in run.items())
+    name = f"experiments: {n - len(run)} of {n} tagged cells left out while grading"
+    return Step(name, True, detail or "every one left out", time.monotonic() - t)
+
+
 def author(stem: str, root: Path, out: Path, jobs: int = 2, seeds=(2024, 7, 99), n_mutants: int = 3) -> list[Step]:
     """Run every step for lesson ``stem`` of the course folder ``root`` into ``out``; the steps with their times."""
     import shutil
@@ -188,6 +207,7 @@ def author(stem: str, root: Path, out: Path, jobs: int = 2, seeds=(2024, 7, 99),
         done("kernel labkit", False, str(exc))
         return steps
     solution = contract.read(root / "solutions" / f"{stem}.ipynb")
+    steps.append(experiments_step(root, stem, solution))
     subs, out = Path(out) / "submissions", Path(out)
     shutil.rmtree(subs, ignore_errors=True)
     for folder in ("solutions", "lessons"):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import nbformat
 
-from labkit.grader.sandboxed.skipping import hidden_names, skipped
+from labkit.grader.sandboxed.skipping import hidden_names, skipped, tagged_but_run
 
 
 def _nb(*cells):
@@ -101,3 +101,19 @@ def test_a_check_cell_leaves_the_random_generators_as_they_were():
         assert (np.random.rand(), torch.rand(1).item(), random.random()) == expected
     finally:
         del selfcheck._REGISTRY[public_checks(lesson)]["q_draws"]
+
+
+def test_the_author_is_told_why_a_tagged_cell_still_runs():
+    """``labkit author``'s experiments step: each tagged cell that runs while grading, with the names it binds
+    that something running reads (the cell that reads it, or the hidden side); cells left out are not listed."""
+    reads_result = ("print(result.sum())", (), None)
+    experiments = (PLOT[0], TABLE[0])
+    assert tagged_but_run(_nb(SETUP, EXERCISE, PLOT, TABLE), experiments, set()) == {}
+    assert tagged_but_run(_nb(SETUP, EXERCISE, PLOT, TABLE, reads_result), experiments, set()) == {
+        2: ["result (read by cell 4)"]
+    }
+    assert tagged_but_run(_nb(SETUP, EXERCISE, PLOT, TABLE), experiments, {"result"}) == {
+        2: ["result (the hidden side reads it)"]
+    }
+    dynamic = tagged_but_run(_nb(SETUP, EXERCISE, PLOT, TABLE, ("exec('x = 1')", (), None)), experiments, set())
+    assert sorted(dynamic) == [2, 3] and "dynamically" in dynamic[2][0]

@@ -222,11 +222,45 @@ def untouched_checks(nb, solution_exercises: dict) -> dict[int, str]:
     return out
 
 
-def _skipped(nb, experiments, hidden, solution_exercises) -> dict[int, str]:
-    """cell index -> why it is left out of the graded run of ``nb`` (see the module docstring)."""
+def tagged_but_run(nb, experiments: tuple[str, ...], hidden: set[str]) -> dict[int, list[str]]:
+    """For the author (``labkit author``): cell index -> why each cell of ``nb`` whose source is one of
+    ``experiments`` still runs while grading, as ``"name (read by cell j)"`` or ``"name (the hidden side
+    reads it)"`` for each name it binds that something running reads; the cells left out are not listed."""
+    with _AST:
+        run = _fixed_point(nb, experiments, hidden, {})
+    if run is None:
+        return {}
+    code, candidates, running, live, imported, _ = run
+    tagged = [i for i in sorted(code) if code[i].source in set(experiments)]
+    if any(cell[2] for cell in live.values()):
+        return {
+            i: ["a cell reaches the namespace dynamically (globals(), exec, a star import): every cell runs"]
+            for i in tagged
+        }
+    out = {}
+    for i in tagged:
+        if i not in running:
+            continue
+        if i not in candidates:
+            out[i] = ["it is an exercise cell or does not parse"]
+            continue
+        why = []
+        for name in sorted(_provides(live[i], imported)):
+            readers = [j for j in sorted(running) if j != i and j in live and name in live[j][1]]
+            if readers:
+                why.append(f"{name} (read by cell {readers[0]})")
+            elif name in hidden:
+                why.append(f"{name} (the hidden side reads it)")
+        out[i] = why
+    return out
+
+
+def _fixed_point(nb, experiments, hidden, solution_exercises):
+    """(code cells, candidates, running cells, parsed cells, imports run, names read) of the least fixed
+    point below; None when nothing is a candidate."""
     checks = untouched_checks(nb, solution_exercises)
     if not experiments and not checks:
-        return {}
+        return None
     wanted = set(experiments)
     exercise_cells = {e.index for e in contract.exercises(nb)}
     code = {i: c for i, c in enumerate(nb.cells) if c.cell_type == "code"}
@@ -239,7 +273,7 @@ def _skipped(nb, experiments, hidden, solution_exercises) -> dict[int, str]:
     }
     live = {i: cell for i, cell in parsed.items() if cell is not None}
     if any(cell[2] for cell in live.values()):
-        return {}
+        return code, candidates, set(code), live, set(), set()
     # the least fixed point: a candidate runs when a running cell (or the hidden side) reads a name it binds
     running = set(code) - candidates
     imported = set().union(*(live[i][3] for i in running if i in live))
@@ -247,7 +281,16 @@ def _skipped(nb, experiments, hidden, solution_exercises) -> dict[int, str]:
     while True:
         woken = {i for i in candidates - running if _provides(live[i], imported) & needed}
         if not woken:
-            left_out = sorted(candidates - running)
-            return {i: CHECK_NOTICE.format(exercise=checks[i]) if i in checks else NOTICE for i in left_out}
+            return code, candidates, running, live, imported, needed
         running |= woken
         needed = needed.union(*(live[i][1] for i in woken))
+
+
+def _skipped(nb, experiments, hidden, solution_exercises) -> dict[int, str]:
+    """cell index -> why it is left out of the graded run of ``nb`` (see the module docstring)."""
+    run = _fixed_point(nb, experiments, hidden, solution_exercises)
+    if run is None:
+        return {}
+    _, candidates, running, _, _, _ = run
+    checks = untouched_checks(nb, solution_exercises)
+    return {i: CHECK_NOTICE.format(exercise=checks[i]) if i in checks else NOTICE for i in sorted(candidates - running)}
