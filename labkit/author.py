@@ -173,8 +173,7 @@ def experiments_step(root: Path, stem: str, solution) -> Step:
     from labkit.grader.sandboxed import skipping
 
     t, lesson = time.monotonic(), Registry(root).get(stem)
-    reads = skipping.hidden_names(lesson.hidden_source, *lesson.support.values(), *skipping.kit_texts())
-    run = skipping.tagged_but_run(solution, tuple(lesson.experiments), reads)
+    run = skipping.tagged_but_run(solution, tuple(lesson.experiments), skipping.lesson_reads(lesson))
     n = sum(c.cell_type == "code" and c.source in set(lesson.experiments) for c in solution.cells)
     first = {i: solution.cells[i].source.strip().splitlines()[0][:40] for i in run}
     detail = "; ".join(f"cell {i} ({first[i]}…) runs: {', '.join(why) or '?'}" for i, why in run.items())

@@ -60,8 +60,9 @@ def collect(
     sandbox = Sandbox.create(name, nbformat.writes(prepared), limits, slot, list(mask), env=lesson.env)
     session = Session(prepared, sandbox, limits)
     if not limits.experiments:  # experiments no verdict reads are left out (the reference's run the same way)
-        reads = skipping.hidden_names(lesson.hidden_source, *lesson.support.values(), *skipping.kit_texts())
-        session.skip = skipping.skipped(prepared, tuple(lesson.experiments), reads, lesson.trusted)
+        session.skip = skipping.skipped(
+            prepared, tuple(lesson.experiments), skipping.lesson_reads(lesson), lesson.trusted
+        )
     messages, bad, facts, also_messages = {}, {}, list(sandbox.notes), {}  # --no-sandbox is recorded in grader.log
     cell_seconds: dict = {}
     try:

@@ -73,6 +73,11 @@ _AST = (
 )  # CPython 3.11's ast module is not thread-safe ("recursion depth mismatch"): Dask runs jobs in threads
 
 
+def lesson_reads(lesson) -> set[str]:
+    """The globals a lesson's hidden side (its checks, their support modules) and labkit's spies may read."""
+    return hidden_names(lesson.hidden_source, *lesson.support.values(), *kit_texts())
+
+
 def hidden_names(*texts: str) -> set[str]:
     """See :func:`_hidden_names`; computed once per process for the same texts (half a second a lesson)."""
     return set(_hidden_names_cached(texts))
@@ -256,8 +261,8 @@ def tagged_but_run(nb, experiments: tuple[str, ...], hidden: set[str]) -> dict[i
 
 
 def _fixed_point(nb, experiments, hidden, solution_exercises):
-    """(code cells, candidates, running cells, parsed cells, imports run, names read) of the least fixed
-    point below; None when nothing is a candidate."""
+    """(code cells, candidates, running cells, parsed cells, imports run, untouched checks) of the least
+    fixed point below; None when nothing is a candidate."""
     checks = untouched_checks(nb, solution_exercises)
     if not experiments and not checks:
         return None
@@ -273,7 +278,7 @@ def _fixed_point(nb, experiments, hidden, solution_exercises):
     }
     live = {i: cell for i, cell in parsed.items() if cell is not None}
     if any(cell[2] for cell in live.values()):
-        return code, candidates, set(code), live, set(), set()
+        return code, candidates, set(code), live, set(), checks
     # the least fixed point: a candidate runs when a running cell (or the hidden side) reads a name it binds
     running = set(code) - candidates
     imported = set().union(*(live[i][3] for i in running if i in live))
@@ -281,7 +286,7 @@ def _fixed_point(nb, experiments, hidden, solution_exercises):
     while True:
         woken = {i for i in candidates - running if _provides(live[i], imported) & needed}
         if not woken:
-            return code, candidates, running, live, imported, needed
+            return code, candidates, running, live, imported, checks
         running |= woken
         needed = needed.union(*(live[i][1] for i in woken))
 
@@ -291,6 +296,5 @@ def _skipped(nb, experiments, hidden, solution_exercises) -> dict[int, str]:
     run = _fixed_point(nb, experiments, hidden, solution_exercises)
     if run is None:
         return {}
-    _, candidates, running, _, _, _ = run
-    checks = untouched_checks(nb, solution_exercises)
+    _, candidates, running, _, _, checks = run
     return {i: CHECK_NOTICE.format(exercise=checks[i]) if i in checks else NOTICE for i in sorted(candidates - running)}
